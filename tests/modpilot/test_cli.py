@@ -1,0 +1,37 @@
+"""The modpilot command as a user runs it (a real subprocess)."""
+import json
+import subprocess
+import sys
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "modpilot", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_help_lists_the_subcommands():
+    r = run("--help")
+    assert r.returncode == 0
+    assert "aircraft" in r.stdout and "fly" in r.stdout
+
+
+def test_fly_json_reports_the_flight(tmp_path):
+    r = run("fly", "--aircraft", "uav_type2", "--scenario", "track", "--seconds", "40",
+            "--every", "20", "--json")
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert [s["t_s"] for s in data["samples"]] == [0.0, 20.0, 40.0]
+    assert data["samples"][0]["D_km"] > data["samples"][-1]["D_km"]  # closing on the target
+    assert abs(data["samples"][-1]["alt_ft"] - 25_000) < 300
+
+
+def test_unknown_aircraft_exits_2_with_a_suggestion():
+    r = run("fly", "--aircraft", "uav_typ2")
+    assert r.returncode == 2
+    assert "Did you mean 'uav_type2'" in r.stdout.replace("\n", " ")
+
+
+def test_aircraft_json_lists_ours():
+    r = run("aircraft", "--json")
+    assert r.returncode == 0
+    assert list(json.loads(r.stdout))[:2] == ["uav_type1", "uav_type2"]
