@@ -143,7 +143,7 @@ def _sample(state) -> dict[str, float]:
     own = state.own
     return {
         "t_s": state.time_s, "alt_ft": own.alt_m * M_TO_FT, "tas_fps": own.tas_mps * M_TO_FT,
-        "hdg_deg": math.degrees(own.psi_rad), "pitch_deg": math.degrees(own.theta_rad),
+        "hdg_deg": round(math.degrees(own.psi_rad), 1) % 360.0, "pitch_deg": math.degrees(own.theta_rad),
         "roll_deg": math.degrees(own.phi_rad), "D_km": g.distance_m / 1000.0,
         "AA_deg": math.degrees(g.aspect_angle_rad), "HCA_deg": math.degrees(g.heading_cross_angle_rad),
         "target_hdg_deg": math.degrees(state.target.psi_rad),

@@ -143,16 +143,17 @@ def measure(aircraft: str) -> AircraftFigures:
     fdm = FlightDynamics(aircraft)
     fdm.reset(cruise_start())
     trim = fdm.trim
+    weight_lbs = fdm["inertia/weight-lbs"]  # tanks full, at the start of a flight
     static_thrust = _static_thrust_lbf(fdm)
     hold_alt, hold_hdg = hold(fdm)
     return AircraftFigures(
         aircraft=aircraft,
-        weight_lbs=fdm["inertia/weight-lbs"],
+        weight_lbs=weight_lbs,
         span_ft=fdm["metrics/bw-ft"],
         wing_area_ft2=fdm["metrics/Sw-sqft"],
         engines=fdm.num_engines,
         static_thrust_lbf=static_thrust,
-        thrust_to_weight=static_thrust / fdm["inertia/weight-lbs"],
+        thrust_to_weight=static_thrust / weight_lbs,
         ixx_slug_ft2=fdm["inertia/ixx-slugs_ft2"],
         trim_throttle=trim.throttle_norm,
         trim_alpha_deg=math.degrees(trim.alpha_rad),

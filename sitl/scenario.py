@@ -11,6 +11,7 @@ generator; ``scale`` is the curriculum's success counter N (0 = the nominal star
 """
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -86,9 +87,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if not path.suffix:
         path = SCENARIO_DIR / f"{name_or_path}.toml"
         if not path.is_file():
+            close = difflib.get_close_matches(str(name_or_path), available_scenarios(), n=2)
+            hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
             raise ScenarioError(
-                f"unknown scenario {str(name_or_path)!r}: expected one of {available_scenarios()} "
-                "or the path of a .toml file"
+                f"unknown scenario {str(name_or_path)!r}.{hint} Expected one of "
+                f"{available_scenarios()} or the path of a .toml file"
             )
     try:
         data = tomllib.loads(path.read_text())

@@ -5,7 +5,7 @@
   span 77.6 ft, two Williams FJ44-2 of ~2,300 lbf each, gross weight up to ~12,500 lb);
   modelled as a single main wing of 300 ft^2 and flown at 9,000 lb.
   The aerodynamic coefficients are our own estimates for an AR-20 wing: about three
-  times the roll rate of type 1, a quarter of its roll inertia, more thrust per pound.
+  times the roll rate of type 1, a fifth of its roll inertia, more thrust per pound.
   See aircraft/README.md for the measured figures.
 
   Control conventions (the same as the aircraft that ship with JSBSim):

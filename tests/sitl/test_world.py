@@ -97,7 +97,7 @@ def test_handover_starts_the_targets_next_manoeuvre():
 
 
 def test_scenario_errors_name_the_file_and_field(tmp_path):
-    with pytest.raises(ScenarioError, match="did you mean|expected one of"):
+    with pytest.raises(ScenarioError, match="Did you mean 'approach'"):
         load_scenario("aproach")
     text = (load_scenario("track").source and open(load_scenario("track").source).read())
     bad = tmp_path / "bad.toml"
