@@ -11,6 +11,7 @@ generator; ``scale`` is the curriculum's success counter N (0 = the nominal star
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import tomllib
@@ -68,13 +69,7 @@ class Scenario:
             ic_field, to_si = _NOISE_FIELDS[key]
             draw = rng.uniform(lo, hi) * scale * to_si
             changes[ic_field] = changes.get(ic_field, getattr(self.own_ship, ic_field)) + draw
-        return _replace(self.own_ship, changes)
-
-
-def _replace(ic: InitialConditions, changes: dict[str, float]) -> InitialConditions:
-    values = {name: getattr(ic, name) for name in ic.__dataclass_fields__}
-    values.update(changes)
-    return InitialConditions(**values)
+        return dataclasses.replace(self.own_ship, **changes)
 
 
 def available_scenarios() -> list[str]:

@@ -7,6 +7,7 @@ and advances the target by the same time.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -69,7 +70,7 @@ class World:
         scenario = self.scenario
         start = scenario.sample_start(self.rng, noise_scale)
         if alt_offset_m:
-            start = InitialConditions(**{**_fields(start), "alt_m": start.alt_m + alt_offset_m})
+            start = dataclasses.replace(start, alt_m=start.alt_m + alt_offset_m)
         self.start = start
         own = self.fdm.reset(start)
         nominal = scenario.own_ship
@@ -98,6 +99,3 @@ class World:
         if after is not None:
             self.target.restart_manoeuvre(after)
 
-
-def _fields(ic: InitialConditions) -> dict:
-    return {name: getattr(ic, name) for name in ic.__dataclass_fields__}
