@@ -6,6 +6,8 @@ Subcommands so far:
   them and prints the figures of ``aircraft/README.md``.
 * ``modpilot fly`` flies a scenario in the simulated world with the stick neutral and
   the throttle at trim, and prints the flight and the geometry to the target.
+* ``modpilot train`` trains one module with SAC (``training.train``).
+* ``modpilot eval`` evaluates a module or a chain of modules (``training.evaluate``).
 """
 from __future__ import annotations
 
@@ -60,6 +62,72 @@ def _parser() -> argparse.ArgumentParser:
                    help="shift the start altitude (Experiment 4 uses 4000)")
     f.add_argument("--every", type=float, default=10.0, help="print a row every this many seconds")
     f.add_argument("--json", action="store_true", help="print the samples as JSON")
+
+    from training.train import TrainConfig
+
+    d = TrainConfig()
+    t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
+                       description="Train one module with SB3 SAC, Algorithm 2's curriculum and start "
+                       "noise. Resumable: run the same command again to continue a killed run from its "
+                       "last checkpoint. The trained module is written to RUN_DIR/module.")
+    t.add_argument("--aircraft", default=d.aircraft, help="aircraft (default: %(default)s)")
+    t.add_argument("--mission", nargs="+", default=d.missions, metavar="MISSION",
+                   help="mission name(s) or .toml path(s); two in a row (approach track) train one "
+                   "network on the combined mission (default: track)")
+    t.add_argument("--run-dir", required=True, help="run folder (keep it outside the work tree, "
+                   "e.g. ~/modpilot-runs/module2)")
+    t.add_argument("--seed", type=int, default=d.seed)
+    budget = t.add_mutually_exclusive_group()
+    budget.add_argument("--env-steps", type=int, default=d.env_steps, help="budget in env steps "
+                        "(default: %(default)s)")
+    budget.add_argument("--episodes", type=int, help="budget in episodes")
+    t.add_argument("--wall-minutes", type=float, help="also stop after this much wall-clock time")
+    t.add_argument("--reward", choices=("paper", "finish"), default=d.reward,
+                   help="reward variant (training.rewards; default: %(default)s)")
+    t.add_argument("--no-curriculum", action="store_true", help="train at the final goal, no start noise")
+    t.add_argument("--curriculum-counts", choices=("condition", "score"), default=d.curriculum_counts,
+                   help="what grows the curriculum's success counter N (default: %(default)s)")
+    t.add_argument("--init-from", metavar="MODULE", help="transfer the weights of this module folder")
+    t.add_argument("--net-arch", type=int, nargs="+", default=d.net_arch)
+    t.add_argument("--train-freq", type=int, default=d.train_freq)
+    t.add_argument("--gradient-steps", type=int, default=d.gradient_steps)
+    t.add_argument("--batch-size", type=int, default=d.batch_size)
+    t.add_argument("--learning-starts", type=int, default=d.learning_starts)
+    t.add_argument("--buffer-size", type=int, default=d.buffer_size)
+    t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="env steps")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs)")
+
+    e = sub.add_parser("eval", help="evaluate a module or a chain of modules",
+                       description="Fly MODULE (or MODULE1 MODULE2 ... as a chain, handing over at each "
+                       "mission's success condition) deterministically on K seeded noisy starts; print "
+                       "min / max / mean score, both success rates and the termination reasons.")
+    e.add_argument("modules", nargs="+", metavar="MODULE", help="module folder(s) written by modpilot train")
+    e.add_argument("--episodes", type=int, default=100)
+    e.add_argument("--seed", type=int, default=10_000, help="episode i uses seed SEED + i (default: %(default)s)")
+    e.add_argument("--noise", type=float, default=10.0, help="start-noise scale N of Table 4 (default: %(default)s)")
+    e.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
+    e.add_argument("--json", action="store_true", help="print the report as JSON")
+    e.add_argument("--csv", metavar="FILE", help="also write one row per episode to FILE")
+
+    c = sub.add_parser("training-curve", help="a training run's progress: table and plot",
+                       description="Read RUN_DIR/episodes.csv and print the training progress in blocks "
+                       "of episodes (success rates, scores, terminations, curriculum) as Markdown; "
+                       "write the score curve as a PNG.")
+    c.add_argument("run_dir", metavar="RUN_DIR")
+    c.add_argument("--block", type=int, default=25, help="episodes per row (default: %(default)s)")
+    c.add_argument("--out", help="PNG path (default: RUN_DIR/training_curve.png)")
+    c.add_argument("--title", default="", help="plot title")
+
+    x = sub.add_parser("experiment", help="run the paper's Experiments 1-4 and tabulate them",
+                       description="Run the paper's experiments (1-1 ... 4-2) at a profile, with their "
+                       "dependencies first (2-1 needs 1-1's module, ...), reusing finished runs in --out; "
+                       "write results.md (our tables beside the paper's), score plots and 3-D trajectories.")
+    x.add_argument("ids", nargs="+", metavar="EXPT", help="experiment ids, e.g. 1-1 2-1 3-1 4-1, or 'all'")
+    x.add_argument("--profile", default="smoke", help="smoke (minutes), session (~25 min per training run), "
+                   "paper (1500 episodes) (default: %(default)s)")
+    x.add_argument("--out", default="~/modpilot-runs/experiments", help="output folder (default: %(default)s)")
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--plan", help="an experiment plan TOML (default: training/experiments.toml)")
     return p
 
 
@@ -150,6 +218,84 @@ def _sample(state) -> dict[str, float]:
     }
 
 
+def _cmd_train(args: argparse.Namespace, console: Console) -> int:
+    from training.train import TrainConfig, train
+
+    cfg = TrainConfig(
+        aircraft=args.aircraft, missions=list(args.mission), run_dir=args.run_dir, seed=args.seed,
+        env_steps=None if args.episodes else args.env_steps, episodes=args.episodes,
+        wall_minutes=args.wall_minutes, reward=args.reward, curriculum=not args.no_curriculum,
+        curriculum_counts=args.curriculum_counts, init_from=args.init_from, net_arch=args.net_arch,
+        train_freq=args.train_freq, gradient_steps=args.gradient_steps, batch_size=args.batch_size,
+        learning_starts=args.learning_starts, buffer_size=args.buffer_size,
+        checkpoint_every=args.checkpoint_every)
+    module = train(cfg, command="modpilot " + " ".join(sys.argv[1:]), progress_bar=not args.no_progress)
+    console.print(f"module written to {module}")
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace, console: Console) -> int:
+    import csv
+
+    from training.evaluate import evaluate
+
+    report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
+                      alt_offset_ft=args.alt_offset_ft)
+    if args.csv:
+        with open(args.csv, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(report.rows[0]))
+            w.writeheader()
+            w.writerows(report.rows)
+    if args.json:
+        print(json.dumps(report.to_dict(with_rows=False), indent=2))
+        return 0
+    table = Table(title=f"{' -> '.join(args.modules)} · {report.aircraft} · {' + '.join(report.missions)} · "
+                  f"{report.episodes} episodes, seeds {report.seed}..{report.seed + report.episodes - 1}, "
+                  f"noise N={report.noise_scale:g}, altitude offset {report.alt_offset_ft:g} ft")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    table.add_row("score min / max / mean",
+                  f"{report.min_score:.1f} / {report.max_score:.1f} / {report.mean_score:.1f}")
+    table.add_row("success (condition)", f"{report.success_rate:.0%}")
+    table.add_row("success (score >= R_s)", f"{report.score_success_rate:.0%}")
+    for reason, count in report.reasons.items():
+        table.add_row(f"ended by {reason}", str(count))
+    if not math.isnan(report.handover_rate):
+        table.add_row("handed over", f"{report.handover_rate:.0%}")
+    table.add_row("mean final D (km)", f"{report.mean_final_distance_km:.2f}")
+    console.print(table)
+    return 0
+
+
+def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
+    from pathlib import Path
+
+    from training.plots import blocks_markdown, episode_blocks, score_curves
+
+    run = Path(args.run_dir).expanduser()
+    csv_path = run / "episodes.csv"
+    if not csv_path.is_file():
+        raise ValueError(f"{run} has no episodes.csv (expected a run folder of `modpilot train`)")
+    print(blocks_markdown(episode_blocks(csv_path, args.block)))
+    out = score_curves({run.name: csv_path}, args.out or run / "training_curve.png", title=args.title)
+    print(f"\nplot: {out}")
+    return 0
+
+
+def _cmd_experiment(args: argparse.Namespace, console: Console) -> int:
+    from pathlib import Path
+
+    from training.experiments import load_plan, run_experiments
+
+    plan = load_plan(args.plan) if args.plan else load_plan()
+    ids = sorted(plan["experiments"]) if args.ids == ["all"] else args.ids
+    out = Path(args.out).expanduser() / args.profile
+    results = run_experiments(ids, profile=args.profile, out=out, plan=plan, seed=args.seed)
+    console.print((out / "results.md").read_text(), markup=False, highlight=False)
+    console.print(f"{len(results)} experiments; results, plots and runs in {out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -157,11 +303,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly}
+    handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly, "train": _cmd_train, "eval": _cmd_eval,
+                "experiment": _cmd_experiment, "training-curve": _cmd_curve}
     try:
         return handlers[args.command](args, console)
-    except (SitlError, ValueError) as exc:
-        console.print(f"[bold red]error:[/] {exc}", highlight=False)
+    except (SitlError, ValueError, OSError) as exc:
+        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         return 2
 
 

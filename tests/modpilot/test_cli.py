@@ -28,7 +28,7 @@ def test_fly_json_reports_the_flight(tmp_path):
 def test_unknown_aircraft_exits_2_with_a_suggestion():
     r = run("fly", "--aircraft", "uav_typ2")
     assert r.returncode == 2
-    assert "Did you mean 'uav_type2'" in r.stdout.replace("\n", " ")
+    assert "Did you mean 'uav_type2'" in r.stderr
 
 
 def test_aircraft_json_lists_ours():

@@ -1,0 +1,194 @@
+"""Missions: success and failure conditions (paper Eq. 5-8 and 11-14) and their parameters.
+
+A mission is a TOML file (``companion/missions/*.toml`` ship; a user may copy one and
+pass its path). Both the companion (to detect mission end and hand over) and training
+(for terminations, rewards and the curriculum) read the same file through this module.
+
+Values are written in the paper's units and converted on load by their name's suffix:
+``*_deg`` -> ``*_rad``, ``*_km`` -> ``*_m``; everything else is kept as written.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .geometry import Geometry, wrap_pi
+
+MISSION_DIR = Path(__file__).resolve().parent / "missions"
+KINDS = ("approach", "track")
+
+SUCCESS, CRASH, OVERTAKE, TIMEOUT = "success", "crash", "overtake", "timeout"
+REASONS = (SUCCESS, CRASH, OVERTAKE, TIMEOUT)
+
+# The reward parameters each kind needs (after unit conversion).
+_STEP_REWARD_KEYS = {
+    "approach": ("los_altitude_weight", "los_altitude_sigma_m", "los_heading_weight",
+                 "los_heading_sigma_rad", "close_weight_per_km"),
+    "track": ("los_pitch_weight", "los_pitch_sigma_rad", "los_heading_weight", "los_heading_sigma_rad",
+              "close_weight_per_km", "zone_aspect_angle_max_rad", "zone_hca_max_rad", "zone_distance_m",
+              "zone_aa_offset_rad", "zone_aa_scale_rad"),
+}
+_SUCCESS_KEYS = {
+    "approach": ("distance_m", "altitude_diff_max_m", "heading_error_max_rad", "pitch_max_rad"),
+    "track": ("distance_m", "aspect_angle_max_rad", "heading_error_max_rad"),
+}
+
+
+class MissionError(ValueError):
+    """A mission name that does not exist, or a mission file with a bad field."""
+
+
+@dataclass(frozen=True)
+class Curriculum:
+    """Algorithm 2's parameters (Table 4), in SI units."""
+
+    success_score: float  # R_s
+    zone_start_m: float  # T at the start
+    zone_step_m: float  # delta
+    goal_m: float  # G: the mission's own success distance
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str
+    kind: str
+    description: str
+    scenario: str
+    agent_step_s: float
+    timeout_steps: int
+    success: dict[str, float]
+    crash_altitude_m: float
+    overtake_aspect_angle_rad: float
+    episode_rewards: dict[str, float]
+    step_rewards: dict[str, float]
+    curriculum: Curriculum
+    source: str = field(default="", compare=False)
+
+    def termination(self, geometry: Geometry, own_alt_m: float, own_theta_rad: float,
+                    own_psi_rad: float, steps: int, zone_m: float | None = None) -> str | None:
+        """Why the episode ends after ``steps`` agent steps, or None if it goes on.
+
+        ``zone_m`` is the curriculum's target zone T (default: the final goal G).
+        Crash and overtake are checked first: a success condition met while crashing
+        is still a crash.
+        """
+        if own_alt_m < self.crash_altitude_m:  # Eq. (6) / (12)
+            return CRASH
+        if geometry.aspect_angle_rad > self.overtake_aspect_angle_rad:  # Eq. (7) / (13)
+            return OVERTAKE
+        if self.is_success(geometry, own_theta_rad, own_psi_rad, zone_m):
+            return SUCCESS
+        if steps >= self.timeout_steps:  # Eq. (8) / (14)
+            return TIMEOUT
+        return None
+
+    def is_success(self, geometry: Geometry, own_theta_rad: float, own_psi_rad: float,
+                   zone_m: float | None = None) -> bool:
+        s = self.success
+        distance_m = s["distance_m"] if zone_m is None else zone_m
+        heading_error = abs(wrap_pi(geometry.heading_to_target_rad - own_psi_rad))
+        if not (geometry.distance_m < distance_m and heading_error < s["heading_error_max_rad"]):
+            return False
+        if self.kind == "approach":  # Eq. (5)
+            return abs(geometry.dz_m) < s["altitude_diff_max_m"] and abs(own_theta_rad) < s["pitch_max_rad"]
+        return geometry.aspect_angle_rad < s["aspect_angle_max_rad"]  # Eq. (11)
+
+
+def available_missions() -> list[str]:
+    return sorted(p.stem for p in MISSION_DIR.glob("*.toml"))
+
+
+def load_mission(name_or_path: str | Path) -> Mission:
+    """A shipped mission by name (``approach``, ``track``) or a mission file by path."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = MISSION_DIR / f"{name_or_path}.toml"
+        if not path.is_file():
+            close = difflib.get_close_matches(str(name_or_path), available_missions(), n=2)
+            hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+            raise MissionError(f"unknown mission {str(name_or_path)!r}.{hint} "
+                               f"Expected one of {available_missions()} or a .toml path")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise MissionError(f"cannot read mission file {path}: {exc}") from exc
+    return _parse(data, str(path))
+
+
+def _si(table: dict, where: str, source: str) -> dict[str, float]:
+    out = {}
+    for key, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise MissionError(f"{source}: field {where}{key} = {value!r}: expected a number")
+        if key.endswith("_deg"):
+            out[key[:-4] + "_rad"] = math.radians(value)
+        elif key.endswith("_km") and key != "close_weight_per_km":
+            out[key[:-3] + "_m"] = float(value) * 1000.0
+        else:
+            out[key] = float(value)
+    return out
+
+
+def _require(table: dict, keys, where: str, source: str) -> None:
+    missing = [k for k in keys if k not in table]
+    if missing:
+        raise MissionError(f"{source}: missing field(s) {', '.join(where + k for k in missing)} "
+                           "(after unit conversion: *_deg -> *_rad, *_km -> *_m)")
+    unknown = sorted(set(table) - set(keys))
+    if unknown:
+        raise MissionError(f"{source}: unknown field(s) {', '.join(where + k for k in unknown)}; "
+                           f"expected {sorted(keys)}")
+
+
+def _parse(data: dict, source: str) -> Mission:
+    def table(key: str) -> dict:
+        value = data.get(key)
+        if not isinstance(value, dict):
+            raise MissionError(f"{source}: missing table [{key}]")
+        return value
+
+    def scalar(key: str, kind: type):
+        if key not in data:
+            raise MissionError(f"{source}: missing field {key}")
+        value = data[key]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise MissionError(f"{source}: field {key} = {value!r}: expected {kind.__name__}")
+        return value
+
+    kind = scalar("kind", str)
+    if kind not in KINDS:
+        raise MissionError(f"{source}: field kind = {kind!r}: expected one of {KINDS}")
+    known_top = {"name", "kind", "description", "scenario", "agent_step_s", "timeout_steps",
+                 "success", "failure", "episode_rewards", "step_rewards", "curriculum"}
+    unknown = sorted(set(data) - known_top)
+    if unknown:
+        raise MissionError(f"{source}: unknown field(s) {unknown}; expected among {sorted(known_top)}")
+    success = _si(table("success"), "success.", source)
+    _require(success, _SUCCESS_KEYS[kind], "success.", source)
+    failure = _si(table("failure"), "failure.", source)
+    _require(failure, ("crash_altitude_m", "overtake_aspect_angle_rad"), "failure.", source)
+    episode = _si(table("episode_rewards"), "episode_rewards.", source)
+    _require(episode, REASONS, "episode_rewards.", source)
+    step = _si(table("step_rewards"), "step_rewards.", source)
+    _require(step, _STEP_REWARD_KEYS[kind], "step_rewards.", source)
+    cur = _si(table("curriculum"), "curriculum.", source)
+    _require(cur, ("success_score", "zone_start_m", "zone_step_m"), "curriculum.", source)
+    timeout = scalar("timeout_steps", int)
+    agent_step = scalar("agent_step_s", float)
+    if timeout <= 0 or agent_step <= 0:
+        raise MissionError(f"{source}: timeout_steps and agent_step_s must be positive")
+    return Mission(
+        name=scalar("name", str), kind=kind, description=data.get("description", ""),
+        scenario=scalar("scenario", str), agent_step_s=agent_step, timeout_steps=timeout,
+        success=success, crash_altitude_m=failure["crash_altitude_m"],
+        overtake_aspect_angle_rad=failure["overtake_aspect_angle_rad"],
+        episode_rewards=episode, step_rewards=step,
+        curriculum=Curriculum(success_score=cur["success_score"], zone_start_m=cur["zone_start_m"],
+                              zone_step_m=cur["zone_step_m"], goal_m=success["distance_m"]),
+        source=source,
+    )

@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+from stable_baselines3.common.env_checker import check_env
+
+from companion.missions import load_mission
+from training.env import MissionEnv
+
+
+def hands_off(env):
+    return np.array([0.0, 0.0, env.world.trim.throttle_norm, 0.0], dtype=np.float32)
+
+
+@pytest.mark.parametrize("missions", [["track"], ["approach"], ["approach", "track"]])
+def test_check_env_passes(missions):
+    check_env(MissionEnv("uav_type1", missions), warn=False)
+
+
+def test_timeout_is_truncation_at_exactly_the_step_limit(tmp_path):
+    text = open(load_mission("track").source).read().replace("timeout_steps = 3000", "timeout_steps = 25")
+    short = tmp_path / "short.toml"
+    short.write_text(text)
+    env = MissionEnv("uav_type1", [str(short)])
+    env.reset(seed=0)
+    for step in range(1, 26):
+        _, _, terminated, truncated, info = env.step(hands_off(env))
+        if step < 25:
+            assert not (terminated or truncated)
+    assert truncated and not terminated
+    assert info["reason"] == "timeout" and info["steps"] == 25 and info["success"] is False
+
+
+def test_crash_is_termination_with_the_penalty():
+    env = MissionEnv("uav_type1", ["track"], reward="paper", alt_offset_ft=-24_000)  # at 1,000 ft
+    env.reset(seed=0)
+    dive = np.array([0.0, 0.5, 1.0, 0.0], dtype=np.float32)  # stick forward
+    for _ in range(3000):
+        _, reward, terminated, truncated, info = env.step(dive)
+        if terminated or truncated:
+            break
+    assert terminated and info["reason"] == "crash"
+    assert info["steps"] < 200 and reward < -9.0  # the -10 of Eq. (12) arrives with the last step
+
+
+def test_same_seed_same_episode_and_noise_changes_the_start():
+    env = MissionEnv("uav_type1", ["track"], noise_scale=20.0)
+    a, _ = env.reset(seed=3)
+    b, _ = env.reset(seed=3)
+    c, _ = env.reset(seed=4)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_combined_mission_hands_over_to_tracking(tmp_path):
+    # A combined flight whose approach succeeds at once: success zone 100 km.
+    text = open(load_mission("approach").source).read().replace("distance_km = 8.0", "distance_km = 100.0")
+    easy = tmp_path / "approach.toml"
+    easy.write_text(text)
+    env = MissionEnv("uav_type1", [str(easy), "track"])
+    env.missions[0] = load_mission(easy)
+    env.reset(seed=0)
+    _, _, terminated, truncated, info = env.step(hands_off(env))
+    assert info.get("handover") and env.phase == 1 and not (terminated or truncated)
+    assert env.mission.name == "track"

@@ -1,0 +1,40 @@
+"""The smoke profile end to end: dependencies, reuse, tables beside the paper's, plots."""
+import json
+
+import pytest
+
+from training.experiments import ExperimentError, load_plan, order, run_experiments
+from training.plots import score_curves
+
+
+def test_dependencies_come_first_and_unknown_ids_are_errors():
+    plan = load_plan()
+    assert order(["4-1"], plan) == ["1-1", "2-1", "4-1"]
+    assert order(["3-2", "2-2"], plan) == ["1-1", "3-2", "2-2"]
+    with pytest.raises(ExperimentError, match="unknown experiment '5-1'"):
+        order(["5-1"], plan)
+
+
+@pytest.mark.slow
+def test_smoke_plan_runs_and_tabulates(tmp_path):
+    results = run_experiments(["2-1", "3-1"], profile="smoke", out=tmp_path, progress=False)
+    assert [r.id for r in results] == ["1-1", "2-1", "3-1"]
+    table = (tmp_path / "results.md").read_text()
+    assert "| 2-1 |" in table and "-283.89 / 1620.16 / 452.16" in table  # the paper's beside ours
+    assert (tmp_path / "3-1" / "trajectory.png").stat().st_size > 10_000
+    assert (tmp_path / "2-1" / "scores.png").stat().st_size > 10_000
+    contract = json.loads((tmp_path / "2-1" / "run" / "module" / "module.json").read_text())
+    assert contract["init_from"].endswith("1-1/run/module")
+    # A second call reuses the finished runs (a sweep resumes without redoing them).
+    stamp = (tmp_path / "1-1" / "result.json").stat().st_mtime_ns
+    run_experiments(["2-1"], profile="smoke", out=tmp_path, progress=False)
+    assert (tmp_path / "1-1" / "result.json").stat().st_mtime_ns == stamp
+
+
+def test_score_plot_has_the_expected_size(tmp_path):
+    csv = tmp_path / "e.csv"
+    csv.write_text("episode,score,success\n1,10,False\n2,50,True\n3,80,True\n")
+    out = score_curves({"run": csv}, tmp_path / "s.png", success_score=60)
+    from PIL import Image
+
+    assert Image.open(out).size == (990, 715)

@@ -1,0 +1,76 @@
+"""A real (tiny) SAC training run: budget, CSV, checkpoints, resume, transfer, contracts."""
+import csv
+import json
+
+import pytest
+
+from training.modules import ModuleError, check_contract, load_model, read_contract
+from training.train import EPISODE_FIELDS, TrainConfig, train
+
+TINY = dict(aircraft="uav_type1", missions=["track"], net_arch=[32, 32], learning_starts=100,
+            batch_size=64, buffer_size=5_000, train_freq=4, checkpoint_every=500)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    run = tmp_path_factory.mktemp("run")
+    cfg = TrainConfig(run_dir=str(run), env_steps=1_200, **TINY)
+    return run, train(cfg, command="test", progress_bar=False)
+
+
+def test_run_folder_holds_the_module_the_csv_and_a_checkpoint(trained):
+    run, module = trained
+    contract = read_contract(module)
+    assert contract.aircraft == "uav_type1" and contract.missions == ["track"]
+    assert contract.env_steps == 1_200 and contract.command == "test"
+    progress = json.loads((run / "checkpoint" / "progress.json").read_text())
+    assert progress["env_steps"] == 1_200
+    assert (run / "checkpoint" / "replay_buffer.pkl").stat().st_size > 0
+    rows = list(csv.DictReader((run / "episodes.csv").open()))
+    assert list(rows[0]) == list(EPISODE_FIELDS)
+    assert [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
+    assert contract.episodes == len(rows)
+    assert any((run / "tb").rglob("events.out.tfevents*"))
+
+
+def test_resume_continues_where_it_stopped(trained, tmp_path):
+    run, _ = trained
+    before = list(csv.DictReader((run / "episodes.csv").open()))
+    module = train(TrainConfig(run_dir=str(run), env_steps=2_000, **TINY), command="test", progress_bar=False)
+    contract = read_contract(module)
+    assert contract.env_steps == 2_000
+    after = list(csv.DictReader((run / "episodes.csv").open()))
+    assert after[: len(before)] == before  # nothing lost or redone
+    assert int(after[-1]["env_steps"]) <= 2_000
+
+
+def test_resume_with_other_options_is_refused(trained):
+    run, _ = trained
+    with pytest.raises(ValueError, match="another config"):
+        train(TrainConfig(run_dir=str(run), env_steps=3_000, **{**TINY, "train_freq": 1}), progress_bar=False)
+
+
+def test_transfer_initialises_from_a_module_and_contracts_are_checked(trained, tmp_path):
+    _, source = trained
+    cfg = TrainConfig(run_dir=str(tmp_path / "transfer"), env_steps=150, init_from=str(source),
+                      **{**TINY, "missions": ["approach"]})
+    module = train(cfg, command="test", progress_bar=False)
+    contract = read_contract(module)
+    assert contract.init_from == str(source) and contract.missions == ["approach"]
+    with pytest.raises(ModuleError, match=r"missions: module \['approach'\], requested \['track'\]"):
+        load_model(module, missions=["track"])
+    contract.observation_version = 0
+    with pytest.raises(ModuleError, match="observation layout: module v0"):
+        check_contract(contract)
+
+
+def test_corrupt_module_and_missing_module_are_clear_errors(tmp_path, trained):
+    with pytest.raises(ModuleError, match="not a module"):
+        load_model(tmp_path)
+    _, module = trained
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "module.json").write_text((module / "module.json").read_text())
+    (broken / "model.zip").write_bytes(b"not a zip")
+    with pytest.raises(ModuleError, match="corrupt module model"):
+        load_model(broken)

@@ -1,0 +1,179 @@
+"""The paper's Experiments 1-4 (Tables 5-8): run them at a profile, tabulate beside the paper.
+
+``run_experiments(["2-1"], profile="smoke", out="~/modpilot-runs/experiments")`` runs 2-1
+and, first, what it depends on (1-1), reusing any run already finished in ``out``.
+
+Kinds of experiment (``training/experiments.toml``):
+
+* ``train``: one ``modpilot train`` run (optionally initialised from another experiment's
+  module); its table comes from the episodes CSV: min / max / mean score and cumulative
+  successes, counted both as the paper does (score >= R_s) and by the success condition.
+* ``connected`` (3-1): the trained modules flown in sequence, deterministically, on the
+  combined mission for the profile's episode count -- no further training.
+* ``test`` (4-1, 4-2): the same, on noisy starts with an altitude offset.
+
+Each experiment writes ``out/<id>/result.json``; the whole plan writes ``out/results.md``
+(our tables beside the paper's), ``out/<id>/scores.png`` and the 3-D trajectory plots.
+"""
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from companion.missions import load_mission
+
+from .evaluate import DEFAULT_NOISE_SCALE, evaluate
+from .plots import read_episodes, score_curves, trajectory_3d
+from .train import TrainConfig, train
+
+PLAN_FILE = Path(__file__).resolve().parent / "experiments.toml"
+TRAJECTORY_SEED = 424_242  # the start the Figure 16/18 plots fly from
+
+
+class ExperimentError(ValueError):
+    """An unknown experiment or profile, or a bad plan file."""
+
+
+@dataclass
+class Result:
+    id: str
+    what: str
+    kind: str
+    episodes: int
+    min_score: float
+    max_score: float
+    mean_score: float
+    score_successes: int
+    condition_successes: int
+    budget: str
+    paper: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+
+def load_plan(path: str | Path = PLAN_FILE) -> dict:
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ExperimentError(f"cannot read experiment plan {path}: {exc}") from exc
+
+
+def _dependencies(spec: dict) -> list[str]:
+    return ([spec["init_from"]] if spec.get("init_from") else []) + list(spec.get("modules", []))
+
+
+def order(ids: list[str], plan: dict) -> list[str]:
+    """``ids`` and everything they depend on, dependencies first."""
+    experiments = plan["experiments"]
+    done: list[str] = []
+
+    def visit(i: str, path: tuple[str, ...] = ()) -> None:
+        if i not in experiments:
+            raise ExperimentError(f"unknown experiment {i!r}: expected one of {sorted(experiments)}")
+        if i in path:
+            raise ExperimentError(f"experiment dependencies loop: {' -> '.join(path + (i,))}")
+        for dep in _dependencies(experiments[i]):
+            visit(dep, path + (i,))
+        if i not in done:
+            done.append(i)
+
+    for i in ids:
+        visit(i)
+    return done
+
+
+def run_experiments(ids: list[str], profile: str = "smoke", out: str | Path = "~/modpilot-runs/experiments",
+                    plan: dict | None = None, seed: int = 0, progress: bool = True) -> list[Result]:
+    plan = plan or load_plan()
+    if profile not in plan["profiles"]:
+        raise ExperimentError(f"unknown profile {profile!r}: expected one of {sorted(plan['profiles'])}")
+    prof = plan["profiles"][profile]
+    out = Path(out).expanduser()
+    results = []
+    for i in order(ids, plan):
+        spec = plan["experiments"][i]
+        folder = out / i
+        done = folder / "result.json"
+        if done.exists():  # finished before: reuse it (a sweep resumes without redoing)
+            results.append(Result(**json.loads(done.read_text())))
+            continue
+        folder.mkdir(parents=True, exist_ok=True)
+        if spec["kind"] == "train":
+            result = _train(i, spec, prof, folder, out, seed, progress)
+        elif spec["kind"] in ("connected", "test"):
+            result = _fly(i, spec, prof, folder, out, seed)
+        else:
+            raise ExperimentError(f"experiment {i}: kind {spec['kind']!r} is not train/connected/test")
+        done.write_text(json.dumps(asdict(result), indent=2))
+        results.append(result)
+    write_report(results, out, profile, prof)
+    return results
+
+
+def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) -> Result:
+    knobs = {k: prof[k] for k in ("net_arch", "learning_starts", "buffer_size", "batch_size") if k in prof}
+    cfg = TrainConfig(aircraft=spec["aircraft"], missions=list(spec["missions"]), run_dir=str(folder / "run"),
+                      seed=seed, env_steps=prof.get("train_env_steps"), episodes=prof.get("train_episodes"),
+                      wall_minutes=prof.get("train_wall_minutes"),
+                      init_from=str(out / spec["init_from"] / "run" / "module") if spec.get("init_from") else None,
+                      **knobs)
+    module = train(cfg, command=f"modpilot experiment {i}", progress_bar=progress)
+    rows = read_episodes(folder / "run" / "episodes.csv")
+    success_score = sum(load_mission(m).curriculum.success_score for m in spec["missions"])
+    scores = [float(r["score"]) for r in rows] or [float("nan")]
+    score_curves({i: folder / "run" / "episodes.csv"}, folder / "scores.png",
+                 title=f"Experiment {i}: {spec['what']}", success_score=success_score)
+    contract = json.loads((module / "module.json").read_text())
+    return Result(
+        id=i, what=spec["what"], kind="train", episodes=len(rows), min_score=min(scores),
+        max_score=max(scores), mean_score=sum(scores) / len(scores),
+        score_successes=sum(float(r["score"]) >= success_score for r in rows),
+        condition_successes=sum(r["success"] == "True" for r in rows),
+        budget=f"{contract['env_steps']} env steps, {contract['episodes']} episodes, "
+               f"{contract['wall_time_s'] / 60:.1f} min",
+        paper=spec.get("paper", {}),
+    )
+
+
+def _fly(i, spec, prof, folder: Path, out: Path, seed: int) -> Result:
+    modules = [out / m / "run" / "module" for m in spec["modules"]]
+    episodes = prof["connected_episodes"] if spec["kind"] == "connected" else prof["eval_episodes"]
+    offset = spec.get("alt_offset_ft", 0.0)
+    report = evaluate(modules, episodes=episodes, seed=seed * 100_000, noise_scale=DEFAULT_NOISE_SCALE,
+                      alt_offset_ft=offset)
+    picture = evaluate(modules, episodes=1, seed=TRAJECTORY_SEED, noise_scale=DEFAULT_NOISE_SCALE,
+                       alt_offset_ft=offset, record=True)
+    trajectory_3d({f"{i}: {picture.rows[0]['reason']}": picture.trajectories[0]}, folder / "trajectory.png",
+                  title=spec["what"],
+                  module_names=[f"Module of {m}" for m in spec["modules"]] if len(modules) > 1
+                  else [f"network of {spec['modules'][0]}"] * 2)
+    (folder / "trajectory.json").write_text(json.dumps(picture.trajectories[0]))
+    return Result(
+        id=i, what=spec["what"], kind=spec["kind"], episodes=episodes, min_score=report.min_score,
+        max_score=report.max_score, mean_score=report.mean_score,
+        score_successes=round(report.score_success_rate * episodes),
+        condition_successes=round(report.success_rate * episodes),
+        budget=f"{episodes} deterministic episodes, noise N={DEFAULT_NOISE_SCALE:g}, offset {offset:g} ft",
+        paper=spec.get("paper", {}) or ({"claim": spec["paper_claim"]} if "paper_claim" in spec else {}),
+        extra={"reasons": report.reasons, "handover_rate": report.handover_rate},
+    )
+
+
+def write_report(results: list[Result], out: Path, profile: str, prof: dict) -> Path:
+    lines = [f"# Experiments, profile `{profile}`", "", prof.get("description", ""), "",
+             "| expt | what | budget | ours: min / max / mean score | ours: successes (score >= R_s) "
+             "| ours: successes (condition) | paper: min / max / mean | paper: successes |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        p = r.paper
+        paper = (f"{p['min']:.2f} / {p['max']:.2f} / {p['mean']:.2f}", str(p["successes"])) if "min" in p \
+            else (p.get("claim", "-"), "-")
+        ours = (f"{r.min_score:.1f} / {r.max_score:.1f} / {r.mean_score:.1f}" if r.episodes
+                else "no episode finished")
+        lines.append(f"| {r.id} | {r.what} | {r.budget} | {ours} | {r.score_successes} of {r.episodes} | "
+                     f"{r.condition_successes} of {r.episodes} | {paper[0]} | {paper[1]} |")
+    path = out / "results.md"
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path

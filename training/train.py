@@ -1,0 +1,229 @@
+"""Train one module (aircraft x mission) with SB3 SAC: resumable, logged, budgeted.
+
+A run folder holds::
+
+    config.json          the TrainConfig of the run
+    episodes.csv         one row per finished training episode
+    tb/                  TensorBoard logs (SB3 logger: rollout/, train/, curriculum/)
+    checkpoint/          model.zip, replay_buffer.pkl, curriculum.json, progress.json
+    module/              the trained module at the end: model.zip + module.json (contract)
+
+Killing a run and starting the same command again resumes from ``checkpoint/`` (model,
+replay buffer, curriculum state, episode count; the CSV is cut back to the checkpoint).
+Checkpoint files are written to a temporary name and renamed, so a kill mid-write never
+leaves a broken checkpoint behind.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.monitor import Monitor
+
+from companion.missions import load_mission
+
+from .curriculum import Algorithm2, CurriculumCallback
+from .env import MissionEnv
+from .modules import MODEL_FILE, Contract, ModuleError, load_model, write_contract
+from .rewards import REWARD_VARIANTS
+
+EPISODE_FIELDS = ("episode", "env_steps", "steps", "score", "reason", "success", "score_success",
+                  "zone_km", "noise_scale", "D_km", "AA_deg", "HCA_deg", "wall_s")
+
+
+@dataclass
+class TrainConfig:
+    """Everything that defines a training run (saved as ``config.json``)."""
+
+    aircraft: str = "uav_type1"
+    missions: list[str] = field(default_factory=lambda: ["track"])  # one, or a sequence
+    run_dir: str = "~/modpilot-runs/module"
+    seed: int = 0
+    env_steps: int | None = 200_000  # budget in env steps ...
+    episodes: int | None = None  # ... or in episodes (whichever is given; episodes wins)
+    wall_minutes: float | None = None  # and/or stop after this much wall-clock time
+    reward: str = "finish"  # "paper" or "finish" (training.rewards)
+    curriculum: bool = True  # Algorithm 2
+    curriculum_counts: str = "condition"  # what makes N grow: "condition" or "score" (>= R_s)
+    init_from: str | None = None  # a module folder: transfer its weights (Experiment 2)
+    net_arch: list[int] = field(default_factory=lambda: [256, 256])
+    learning_rate: float = 3e-4
+    batch_size: int = 256
+    buffer_size: int = 300_000  # saved whole with every checkpoint (~240 MB at 100 inputs)
+    learning_starts: int = 2_000
+    train_freq: int = 4
+    gradient_steps: int = 1
+    gamma: float = 0.99
+    tau: float = 0.005
+    checkpoint_every: int = 20_000  # env steps
+    torch_threads: int = 1
+
+    def validate(self) -> None:
+        if self.reward not in REWARD_VARIANTS:
+            raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
+        if self.curriculum_counts not in ("condition", "score"):
+            raise ValueError(f"curriculum_counts={self.curriculum_counts!r}: expected 'condition' or 'score'")
+        if not self.env_steps and not self.episodes:
+            raise ValueError("give a budget: env_steps or episodes")
+        for m in self.missions:
+            load_mission(m)  # unknown mission names fail here, before anything is written
+
+
+class EpisodeLog(BaseCallback):
+    """Appends one CSV row per finished episode; stops at an episode budget."""
+
+    def __init__(self, path: Path, start_episode: int, algorithm: Algorithm2 | None,
+                 max_episodes: int | None, wall_offset_s: float, max_wall_s: float | None = None):
+        super().__init__()
+        self.path, self.episode = path, start_episode
+        self.algorithm, self.max_episodes, self.max_wall_s = algorithm, max_episodes, max_wall_s
+        self.wall_offset_s = wall_offset_s
+        self.started = time.perf_counter()
+
+    def _on_training_start(self) -> None:
+        new = not self.path.exists()
+        self.file = self.path.open("a", newline="")
+        self.writer = csv.DictWriter(self.file, fieldnames=EPISODE_FIELDS)
+        if new:
+            self.writer.writeheader()
+
+    def _on_step(self) -> bool:
+        for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            if not done or "reason" not in info:
+                continue
+            self.episode += 1
+            row = {k: info.get(k) for k in EPISODE_FIELDS}
+            row.update(episode=self.episode, env_steps=self.num_timesteps,
+                       wall_s=round(self.wall_s(), 1))
+            self.writer.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()})
+            self.file.flush()
+            self.logger.record("episode/score", info["score"])
+            self.logger.record("episode/success", float(info["success"]))
+        if self.max_episodes is not None and self.episode >= self.max_episodes:
+            return False
+        return self.max_wall_s is None or self.wall_s() < self.max_wall_s
+
+    def wall_s(self) -> float:
+        return self.wall_offset_s + time.perf_counter() - self.started
+
+    def _on_training_end(self) -> None:
+        self.file.close()
+
+
+class Checkpoint(BaseCallback):
+    """Every ``every`` env steps (and at the end): model, replay buffer, curriculum, progress."""
+
+    def __init__(self, folder: Path, every: int, log: EpisodeLog, algorithm: Algorithm2 | None):
+        super().__init__()
+        self.folder, self.every, self.log, self.algorithm = folder, every, log, algorithm
+        self.last = 0
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self.last >= self.every:
+            self.save()
+        return True
+
+    def _on_training_end(self) -> None:
+        self.save()
+
+    def save(self) -> None:
+        self.last = self.num_timesteps
+        self.folder.mkdir(parents=True, exist_ok=True)
+        _atomic(self.folder / MODEL_FILE, lambda p: self.model.save(p))
+        _atomic(self.folder / "replay_buffer.pkl", lambda p: self.model.save_replay_buffer(p))
+        if self.algorithm is not None:
+            self.algorithm.save(self.folder / "curriculum.json")
+        progress = {"env_steps": self.num_timesteps, "episodes": self.log.episode,
+                    "wall_s": self.log.wall_s()}
+        _atomic(self.folder / "progress.json", lambda p: Path(p).write_text(json.dumps(progress)))
+
+
+def _atomic(path: Path, write) -> None:
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    write(tmp)
+    if not tmp.exists() and tmp.with_suffix(tmp.suffix + ".zip").exists():  # SB3 appends .zip
+        tmp = tmp.with_suffix(tmp.suffix + ".zip")
+    tmp.replace(path)
+
+
+def _truncate_csv(path: Path, episodes: int) -> None:
+    """Keep the header and the first ``episodes`` rows (those the checkpoint knows of)."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[: 1 + episodes]))
+
+
+def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Path:
+    """Run (or resume) training; returns the module folder."""
+    cfg.validate()
+    torch.set_num_threads(cfg.torch_threads)
+    run = Path(cfg.run_dir).expanduser()
+    ckpt = run / "checkpoint"
+    resuming = (ckpt / "progress.json").exists()
+    if resuming:
+        saved = json.loads((run / "config.json").read_text())
+        if {k: v for k, v in saved.items() if k not in ("env_steps", "episodes")} != \
+                {k: v for k, v in asdict(cfg).items() if k not in ("env_steps", "episodes")}:
+            raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
+                             "resume with the same options, or choose another --run-dir")
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+
+    mission_last = load_mission(cfg.missions[-1])
+    algorithm = None
+    progress = {"env_steps": 0, "episodes": 0, "wall_s": 0.0}
+    if cfg.curriculum:
+        state = Algorithm2.load_state(ckpt / "curriculum.json") if resuming else None
+        algorithm = Algorithm2(mission_last.curriculum, state, counts=cfg.curriculum_counts)
+    env = Monitor(MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward, gamma=cfg.gamma,
+                            curriculum=algorithm))
+    env.reset(seed=cfg.seed)
+    if resuming:
+        progress = json.loads((ckpt / "progress.json").read_text())
+        model = SAC.load(ckpt / MODEL_FILE, env=env, device="cpu")
+        model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        _truncate_csv(run / "episodes.csv", progress["episodes"])
+    else:
+        model = SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+                    learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
+                    gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+                    policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed, device="cpu",
+                    tensorboard_log=str(run / "tb"), verbose=0)
+        if cfg.init_from:  # the paper's weight transfer: actor and critics from the source module
+            source, _ = load_model(cfg.init_from)
+            model.set_parameters(source.get_parameters(), exact_match=True, device="cpu")
+    log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
+                     None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0)
+    callbacks = CallbackList([log, Checkpoint(ckpt, cfg.checkpoint_every, log, algorithm)]
+                             + ([CurriculumCallback(algorithm)] if algorithm else []))
+    budget = cfg.env_steps if cfg.episodes is None else 10**12  # episodes: the log stops it
+    remaining = max(0, budget - progress["env_steps"]) if cfg.episodes is None else budget
+    if remaining and (cfg.episodes is None or progress["episodes"] < cfg.episodes):
+        model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=progress_bar,
+                    reset_num_timesteps=not resuming, tb_log_name="sac")
+    final = json.loads((ckpt / "progress.json").read_text()) if (ckpt / "progress.json").exists() else progress
+    module = run / "module"
+    module.mkdir(exist_ok=True)
+    model.save(module / MODEL_FILE)
+    write_contract(module, Contract(
+        aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
+        command=command or shlex.join(sys.argv), seed=cfg.seed, env_steps=final["env_steps"],
+        episodes=final["episodes"], wall_time_s=round(final["wall_s"], 1), init_from=cfg.init_from,
+        hyperparameters={k: v for k, v in asdict(cfg).items()
+                         if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps",
+                                  "gamma", "tau", "learning_starts", "curriculum", "curriculum_counts")},
+    ))
+    env.close()
+    return module
+
+
+__all__ = ["TrainConfig", "train", "ModuleError", "EPISODE_FIELDS"]
