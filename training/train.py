@@ -170,7 +170,10 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     ckpt = run / "checkpoint"
     resuming = (ckpt / "progress.json").exists()
     if resuming:
-        saved = json.loads((run / "config.json").read_text())
+        try:
+            saved = json.loads((run / "config.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise ModuleError(f"corrupt run config {run / 'config.json'}: {exc}") from exc
         if {k: v for k, v in saved.items() if k not in ("env_steps", "episodes")} != \
                 {k: v for k, v in asdict(cfg).items() if k not in ("env_steps", "episodes")}:
             raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
@@ -188,9 +191,14 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
                             curriculum=algorithm))
     env.reset(seed=cfg.seed)
     if resuming:
-        progress = json.loads((ckpt / "progress.json").read_text())
-        model = SAC.load(ckpt / MODEL_FILE, env=env, device="cpu")
-        model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        try:
+            progress = json.loads((ckpt / "progress.json").read_text())
+            model = SAC.load(ckpt / MODEL_FILE, env=env, device="cpu")
+            model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        except Exception as exc:  # zip, pickle, json and shape errors of many kinds
+            raise ModuleError(
+                f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
+                "move the folder aside to start afresh, or restore the checkpoint") from exc
         _truncate_csv(run / "episodes.csv", progress["episodes"])
     else:
         model = SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,

@@ -31,6 +31,10 @@ def test_run_folder_holds_the_module_the_csv_and_a_checkpoint(trained):
     assert [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
     assert contract.episodes == len(rows)
     assert any((run / "tb").rglob("events.out.tfevents*"))
+    curriculum = json.loads((run / "checkpoint" / "curriculum.json").read_text())
+    assert curriculum["episodes"] == len(rows)  # the curriculum state is saved with the checkpoint
+    assert curriculum["zone_m"] == pytest.approx(float(rows[-1]["zone_km"]) * 1000 - 20 * curriculum["successes"]
+                                                 if curriculum["successes"] else 4600.0)
 
 
 def test_resume_continues_where_it_stopped(trained, tmp_path):
@@ -74,3 +78,15 @@ def test_corrupt_module_and_missing_module_are_clear_errors(tmp_path, trained):
     (broken / "model.zip").write_bytes(b"not a zip")
     with pytest.raises(ModuleError, match="corrupt module model"):
         load_model(broken)
+
+
+def test_corrupt_checkpoint_is_refused_and_left_untouched(tmp_path):
+    run = tmp_path / "run"
+    train(TrainConfig(run_dir=str(run), env_steps=300, **{**TINY, "learning_starts": 50}), progress_bar=False)
+    model = run / "checkpoint" / "model.zip"
+    model.write_bytes(b"garbage")
+    csv_before = (run / "episodes.csv").read_bytes()
+    with pytest.raises(ModuleError, match="corrupt checkpoint"):
+        train(TrainConfig(run_dir=str(run), env_steps=600, **{**TINY, "learning_starts": 50}), progress_bar=False)
+    assert model.read_bytes() == b"garbage"
+    assert (run / "episodes.csv").read_bytes() == csv_before
