@@ -125,6 +125,8 @@ def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) ->
     score_curves({i: folder / "run" / "episodes.csv"}, folder / "scores.png",
                  title=f"Experiment {i}: {spec['what']}", success_score=success_score)
     contract = json.loads((module / "module.json").read_text())
+    if len(spec["missions"]) > 1:  # one network on a combined mission: picture it as 3-1's chain
+        _picture(i, [module], spec["what"], folder, 0.0, [f"network of {i}"] * 2)
     return Result(
         id=i, what=spec["what"], kind="train", episodes=len(rows), min_score=min(scores),
         max_score=max(scores), mean_score=sum(scores) / len(scores),
@@ -142,13 +144,9 @@ def _fly(i, spec, prof, folder: Path, out: Path, seed: int) -> Result:
     offset = spec.get("alt_offset_ft", 0.0)
     report = evaluate(modules, episodes=episodes, seed=seed * 100_000, noise_scale=DEFAULT_NOISE_SCALE,
                       alt_offset_ft=offset)
-    picture = evaluate(modules, episodes=1, seed=TRAJECTORY_SEED, noise_scale=DEFAULT_NOISE_SCALE,
-                       alt_offset_ft=offset, record=True)
-    trajectory_3d({f"{i}: {picture.rows[0]['reason']}": picture.trajectories[0]}, folder / "trajectory.png",
-                  title=spec["what"],
-                  module_names=[f"Module of {m}" for m in spec["modules"]] if len(modules) > 1
-                  else [f"network of {spec['modules'][0]}"] * 2)
-    (folder / "trajectory.json").write_text(json.dumps(picture.trajectories[0]))
+    names = ([f"Module of {m}" for m in spec["modules"]] if len(modules) > 1
+             else [f"network of {spec['modules'][0]}"] * 2)
+    _picture(i, modules, spec["what"], folder, offset, names)
     return Result(
         id=i, what=spec["what"], kind=spec["kind"], episodes=episodes, min_score=report.min_score,
         max_score=report.max_score, mean_score=report.mean_score,
@@ -158,6 +156,26 @@ def _fly(i, spec, prof, folder: Path, out: Path, seed: int) -> Result:
         paper=spec.get("paper", {}) or ({"claim": spec["paper_claim"]} if "paper_claim" in spec else {}),
         extra={"reasons": report.reasons, "handover_rate": report.handover_rate},
     )
+
+
+def _picture(i: str, modules: list[Path], what: str, folder: Path, offset_ft: float, names: list[str]) -> None:
+    """One deterministic flight from the fixed picture start: trajectory.json and .png."""
+    picture = evaluate(modules, episodes=1, seed=TRAJECTORY_SEED, noise_scale=DEFAULT_NOISE_SCALE,
+                       alt_offset_ft=offset_ft, record=True)
+    (folder / "trajectory.json").write_text(json.dumps({"label": f"{i}: {picture.rows[0]['reason']}",
+                                                        "names": names, "samples": picture.trajectories[0]}))
+    trajectory_3d({f"{i}: {picture.rows[0]['reason']}": picture.trajectories[0]}, folder / "trajectory.png",
+                  title=what, module_names=names)
+
+
+def _figure(out: Path, ids: tuple[str, str], name: str, title: str) -> None:
+    """Two experiments' pictures side by side (the paper's Figures 16 and 18)."""
+    files = [out / i / "trajectory.json" for i in ids]
+    if not all(f.exists() for f in files):
+        return
+    pictures = [json.loads(f.read_text()) for f in files]
+    trajectory_3d({p["label"]: p["samples"] for p in pictures}, out / name, title=title,
+                  module_names={p["label"]: p["names"] for p in pictures})
 
 
 def write_report(results: list[Result], out: Path, profile: str, prof: dict) -> Path:
@@ -173,6 +191,8 @@ def write_report(results: list[Result], out: Path, profile: str, prof: dict) -> 
                 else "no episode finished")
         lines.append(f"| {r.id} | {r.what} | {r.budget} | {ours} | {r.score_successes} of {r.episodes} | "
                      f"{r.condition_successes} of {r.episodes} | {paper[0]} | {paper[1]} |")
+    _figure(out, ("3-1", "3-2"), "figure16.png", "modular (3-1) and single network (3-2), same start")
+    _figure(out, ("4-1", "4-2"), "figure18.png", "4000 ft altitude offset: modular (4-1) and single network (4-2)")
     path = out / "results.md"
     out.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")

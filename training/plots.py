@@ -65,7 +65,7 @@ def score_curves(runs: dict[str, str | Path], out: str | Path, title: str = "",
 
 
 def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: str = "",
-                  module_names: Sequence[str] = ("Module #1", "Module #2")) -> Path:
+                  module_names: Sequence[str] | dict[str, Sequence[str]] = ("Module #1", "Module #2")) -> Path:
     """Own-ship coloured by active module (as the paper's Figures 16 and 18), target in red.
 
     Each trajectory is a list of samples with ``own_lat_deg``, ``own_lon_deg``, ``own_alt_m``,
@@ -75,6 +75,7 @@ def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: s
     fig = plt.figure(figsize=(6.5 * n, 5.8))
     for k, (label, traj) in enumerate(trajectories.items(), start=1):
         ax = fig.add_subplot(1, n, k, projection="3d")
+        names = module_names.get(label, ()) if isinstance(module_names, dict) else module_names
         if traj:
             lat0, lon0, alt0 = traj[0]["own_lat_deg"], traj[0]["own_lon_deg"], 0.0
             own = np.array([ned_offset_m(lat0, lon0, alt0, s["own_lat_deg"], s["own_lon_deg"], s["own_alt_m"])
@@ -85,7 +86,7 @@ def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: s
             ax.plot(tgt[:, 1], tgt[:, 0], -tgt[:, 2], color="#d62828", linewidth=1.2, label="target")
             for p in sorted(set(phase.tolist())):
                 sel = phase == p
-                name = module_names[p] if p < len(module_names) else f"phase {p}"
+                name = names[p] if p < len(names) else f"phase {p}"
                 ax.plot(own[sel, 1], own[sel, 0], -own[sel, 2], color=PHASE_COLOURS[p % len(PHASE_COLOURS)],
                         linewidth=1.6, label=f"UAV, {name}")
             ax.scatter([own[0, 1]], [own[0, 0]], [-own[0, 2]], color="black", s=12, label="start")
