@@ -11,29 +11,26 @@ The policy's action (paper Eq. 4, Table 3):
  3          rho  rudder pedal            -1 .. 1      right pedal: nose right
 ==========  ===========================  ===========  ===========================
 
-The stick command uses JSBSim's normalised controls (the same signs), and MANUAL_CONTROL
-(MAVLink common.xml) carries them as x = pitch (+1000 stick forward), y = roll (+1000
-right), z = thrust (0..1000), r = yaw (+1000 right).
+The stick command uses JSBSim's normalised controls (the same signs); its MANUAL_CONTROL
+encoding (x = pitch +1000 stick forward, y = roll +1000 right, z = thrust 0..1000,
+r = yaw +1000 right) lives in ``mavlink_defs.manual_control``, which the SITL decodes with.
 """
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import Sequence
 
 import numpy as np
+
+from mavlink_defs.manual_control import (  # noqa: F401  (the wire half of the one mapping)
+    StickCommand,
+    manual_control_to_stick,
+    stick_to_manual_control,
+)
 
 ACTION_MAPPING_VERSION = 1
 ACTION_LOW = np.array([-1.0, -1.0, 0.0, -1.0], dtype=np.float32)
 ACTION_HIGH = np.array([1.0, 1.0, 1.0, 1.0], dtype=np.float32)
 ACTION_NAMES = ("s_x", "s_y", "tau", "rho")
-
-
-class StickCommand(NamedTuple):
-    """Normalised controls, field names as ``sitl.Controls``."""
-
-    aileron_norm: float
-    elevator_norm: float
-    rudder_norm: float
-    throttle_norm: float
 
 
 def _clip(value: float, low: float, high: float) -> float:
@@ -50,15 +47,3 @@ def action_to_stick(action: Sequence[float]) -> StickCommand:
 def stick_to_action(stick: StickCommand) -> np.ndarray:
     return np.array([stick.aileron_norm, stick.elevator_norm, stick.throttle_norm, stick.rudder_norm],
                     dtype=np.float32)
-
-
-def stick_to_manual_control(stick: StickCommand) -> tuple[int, int, int, int]:
-    """MANUAL_CONTROL (x, y, z, r): x pitch +forward, y roll +right, z thrust 0..1000, r yaw +right."""
-    return (round(stick.elevator_norm * 1000), round(stick.aileron_norm * 1000),
-            round(stick.throttle_norm * 1000), round(stick.rudder_norm * 1000))
-
-
-def manual_control_to_stick(x: int, y: int, z: int, r: int) -> StickCommand:
-    """MANUAL_CONTROL (x, y, z, r) -> stick command (values outside the ranges are clipped)."""
-    return StickCommand(aileron_norm=_clip(y / 1000, -1.0, 1.0), elevator_norm=_clip(x / 1000, -1.0, 1.0),
-                        rudder_norm=_clip(r / 1000, -1.0, 1.0), throttle_norm=_clip(z / 1000, 0.0, 1.0))

@@ -63,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--every", type=float, default=10.0, help="print a row every this many seconds")
     f.add_argument("--json", action="store_true", help="print the samples as JSON")
 
-    from training.train import TrainConfig
+    from training.config import TrainConfig
 
     d = TrainConfig()
     t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
@@ -108,6 +108,29 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
     e.add_argument("--json", action="store_true", help="print the report as JSON")
     e.add_argument("--csv", metavar="FILE", help="also write one row per episode to FILE")
+
+    v = sub.add_parser("sitl", help="run the SITL vehicle: the simulated world over MAVLink",
+                       description="Run the simulated world as a MAVLink vehicle: own-ship sysid 1, target "
+                       "sysid 2 (also as ADSB traffic); ground-station stream to udp 127.0.0.1:14550, companion "
+                       "stream to 127.0.0.1:14540 (+10 per --instance); MANUAL_CONTROL in from sysid 1 "
+                       "compid 191. Ctrl-C stops it.")
+    v.add_argument("--aircraft", default="uav_type1")
+    v.add_argument("--scenario", default="approach", help="approach, track, approach+track or a .toml path")
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--noise", type=float, default=0.0, help="start-noise scale N (Table 4)")
+    v.add_argument("--alt-offset-ft", type=float, default=0.0)
+    mode = v.add_mutually_exclusive_group()
+    mode.add_argument("--speed", type=float, default=1.0, help="K x real time (default: 1)")
+    mode.add_argument("--lockstep", action="store_true",
+                      help="advance one control period (0.2 s) per MANUAL_CONTROL received")
+    v.add_argument("--instance", type=int, default=0, help="shift every port by 10 x N")
+    v.add_argument("--bind", default="127.0.0.1", help="address the SITL's sockets bind to")
+    v.add_argument("--peer", default="127.0.0.1", help="address the streams are sent to")
+    v.add_argument("--failsafe-timeout", type=float, default=0.5, help="sim seconds without MANUAL_CONTROL")
+    v.add_argument("--signing-key", metavar="FILE", help="32-byte key: control and commands must be signed")
+    v.add_argument("--tlog", metavar="PATH", help="write a .tlog of everything sent and received")
+    v.add_argument("--status-file", metavar="PATH", help="keep a JSON status (counters, timing) here")
+    v.add_argument("--max-sim-s", type=float, help="stop after this much sim time")
 
     c = sub.add_parser("training-curve", help="a training run's progress: table and plot",
                        description="Read RUN_DIR/episodes.csv and print the training progress in blocks "
@@ -219,7 +242,8 @@ def _sample(state) -> dict[str, float]:
 
 
 def _cmd_train(args: argparse.Namespace, console: Console) -> int:
-    from training.train import TrainConfig, train
+    from training.config import TrainConfig
+    from training.train import train
 
     cfg = TrainConfig(
         aircraft=args.aircraft, missions=list(args.mission), run_dir=args.run_dir, seed=args.seed,
@@ -267,6 +291,27 @@ def _cmd_eval(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
+    from sitl.vehicle import Vehicle, VehicleConfig
+
+    cfg = VehicleConfig(aircraft=args.aircraft, scenario=args.scenario, seed=args.seed, noise_scale=args.noise,
+                        alt_offset_ft=args.alt_offset_ft, speed=args.speed, lockstep=args.lockstep,
+                        instance=args.instance, bind_host=args.bind, peer_host=args.peer,
+                        failsafe_timeout_s=args.failsafe_timeout, signing_key_file=args.signing_key,
+                        tlog=args.tlog, status_file=args.status_file, max_sim_s=args.max_sim_s)
+    vehicle = Vehicle(cfg)
+    ports = {link.name: link.peer[1] for link in vehicle.links}
+    console.print(f"modpilot SITL: {cfg.aircraft} · {cfg.scenario} · "
+                  f"{'lockstep' if cfg.lockstep else f'{cfg.speed:g}x real time'} · GCS stream -> "
+                  f"{cfg.peer_host}:{ports['gcs']} · companion stream -> {cfg.peer_host}:{ports['companion']}",
+                  highlight=False)
+    vehicle.run()
+    s = vehicle.status()
+    console.print(f"stopped at sim time {s['sim_time_s']:.1f} s after {s['wall_s']:.1f} s; "
+                  f"MANUAL_CONTROL accepted: {s['manual_control']}", highlight=False)
+    return 0
+
+
 def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
@@ -304,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly, "train": _cmd_train, "eval": _cmd_eval,
-                "experiment": _cmd_experiment, "training-curve": _cmd_curve}
+                "experiment": _cmd_experiment, "training-curve": _cmd_curve, "sitl": _cmd_sitl}
     try:
         return handlers[args.command](args, console)
     except (SitlError, ValueError, OSError) as exc:

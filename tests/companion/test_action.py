@@ -32,7 +32,16 @@ def test_out_of_range_actions_are_clipped():
 ])
 def test_manual_control_fields_and_round_trip(stick, mc):
     assert stick_to_manual_control(stick) == mc
-    assert manual_control_to_stick(*mc) == stick
+    assert manual_control_to_stick(*mc) == (stick, 0)
+
+
+def test_manual_control_clamps_counts_and_holds_invalid_axes():
+    last = StickCommand(0.1, 0.2, 0.3, 0.4)
+    stick, clamped = manual_control_to_stick(5000, -1000, -20, 32767, last)
+    assert clamped == 2  # x above 1000, z below 0
+    assert stick == StickCommand(aileron_norm=-1.0, elevator_norm=1.0, rudder_norm=0.3, throttle_norm=0.0)
+    held, _ = manual_control_to_stick(32767, 32767, 32767, 32767, last)
+    assert held == last
 
 
 def test_action_round_trip():

@@ -1,0 +1,126 @@
+"""MAVLink telemetry messages built from the world's state: SI -> MAVLink units, once, here.
+
+MAVLink units (common.xml): positions in 1e-7 degrees, altitudes in mm, velocities in cm/s,
+headings in centidegrees 0..35999, attitude in radians (-pi..pi). Every time stamp
+(``time_boot_ms``, ``time_usec``) is sim time since the vehicle started.
+"""
+from __future__ import annotations
+
+import math
+
+from .state import AircraftState
+from .target import radii_of_curvature_m
+
+UINT16_MAX = 65535
+ICAO_TARGET = 0xA0_00_02  # the target's (made-up) ICAO address, shown by ground stations
+
+
+def _deg7(deg: float) -> int:
+    return int(round(deg * 1e7))
+
+
+def _cdeg(rad: float) -> int:
+    return int(round(math.degrees(rad) * 100.0)) % 36000
+
+
+def _wrap_pi(rad: float) -> float:
+    return (rad + math.pi) % (2 * math.pi) - math.pi
+
+
+def local_ned_m(home_lat_deg: float, home_lon_deg: float, home_alt_m: float,
+                s: AircraftState) -> tuple[float, float, float]:
+    """Position relative to home in the local tangent frame (north, east, down), metres."""
+    r_north, r_east = radii_of_curvature_m(math.radians(home_lat_deg), home_alt_m)
+    return (math.radians(s.lat_deg - home_lat_deg) * r_north,
+            math.radians(s.lon_deg - home_lon_deg) * r_east,
+            home_alt_m - s.alt_m)
+
+
+class TelemetryBuilder:
+    """Builds each stream's message for one vehicle; ``dialect`` is passed in, never global."""
+
+    def __init__(self, dialect, home: AircraftState, epoch_unix_s: float):
+        self.d = dialect
+        self.home = home
+        self.epoch_unix_s = epoch_unix_s
+
+    # ------------------------------------------------------------------ own-ship and target
+    def heartbeat(self, system_status: int, custom_mode: int) -> object:
+        d = self.d
+        base = (d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | d.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+                | d.MAV_MODE_FLAG_SAFETY_ARMED)
+        return d.MAVLink_heartbeat_message(d.MAV_TYPE_FIXED_WING, d.MAV_AUTOPILOT_GENERIC, base,
+                                           custom_mode, system_status, 3)
+
+    def global_position_int(self, t_s: float, s: AircraftState) -> object:
+        return self.d.MAVLink_global_position_int_message(
+            int(t_s * 1000), _deg7(s.lat_deg), _deg7(s.lon_deg), int(round(s.alt_m * 1000)),
+            int(round((s.alt_m - self.home.alt_m) * 1000)), int(round(s.vn_mps * 100)),
+            int(round(s.ve_mps * 100)), int(round(s.vd_mps * 100)), _cdeg(s.psi_rad))
+
+    def attitude(self, t_s: float, s: AircraftState) -> object:
+        return self.d.MAVLink_attitude_message(int(t_s * 1000), s.phi_rad, s.theta_rad, _wrap_pi(s.psi_rad),
+                                               s.p_rps, s.q_rps, s.r_rps)
+
+    def gps_raw_int(self, t_s: float, s: AircraftState) -> object:
+        ground_speed = math.hypot(s.vn_mps, s.ve_mps)
+        cog = _cdeg(math.atan2(s.ve_mps, s.vn_mps)) if ground_speed > 0.1 else _cdeg(s.psi_rad)
+        return self.d.MAVLink_gps_raw_int_message(
+            int(t_s * 1e6), self.d.GPS_FIX_TYPE_3D_FIX, _deg7(s.lat_deg), _deg7(s.lon_deg),
+            int(round(s.alt_m * 1000)), 80, 120, int(round(ground_speed * 100)), cog, 14)
+
+    def local_position_ned(self, t_s: float, s: AircraftState) -> object:
+        n, e, dn = local_ned_m(self.home.lat_deg, self.home.lon_deg, self.home.alt_m, s)
+        return self.d.MAVLink_local_position_ned_message(int(t_s * 1000), n, e, dn, s.vn_mps, s.ve_mps, s.vd_mps)
+
+    def vfr_hud(self, s: AircraftState, throttle_norm: float) -> object:
+        # airspeed: true airspeed (the sim has no pitot model), m/s
+        return self.d.MAVLink_vfr_hud_message(
+            s.tas_mps, math.hypot(s.vn_mps, s.ve_mps), int(math.degrees(s.psi_rad)) % 360,
+            int(round(throttle_norm * 100)), s.alt_m, -s.vd_mps)
+
+    def sys_status(self, load_permille: int, drop_rate_cpermille: int, errors_comm: int) -> object:
+        d = self.d
+        sensors = (d.MAV_SYS_STATUS_SENSOR_3D_GYRO | d.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | d.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | d.MAV_SYS_STATUS_SENSOR_GPS
+                   | d.MAV_SYS_STATUS_SENSOR_RC_RECEIVER)
+        return d.MAVLink_sys_status_message(sensors, sensors, sensors, load_permille, UINT16_MAX, -1, -1,
+                                            drop_rate_cpermille, errors_comm, 0, 0, 0, 0)
+
+    def system_time(self, t_s: float) -> object:
+        return self.d.MAVLink_system_time_message(int((self.epoch_unix_s + t_s) * 1e6), int(t_s * 1000))
+
+    def home_position(self, t_s: float) -> object:
+        h = self.home
+        return self.d.MAVLink_home_position_message(
+            _deg7(h.lat_deg), _deg7(h.lon_deg), int(round(h.alt_m * 1000)), 0.0, 0.0, 0.0,
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(t_s * 1e6))
+
+    def adsb_vehicle(self, s: AircraftState) -> object:
+        d = self.d
+        flags = (d.ADSB_FLAGS_VALID_COORDS | d.ADSB_FLAGS_VALID_ALTITUDE | d.ADSB_FLAGS_VALID_HEADING
+                 | d.ADSB_FLAGS_VALID_VELOCITY | d.ADSB_FLAGS_VALID_CALLSIGN)
+        return d.MAVLink_adsb_vehicle_message(
+            ICAO_TARGET, _deg7(s.lat_deg), _deg7(s.lon_deg), d.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+            int(round(s.alt_m * 1000)), _cdeg(s.psi_rad), int(round(math.hypot(s.vn_mps, s.ve_mps) * 100)),
+            int(round(-s.vd_mps * 100)), b"TARGET", d.ADSB_EMITTER_TYPE_UAV, 0, flags, 0)
+
+    # ------------------------------------------------------------------ replies
+    def autopilot_version(self, version: tuple[int, int, int]) -> object:
+        d = self.d
+        caps = (d.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | d.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+        sw = (version[0] << 24) | (version[1] << 16) | (version[2] << 8) | 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
+        return d.MAVLink_autopilot_version_message(caps, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 1)
+
+    def statustext(self, severity: int, text: str) -> object:
+        return self.d.MAVLink_statustext_message(severity, text.encode()[:50])
+
+    def command_ack(self, command: int, result: int, target_system: int, target_component: int) -> object:
+        return self.d.MAVLink_command_ack_message(command, result, 0, 0, target_system, target_component)
+
+    def param_value(self, name: str, value: float, kind: int, count: int, index: int) -> object:
+        return self.d.MAVLink_param_value_message(name.encode(), value, kind, count, index)
+
+    def timesync(self, tc1_ns: int, ts1: int) -> object:
+        return self.d.MAVLink_timesync_message(tc1_ns, ts1)

@@ -1,0 +1,155 @@
+"""One MAVLink-over-UDP endpoint of the SITL: a socket, a decoder, an encoder per sysid, counters.
+
+The SITL sends from its own socket to a fixed peer (e.g. 127.0.0.1:14550); whoever listens
+there replies to the socket's address, so replies arrive on the same socket. Every
+datagram is decoded with the dialect passed in; nothing bad in it stops the vehicle: it is
+counted and dropped.
+
+Signing (MAVLink 2): when a key is given, incoming messages are verified here, not by
+pymavlink's parser -- pymavlink updates a stream's replay timestamp *before* checking the
+signature, so one forged frame with a future timestamp would lock out the real sender.
+We update the timestamp only after the signature checks out.
+"""
+from __future__ import annotations
+
+import hashlib
+import socket
+import struct
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+MAVLINK_IFLAG_SIGNED = 0x01
+SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01, the MAVLink signing clock's origin (10 us units)
+MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot starve the streams
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    bind_host: str
+    bind_port: int  # 0 = any free port
+    peer_host: str
+    peer_port: int
+
+
+class UdpLink:
+    """A named MAVLink endpoint. ``poll()`` returns the valid messages that arrived."""
+
+    def __init__(self, name: str, endpoint: Endpoint, dialect, signing_key: bytes | None = None,
+                 tlog=None):
+        self.name = name
+        self.endpoint = endpoint
+        self.dialect = dialect
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:  # room for bursts (best effort: the kernel may cap it)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        except OSError:
+            pass
+        self.sock.bind((endpoint.bind_host, endpoint.bind_port))
+        self.sock.setblocking(False)
+        self.bound_port = self.sock.getsockname()[1]
+        self.peer = (endpoint.peer_host, endpoint.peer_port)
+        self.reply_peer: tuple[str, int] | None = None
+        self.decoder = dialect.MAVLink(None)
+        self.decoder.robust_parsing = True
+        self.key = signing_key
+        self.counters: Counter[str] = Counter()
+        self._replay: dict[tuple[int, int, int], int] = {}
+        self._encoders: dict[tuple[int, int], object] = {}
+        self.tlog = tlog
+
+    # ------------------------------------------------------------------ sending
+    def encoder(self, sysid: int, compid: int):
+        """The MAVLink encoder that sends as (sysid, compid), with its own sequence numbers."""
+        key = (sysid, compid)
+        if key not in self._encoders:
+            mav = self.dialect.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+            if self.key is not None:
+                mav.signing.secret_key = self.key
+                mav.signing.sign_outgoing = True
+                mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+            self._encoders[key] = mav
+        return self._encoders[key]
+
+    def send(self, msg, sysid: int = 1, compid: int = 1, sim_time_s: float = 0.0) -> None:
+        data = bytes(msg.pack(self.encoder(sysid, compid)))
+        try:
+            self.sock.sendto(data, self.peer)
+        except OSError:  # nobody listening (ICMP port unreachable) is not an error for a vehicle
+            self.counters["send_errors"] += 1
+            return
+        self.counters["sent"] += 1
+        if self.tlog is not None:
+            self.tlog.write(sim_time_s, data)
+
+    # ------------------------------------------------------------------ receiving
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def poll(self, sim_time_s: float = 0.0) -> list:
+        """Drain the socket (bounded); return the messages that passed every check."""
+        good = []
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP errors surfacing on the socket
+                self.counters["recv_errors"] += 1
+                continue
+            self.counters["datagrams"] += 1
+            self.reply_peer = addr
+            # UDP carries whole frames: each datagram is parsed on its own, so that a
+            # truncated frame cannot swallow the bytes of the next datagram.
+            self.decoder.buf = bytearray()
+            self.decoder.buf_index = 0
+            self.decoder.expected_length = self.dialect.HEADER_LEN_V1 + 2
+            try:
+                messages = self.decoder.parse_buffer(data) or []
+            except Exception:  # the parser must never take the vehicle down
+                self.counters["bad_data"] += 1
+                self.decoder = self.dialect.MAVLink(None)
+                self.decoder.robust_parsing = True
+                continue
+            for msg in messages:
+                if self._accept(msg):
+                    good.append(msg)
+                    if self.tlog is not None:
+                        self.tlog.write(sim_time_s, bytes(msg.get_msgbuf()))
+        return good
+
+    def _accept(self, msg) -> bool:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            reason = str(getattr(msg, "reason", ""))
+            self.counters["bad_crc" if "CRC" in reason else "bad_data"] += 1
+            return False
+        if kind.startswith("UNKNOWN"):
+            self.counters["unknown_msgid"] += 1
+            return False
+        if self.key is not None and kind != "HEARTBEAT" and not self._signature_ok(msg):
+            return False
+        self.counters["received"] += 1
+        return True
+
+    def _signature_ok(self, msg) -> bool:
+        buf = bytes(msg.get_msgbuf())
+        if len(buf) < 13 + 12 or buf[0] != 0xFD or not (buf[2] & MAVLINK_IFLAG_SIGNED):
+            self.counters["unsigned"] += 1
+            return False
+        link_id = buf[-13]
+        tlow, thigh = struct.unpack("<IH", buf[-12:-6])
+        timestamp = tlow + (thigh << 32)
+        digest = hashlib.sha256(self.key + buf[:-6]).digest()[:6]
+        if digest != buf[-6:]:
+            self.counters["bad_signature"] += 1
+            return False
+        stream = (link_id, msg.get_srcSystem(), msg.get_srcComponent())
+        if timestamp <= self._replay.get(stream, -1):
+            self.counters["replayed"] += 1
+            return False
+        self._replay[stream] = timestamp
+        return True
+
+    def close(self) -> None:
+        self.sock.close()

@@ -1,0 +1,128 @@
+"""Test helpers: start the real SITL as a subprocess; talk to it with pymavlink over UDP.
+
+``SitlProcess`` runs ``python -m modpilot sitl ...`` and stops it by its handle;
+``MavPeer`` is a raw UDP socket on one of the SITL's stream ports with a pymavlink codec,
+playing the companion (sysid 1 compid 191) or a ground station (sysid 255).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+_next_instance = [int(os.environ.get("MODPILOT_TEST_INSTANCE_BASE", "20"))]
+
+
+def fresh_instance() -> int:
+    """A SITL instance number no other test in this run uses (ports +10 per instance)."""
+    _next_instance[0] += 1
+    return _next_instance[0]
+
+
+class SitlProcess:
+    def __init__(self, tmp_path: Path, *args: str, instance: int | None = None):
+        self.instance = fresh_instance() if instance is None else instance
+        self.status_path = tmp_path / f"status-{self.instance}.json"
+        self.args = ["sitl", "--instance", str(self.instance), "--status-file", str(self.status_path), *args]
+        self.proc = subprocess.Popen([sys.executable, "-m", "modpilot", *self.args], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+
+    @property
+    def gcs_port(self) -> int:
+        return 14550 + 10 * self.instance
+
+    @property
+    def companion_port(self) -> int:
+        return 14540 + 10 * self.instance
+
+    def status(self) -> dict:
+        deadline = time.time() + 5
+        while time.time() < deadline:
+            try:
+                return json.loads(self.status_path.read_text())
+            except (OSError, ValueError):
+                time.sleep(0.05)
+        raise AssertionError("the SITL wrote no status file")
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            return self.proc.wait(timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+            self.proc.communicate()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+class MavPeer:
+    """A MAVLink endpoint bound to ``port`` on loopback (where the SITL sends a stream)."""
+
+    def __init__(self, port: int, sysid: int = 1, compid: int = 191, key: bytes | None = None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", port))
+        self.sock.settimeout(0.2)
+        self.decoder = mavlink2.MAVLink(None)
+        self.decoder.robust_parsing = True
+        self.encoder = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        if key is not None:
+            self.encoder.signing.secret_key = key
+            self.encoder.signing.sign_outgoing = True
+            self.encoder.signing.timestamp = int((time.time() - 1_420_070_400) * 1e5)
+        self.vehicle: tuple[str, int] | None = None
+        self.last_sent = b""
+
+    def recv(self, seconds: float, until=None) -> list:
+        """Messages received for ``seconds`` of wall time (or until ``until(msg)`` is true)."""
+        out = []
+        deadline = time.time() + seconds
+        while time.time() < deadline:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except socket.timeout:
+                continue
+            self.vehicle = addr
+            for msg in self.decoder.parse_buffer(data) or []:
+                out.append(msg)
+                if until is not None and until(msg):
+                    return out
+        return out
+
+    def wait_for_vehicle(self, seconds: float = 20.0) -> None:
+        self.recv(seconds, until=lambda m: m.get_type() == "HEARTBEAT")
+        assert self.vehicle is not None, "no HEARTBEAT from the SITL"
+
+    def send(self, msg) -> bytes:
+        assert self.vehicle is not None, "no vehicle address yet"
+        data = bytes(msg.pack(self.encoder))
+        self.send_raw(data)
+        self.last_sent = data
+        return data
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.vehicle)
+
+    def manual_control(self, x=0, y=0, z=600, r=0, target=1):
+        return self.send(mavlink2.MAVLink_manual_control_message(target, x, y, z, r, 0))
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

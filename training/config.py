@@ -1,0 +1,46 @@
+"""The typed configuration of a training run (``modpilot train``), without heavy imports."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from companion.missions import load_mission
+
+from .rewards import REWARD_VARIANTS
+
+
+@dataclass
+class TrainConfig:
+    """Everything that defines a training run (saved as ``config.json``)."""
+
+    aircraft: str = "uav_type1"
+    missions: list[str] = field(default_factory=lambda: ["track"])  # one, or a sequence
+    run_dir: str = "~/modpilot-runs/module"
+    seed: int = 0
+    env_steps: int | None = 200_000  # budget in env steps ...
+    episodes: int | None = None  # ... or in episodes (whichever is given; episodes wins)
+    wall_minutes: float | None = None  # and/or stop after this much wall-clock time
+    reward: str = "finish"  # "paper" or "finish" (training.rewards)
+    curriculum: bool = True  # Algorithm 2
+    curriculum_counts: str = "condition"  # what makes N grow: "condition" or "score" (>= R_s)
+    init_from: str | None = None  # a module folder: transfer its weights (Experiment 2)
+    net_arch: list[int] = field(default_factory=lambda: [256, 256])
+    learning_rate: float = 3e-4
+    batch_size: int = 256
+    buffer_size: int = 300_000  # saved whole with every checkpoint (~240 MB at 100 inputs)
+    learning_starts: int = 2_000
+    train_freq: int = 4
+    gradient_steps: int = 1
+    gamma: float = 0.99
+    tau: float = 0.005
+    checkpoint_every: int = 20_000  # env steps
+    torch_threads: int = 1
+
+    def validate(self) -> None:
+        if self.reward not in REWARD_VARIANTS:
+            raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
+        if self.curriculum_counts not in ("condition", "score"):
+            raise ValueError(f"curriculum_counts={self.curriculum_counts!r}: expected 'condition' or 'score'")
+        if not self.env_steps and not self.episodes:
+            raise ValueError("give a budget: env_steps or episodes")
+        for m in self.missions:
+            load_mission(m)  # unknown mission names fail here, before anything is written
