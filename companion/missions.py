@@ -65,7 +65,12 @@ class Mission:
     episode_rewards: dict[str, float]
     step_rewards: dict[str, float]
     curriculum: Curriculum
+    variant_step_rewards: dict[str, dict[str, float]] = field(default_factory=dict)
     source: str = field(default="", compare=False)
+
+    def step_weights(self, variant: str = "paper") -> dict[str, float]:
+        """The step-reward parameters of a reward variant: the paper's, with the file's overrides."""
+        return {**self.step_rewards, **self.variant_step_rewards.get(variant, {})}
 
     def termination(self, geometry: Geometry, own_alt_m: float, own_theta_rad: float,
                     own_psi_rad: float, steps: int, zone_m: float | None = None) -> str | None:
@@ -164,7 +169,7 @@ def _parse(data: dict, source: str) -> Mission:
     if kind not in KINDS:
         raise MissionError(f"{source}: field kind = {kind!r}: expected one of {KINDS}")
     known_top = {"name", "kind", "description", "scenario", "agent_step_s", "timeout_steps",
-                 "success", "failure", "episode_rewards", "step_rewards", "curriculum"}
+                 "success", "failure", "episode_rewards", "step_rewards", "curriculum", "variants"}
     unknown = sorted(set(data) - known_top)
     if unknown:
         raise MissionError(f"{source}: unknown field(s) {unknown}; expected among {sorted(known_top)}")
@@ -176,6 +181,15 @@ def _parse(data: dict, source: str) -> Mission:
     _require(episode, REASONS, "episode_rewards.", source)
     step = _si(table("step_rewards"), "step_rewards.", source)
     _require(step, _STEP_REWARD_KEYS[kind], "step_rewards.", source)
+    variants = {}
+    for name, spec in data.get("variants", {}).items():
+        if not isinstance(spec, dict) or set(spec) - {"step_rewards"}:
+            raise MissionError(f"{source}: [variants.{name}] may hold only a step_rewards table")
+        overrides = _si(spec.get("step_rewards", {}), f"variants.{name}.step_rewards.", source)
+        unknown = sorted(set(overrides) - set(_STEP_REWARD_KEYS[kind]))
+        if unknown:
+            raise MissionError(f"{source}: unknown field(s) {unknown} in [variants.{name}.step_rewards]")
+        variants[name] = overrides
     cur = _si(table("curriculum"), "curriculum.", source)
     _require(cur, ("success_score", "zone_start_m", "zone_step_m"), "curriculum.", source)
     timeout = scalar("timeout_steps", int)
@@ -190,5 +204,5 @@ def _parse(data: dict, source: str) -> Mission:
         episode_rewards=episode, step_rewards=step,
         curriculum=Curriculum(success_score=cur["success_score"], zone_start_m=cur["zone_start_m"],
                               zone_step_m=cur["zone_step_m"], goal_m=success["distance_m"]),
-        source=source,
+        variant_step_rewards=variants, source=source,
     )

@@ -75,6 +75,7 @@ class MissionEnv(gym.Env):
         self._stack = ObservationStack()
         self.trajectory: list[dict[str, float]] = []
         self.success_score = sum(m.curriculum.success_score for m in self.missions)
+        self._weights = [m.step_weights(reward) for m in self.missions]
 
     # ------------------------------------------------------------------ curriculum
     def attach_curriculum(self, algorithm: Algorithm2 | None) -> None:
@@ -123,7 +124,8 @@ class MissionEnv(gym.Env):
         g = relative_geometry(state.own, state.target)
         self._geometry = g
         mission = self.mission
-        reward = step_reward(mission, g, previous.distance_m, state.own.theta_rad, state.own.psi_rad)
+        reward = step_reward(mission, g, previous.distance_m, state.own.theta_rad, state.own.psi_rad,
+                             self._weights[self.phase])
         self.score += reward
         self._record(state, stick)
         obs = self._stack.push(state_vector(state.own, g, *self._ref))

@@ -11,11 +11,15 @@ R_s = 2500 and 500 and make them meaningless. With 0.2 s agent steps a good appr
 Variants (``REWARD_VARIANTS``):
 
 * ``paper``: exactly as written: success +5, crash/overtake/timeout -10.
-* ``finish``: the same step scores, but the success bonus is raised to
-  ``5 + r_max / (1 - gamma)``, where ``r_max`` bounds one step's score: no amount of
-  staying near the target (which the desired-zone and LOS scores pay for, up to ~2 per
-  step) is worth more, in SAC's discounted objective, than finishing. The prototype
-  showed the paper's Mission 2 reward being gamed by loitering (SPEC section 3).
+* ``finish``: the success bonus is raised to ``5 + r_max / (1 - gamma)``, where
+  ``r_max`` bounds one step's score: no amount of staying near the target (which the
+  desired-zone and LOS scores pay for, up to ~2 per step) is worth more, in SAC's
+  discounted objective, than finishing. The prototype showed the paper's Mission 2
+  reward being gamed by loitering (SPEC section 3). A mission file may also override
+  step-reward weights for the variant (``[variants.finish.step_rewards]``): the approach
+  raises its close weight from 1 to 50 per km, because with the paper's weight closing
+  at 61 m/s earns 0.012 per step beside up to 1.67 of LOS score, and a policy that
+  flies aligned but slower than the target (D growing) out-scores one that closes.
 """
 from __future__ import annotations
 
@@ -33,9 +37,9 @@ def _gauss(x: float, sigma: float) -> float:
 
 
 def step_reward(mission: Mission, g: Geometry, previous_distance_m: float,
-                own_theta_rad: float, own_psi_rad: float) -> float:
-    """The per-step score of ``mission`` after one agent step."""
-    w = mission.step_rewards
+                own_theta_rad: float, own_psi_rad: float, weights: dict[str, float] | None = None) -> float:
+    """The per-step score of ``mission`` after one agent step (``weights``: a variant's, default the paper's)."""
+    w = mission.step_rewards if weights is None else weights
     heading_error = wrap_pi(g.heading_to_target_rad - own_psi_rad)
     closed_km = (previous_distance_m - g.distance_m) / 1000.0
     if mission.kind == "approach":
@@ -59,9 +63,9 @@ def step_reward(mission: Mission, g: Geometry, previous_distance_m: float,
     return los + close + zone
 
 
-def max_step_reward(mission: Mission) -> float:
-    """An upper bound on one step's score (for the ``finish`` variant)."""
-    w = mission.step_rewards
+def max_step_reward(mission: Mission, variant: str = "paper") -> float:
+    """An upper bound on one step's score under ``variant``'s weights."""
+    w = mission.step_weights(variant)
     close = w["close_weight_per_km"] * CLOSING_SPEED_BOUND_MPS * mission.agent_step_s / 1000.0
     if mission.kind == "approach":
         return w["los_altitude_weight"] + w["los_heading_weight"] + close
@@ -75,5 +79,5 @@ def episode_reward(mission: Mission, reason: str, variant: str = "paper", gamma:
         raise ValueError(f"reward variant {variant!r}: expected one of {REWARD_VARIANTS}")
     base = mission.episode_rewards[reason]
     if variant == "finish" and reason == SUCCESS:
-        return base + max_step_reward(mission) / (1.0 - gamma)
+        return base + max_step_reward(mission, variant) / (1.0 - gamma)
     return base

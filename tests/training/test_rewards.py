@@ -46,3 +46,11 @@ def test_episode_rewards_paper_and_finish():
     assert bonus > max_step_reward(m) / (1 - 0.99)
     with pytest.raises(ValueError, match="expected one of"):
         episode_reward(m, SUCCESS, "generous")
+
+
+def test_a_variant_can_override_step_weights_from_the_mission_file():
+    m = load_mission("approach")
+    paper = step_reward(m, geom(D_m=20_000), 20_030, 0.0, 0.0, m.step_weights("paper"))
+    finish = step_reward(m, geom(D_m=20_000), 20_030, 0.0, 0.0, m.step_weights("finish"))
+    assert paper == pytest.approx(1.666 + 0.03) and finish == pytest.approx(1.666 + 50 * 0.03)
+    assert load_mission("track").step_weights("finish") == load_mission("track").step_rewards
