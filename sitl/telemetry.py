@@ -15,6 +15,14 @@ UINT16_MAX = 65535
 ICAO_TARGET = 0xA0_00_02  # the target's (made-up) ICAO address, shown by ground stations
 
 
+def _ms(t_s: float) -> int:
+    return int(round(t_s * 1000))  # round, not floor: 64.6 s is 64600 ms, not 64599
+
+
+def _us(t_s: float) -> int:
+    return int(round(t_s * 1e6))
+
+
 def _deg7(deg: float) -> int:
     return int(round(deg * 1e7))
 
@@ -54,24 +62,24 @@ class TelemetryBuilder:
 
     def global_position_int(self, t_s: float, s: AircraftState) -> object:
         return self.d.MAVLink_global_position_int_message(
-            int(t_s * 1000), _deg7(s.lat_deg), _deg7(s.lon_deg), int(round(s.alt_m * 1000)),
+            _ms(t_s), _deg7(s.lat_deg), _deg7(s.lon_deg), int(round(s.alt_m * 1000)),
             int(round((s.alt_m - self.home.alt_m) * 1000)), int(round(s.vn_mps * 100)),
             int(round(s.ve_mps * 100)), int(round(s.vd_mps * 100)), _cdeg(s.psi_rad))
 
     def attitude(self, t_s: float, s: AircraftState) -> object:
-        return self.d.MAVLink_attitude_message(int(t_s * 1000), s.phi_rad, s.theta_rad, _wrap_pi(s.psi_rad),
+        return self.d.MAVLink_attitude_message(_ms(t_s), s.phi_rad, s.theta_rad, _wrap_pi(s.psi_rad),
                                                s.p_rps, s.q_rps, s.r_rps)
 
     def gps_raw_int(self, t_s: float, s: AircraftState) -> object:
         ground_speed = math.hypot(s.vn_mps, s.ve_mps)
         cog = _cdeg(math.atan2(s.ve_mps, s.vn_mps)) if ground_speed > 0.1 else _cdeg(s.psi_rad)
         return self.d.MAVLink_gps_raw_int_message(
-            int(t_s * 1e6), self.d.GPS_FIX_TYPE_3D_FIX, _deg7(s.lat_deg), _deg7(s.lon_deg),
+            _us(t_s), self.d.GPS_FIX_TYPE_3D_FIX, _deg7(s.lat_deg), _deg7(s.lon_deg),
             int(round(s.alt_m * 1000)), 80, 120, int(round(ground_speed * 100)), cog, 14)
 
     def local_position_ned(self, t_s: float, s: AircraftState) -> object:
         n, e, dn = local_ned_m(self.home.lat_deg, self.home.lon_deg, self.home.alt_m, s)
-        return self.d.MAVLink_local_position_ned_message(int(t_s * 1000), n, e, dn, s.vn_mps, s.ve_mps, s.vd_mps)
+        return self.d.MAVLink_local_position_ned_message(_ms(t_s), n, e, dn, s.vn_mps, s.ve_mps, s.vd_mps)
 
     def vfr_hud(self, s: AircraftState, throttle_norm: float) -> object:
         # airspeed: true airspeed (the sim has no pitot model), m/s
@@ -88,13 +96,13 @@ class TelemetryBuilder:
                                             drop_rate_cpermille, errors_comm, 0, 0, 0, 0)
 
     def system_time(self, t_s: float) -> object:
-        return self.d.MAVLink_system_time_message(int((self.epoch_unix_s + t_s) * 1e6), int(t_s * 1000))
+        return self.d.MAVLink_system_time_message(int(round((self.epoch_unix_s + t_s) * 1e6)), _ms(t_s))
 
     def home_position(self, t_s: float) -> object:
         h = self.home
         return self.d.MAVLink_home_position_message(
             _deg7(h.lat_deg), _deg7(h.lon_deg), int(round(h.alt_m * 1000)), 0.0, 0.0, 0.0,
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(t_s * 1e6))
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, _us(t_s))
 
     def adsb_vehicle(self, s: AircraftState) -> object:
         d = self.d

@@ -1,7 +1,8 @@
 """One MAVLink-over-UDP endpoint of the SITL: a socket, a decoder, an encoder per sysid, counters.
 
-The SITL sends from its own socket to a fixed peer (e.g. 127.0.0.1:14550); whoever listens
-there replies to the socket's address, so replies arrive on the same socket. Every
+The SITL sends from its own socket, connected to a fixed peer (e.g. 127.0.0.1:14550);
+whoever listens there replies to the socket's address, so replies arrive on the same
+socket (only the peer's replies: a connected UDP socket filters the rest). Every
 datagram is decoded with the dialect passed in; nothing bad in it stops the vehicle: it is
 counted and dropped.
 
@@ -46,6 +47,9 @@ class UdpLink:
         except OSError:
             pass
         self.sock.bind((endpoint.bind_host, endpoint.bind_port))
+        # Connected to the peer: replies from it arrive here, and the kernel reports "port
+        # unreachable" when nobody listens there, so an unheard stream can pause.
+        self.sock.connect((endpoint.peer_host, endpoint.peer_port))
         self.sock.setblocking(False)
         self.bound_port = self.sock.getsockname()[1]
         self.peer = (endpoint.peer_host, endpoint.peer_port)
@@ -57,6 +61,7 @@ class UdpLink:
         self._replay: dict[tuple[int, int, int], int] = {}
         self._encoders: dict[tuple[int, int], object] = {}
         self.tlog = tlog
+        self.listener_gone_until = 0.0  # wall time: nobody listens on the peer port until then
 
     # ------------------------------------------------------------------ sending
     def encoder(self, sysid: int, compid: int):
@@ -71,15 +76,29 @@ class UdpLink:
             self._encoders[key] = mav
         return self._encoders[key]
 
+    def pack(self, msg, sysid: int = 1, compid: int = 1) -> bytes:
+        return bytes(msg.pack(self.encoder(sysid, compid)))
+
     def send(self, msg, sysid: int = 1, compid: int = 1, sim_time_s: float = 0.0) -> None:
-        data = bytes(msg.pack(self.encoder(sysid, compid)))
+        self.send_bytes(self.pack(msg, sysid, compid), sim_time_s)
+
+    @property
+    def has_listener(self) -> bool:
+        """False for a second after the kernel said nobody listens on the peer port (ICMP)."""
+        return time.perf_counter() >= self.listener_gone_until
+
+    def send_bytes(self, data: bytes, sim_time_s: float = 0.0, log: bool = True) -> None:
         try:
-            self.sock.sendto(data, self.peer)
-        except OSError:  # nobody listening (ICMP port unreachable) is not an error for a vehicle
+            self.sock.send(data)
+        except ConnectionRefusedError:  # port unreachable: no ground station or companion there
+            self.counters["no_listener"] += 1
+            self.listener_gone_until = time.perf_counter() + 1.0
+            return
+        except OSError:
             self.counters["send_errors"] += 1
             return
         self.counters["sent"] += 1
-        if self.tlog is not None:
+        if self.tlog is not None and log:
             self.tlog.write(sim_time_s, data)
 
     # ------------------------------------------------------------------ receiving
@@ -94,7 +113,11 @@ class UdpLink:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
-            except OSError:  # e.g. ICMP errors surfacing on the socket
+            except ConnectionRefusedError:  # an ICMP port-unreachable for something we sent
+                self.counters["no_listener"] += 1
+                self.listener_gone_until = time.perf_counter() + 1.0
+                continue
+            except OSError:
                 self.counters["recv_errors"] += 1
                 continue
             self.counters["datagrams"] += 1

@@ -6,9 +6,16 @@ streams, each link's rates settable on its own. The own-ship is sysid 1 compid 1
 target is sysid 2 with its own HEARTBEAT, GLOBAL_POSITION_INT and ATTITUDE, mirrored on the
 own-ship's stream as ADSB_VEHICLE.
 
-Time: the world advances in ticks of ``tick_s`` (1/40 s = 3 JSBSim frames); streams are
-scheduled in sim time. Real time (speed 1), K x real time (``speed``), or lockstep: one
-control period (0.2 s) per valid MANUAL_CONTROL, as fast as the companion answers.
+Time: the world advances in ticks; streams are scheduled in whole ticks of sim time. Real
+time (speed 1) and K x real time (``speed``) tick every ``tick_s`` (1/40 s = 3 JSBSim
+frames, so streams up to 40 Hz). Lockstep ticks once per control period (0.2 s = 24
+frames, exactly the training env's step) per valid MANUAL_CONTROL, as fast as the
+companion answers; streams faster than one message per period send one per period.
+
+Each due message is built and packed once and the same bytes go to every link it is due
+on (one encoder per sysid), which halves the cost of the two default streams. A link
+whose peer port has no listener (the kernel answers "port unreachable") gets only its
+HEARTBEATs for the next second, then the full stream is tried again.
 
 Control: MANUAL_CONTROL from the configured sender (sysid 1 compid 191) with ``target`` 1,
 decoded by ``mavlink_defs.manual_control``. Failsafe (real-time modes): no valid input for
@@ -103,7 +110,8 @@ class Vehicle:
         if dialect is None:
             from pymavlink.dialects.v20 import common as dialect
         self.cfg, self.d = cfg, dialect
-        self.world = World(cfg.aircraft, cfg.scenario, control_period_s=cfg.tick_s, seed=cfg.seed)
+        self.tick_s = cfg.control_period_s if cfg.lockstep else cfg.tick_s
+        self.world = World(cfg.aircraft, cfg.scenario, control_period_s=self.tick_s, seed=cfg.seed)
         self.state = self.world.reset(seed=cfg.seed, noise_scale=cfg.noise_scale,
                                       alt_offset_m=cfg.alt_offset_ft * FT_TO_M)
         self.trim = self.world.trim
@@ -116,8 +124,14 @@ class Vehicle:
             UdpLink("companion", Endpoint(cfg.bind_host, 0, cfg.peer_host, cfg.companion_port + shift),
                     dialect, key, self.tlog),
         ]
-        self.intervals = {link.name: {k: 1.0 / v for k, v in DEFAULT_RATES_HZ.items()} for link in self.links}
-        self.next_due = {link.name: dict.fromkeys(DEFAULT_RATES_HZ, 0.0) for link in self.links}
+        # Stream schedules count whole ticks: no float drift, and in lockstep a message due
+        # at the end of a control period is always sent before the vehicle waits again.
+        shared: dict = {}
+        for link in self.links:  # one encoder (one sequence) per sysid, whichever link a message takes
+            link._encoders = shared
+        self.intervals = {link.name: {k: self._ticks_of(1.0 / v) for k, v in DEFAULT_RATES_HZ.items()}
+                          for link in self.links}
+        self.next_due = {link.name: dict.fromkeys(DEFAULT_RATES_HZ, 0) for link in self.links}
         self.params = {"FS_TIMEOUT": cfg.failsafe_timeout_s, "MC_SYSID": float(cfg.control_sysid),
                        "MC_COMPID": float(cfg.control_compid), "SIM_SPEED": cfg.speed,
                        "SIM_SEED": float(cfg.seed)}
@@ -172,7 +186,7 @@ class Vehicle:
                 self._handle(link, msg)
 
     def _realtime_once(self) -> None:
-        due_wall = self._started_wall + (self.ticks + 1) * self.cfg.tick_s / self.cfg.speed
+        due_wall = self._started_wall + (self.ticks + 1) * self.tick_s / self.cfg.speed
         self._wait_and_read(due_wall - time.perf_counter())
         now = time.perf_counter()
         if now >= due_wall:
@@ -234,16 +248,26 @@ class Vehicle:
         }
         return builders[stream](), 1
 
+    def _ticks_of(self, interval_s: float) -> int:
+        return max(1, round(interval_s / self.tick_s))
+
     def _emit_due(self, force: bool = False) -> None:
-        t = self.sim_s
-        for link in self.links:
-            due, intervals = self.next_due[link.name], self.intervals[link.name]
-            for stream, interval in intervals.items():
-                if interval is None or (t + 1e-9 < due[stream] and not force):
+        t, now = self.sim_s, self.ticks
+        listening = [link for link in self.links if link.has_listener]
+        for stream in DEFAULT_RATES_HZ:
+            targets = []
+            for link in listening if stream not in ("HEARTBEAT", "TARGET_HEARTBEAT") else self.links:
+                interval = self.intervals[link.name][stream]
+                due = self.next_due[link.name]
+                if interval is None or (now < due[stream] and not force):
                     continue
+                targets.append(link)
+                due[stream] = max(due[stream] + interval, now + 1)
+            if targets:
                 msg, sysid = self._build(stream)
-                link.send(msg, sysid, 1, t)
-                due[stream] = max(due[stream] + interval, t + interval * 0.5) if not force else t + interval
+                data = self.links[0].pack(msg, sysid, 1)
+                for i, link in enumerate(targets):
+                    link.send_bytes(data, t, log=i == 0)  # the tlog records each packet once
 
     def _emit_idle(self) -> None:
         for link in self.links:
@@ -271,7 +295,7 @@ class Vehicle:
     def _handle(self, link: UdpLink, msg) -> None:
         kind = msg.get_type()
         target = getattr(msg, "target_system", getattr(msg, "target", None))
-        if kind != "HEARTBEAT" and target not in (None, 0, 1):
+        if kind != "HEARTBEAT" and target not in (None, 0, 1) and not (target == 2 and kind == "COMMAND_LONG"):
             link.counters["other_sysid"] += 1
             return
         handler = getattr(self, "_on_" + kind.lower(), None)
@@ -299,11 +323,17 @@ class Vehicle:
             self.failsafe = False
             self._broadcast_text(self.d.MAV_SEVERITY_NOTICE, "Failsafe cleared: MANUAL_CONTROL resumed")
         if self.cfg.lockstep:
-            self.pending_ticks += round(self.cfg.control_period_s / self.cfg.tick_s)
+            self.pending_ticks += 1
 
     def _on_command_long(self, link, msg) -> None:
         d = self.d
         result = d.MAV_RESULT_ACCEPTED
+        if msg.target_system == 2:  # the target aircraft: only its stream rates can be set
+            result = (self._set_interval(link, int(msg.param1), msg.param2, prefix="TARGET_")
+                      if msg.command == d.MAV_CMD_SET_MESSAGE_INTERVAL else d.MAV_RESULT_UNSUPPORTED)
+            link.send(self.telemetry.command_ack(msg.command, result, msg.get_srcSystem(), msg.get_srcComponent()),
+                      2, 1, self.sim_s)
+            return
         if msg.command == d.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._set_interval(link, int(msg.param1), msg.param2)
         elif msg.command == d.MAV_CMD_REQUEST_MESSAGE:
@@ -317,25 +347,27 @@ class Vehicle:
 
     _on_command_int = _on_command_long
 
-    def _stream_of(self, msg_id: int) -> str | None:
+    def _stream_of(self, msg_id: int, prefix: str = "") -> str | None:
         for stream in DEFAULT_RATES_HZ:
-            if not stream.startswith("TARGET_") and getattr(self.d, f"MAVLINK_MSG_ID_{stream}", None) == msg_id:
+            if stream.startswith("TARGET_") != bool(prefix):
+                continue
+            if getattr(self.d, f"MAVLINK_MSG_ID_{stream.removeprefix(prefix)}", None) == msg_id:
                 return stream
         return None
 
-    def _set_interval(self, link, msg_id: int, interval_us: float) -> int:
-        stream = self._stream_of(msg_id)
+    def _set_interval(self, link, msg_id: int, interval_us: float, prefix: str = "") -> int:
+        stream = self._stream_of(msg_id, prefix)
         if stream is None:
             return self.d.MAV_RESULT_DENIED
         if interval_us == -1:
             self.intervals[link.name][stream] = None
         elif interval_us == 0:
-            self.intervals[link.name][stream] = 1.0 / DEFAULT_RATES_HZ[stream]
-        elif interval_us > 0:
-            self.intervals[link.name][stream] = max(self.cfg.tick_s, interval_us / 1e6)
+            self.intervals[link.name][stream] = self._ticks_of(1.0 / DEFAULT_RATES_HZ[stream])
+        elif interval_us > 0:  # rounded to whole ticks (1/40 s; lockstep: 0.2 s)
+            self.intervals[link.name][stream] = self._ticks_of(interval_us / 1e6)
         else:
             return self.d.MAV_RESULT_DENIED
-        self.next_due[link.name][stream] = self.sim_s
+        self.next_due[link.name][stream] = self.ticks
         return self.d.MAV_RESULT_ACCEPTED
 
     def _send_once(self, link, msg_id: int) -> int:
@@ -357,9 +389,9 @@ class Vehicle:
                 continue
             rate = msg.req_message_rate
             self.intervals[link.name][stream] = (None if not msg.start_stop else
-                                                 1.0 / DEFAULT_RATES_HZ[stream] if rate <= 0 else
-                                                 max(self.cfg.tick_s, 1.0 / rate))
-            self.next_due[link.name][stream] = self.sim_s
+                                                 self._ticks_of(1.0 / DEFAULT_RATES_HZ[stream]) if rate <= 0 else
+                                                 self._ticks_of(1.0 / rate))
+            self.next_due[link.name][stream] = self.ticks
 
     def _param(self, link, name: str) -> None:
         names = sorted(self.params)

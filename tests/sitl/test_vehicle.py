@@ -89,7 +89,8 @@ def _lockstep_flight(tmp_path, tag):
                             and m.time_boot_ms >= 200 * (k + 1))
             telemetry += [m for m in got if m.get_type() in ("ATTITUDE", "GLOBAL_POSITION_INT")
                           and m.time_boot_ms > 0]
-        comp.recv(0.3)
+        telemetry += [m for m in comp.recv(0.3) if m.get_type() in ("ATTITUDE", "GLOBAL_POSITION_INT")
+                      and m.time_boot_ms > 0]
         status = sitl.status()
     return [(m.get_type(), m.get_srcSystem(), tuple(m.to_dict().values())) for m in telemetry], status
 
@@ -98,7 +99,8 @@ def test_lockstep_is_deterministic(tmp_path):
     first, status = _lockstep_flight(tmp_path, "a")
     second, _ = _lockstep_flight(tmp_path, "b")
     assert status["sim_time_s"] == pytest.approx(25 * 0.2)
-    assert len(first) > 100 and first == second
+    # lockstep sends one message per stream per 0.2 s period: own + target, ATTITUDE + position
+    assert len(first) == 25 * 4 and first == second
 
 
 def test_signing_rejects_unsigned_wrong_key_and_replayed_control(tmp_path):
