@@ -186,12 +186,16 @@ class Vehicle:
                 self._handle(link, msg)
 
     def _realtime_once(self) -> None:
-        due_wall = self._started_wall + (self.ticks + 1) * self.tick_s / self.cfg.speed
-        self._wait_and_read(due_wall - time.perf_counter())
+        # select() wakes up late by up to a few ms: the last stretch before a tick (1.5 ms,
+        # at most a tenth of a tick, so fast speed factors do not burn a core) is spun.
+        period = self.tick_s / self.cfg.speed
+        due_wall = self._started_wall + (self.ticks + 1) * period
+        self._wait_and_read(due_wall - time.perf_counter() - min(0.0015, 0.1 * period))
+        while time.perf_counter() < due_wall:
+            pass
         now = time.perf_counter()
-        if now >= due_wall:
-            self.lag_s.append(now - due_wall)
-            self._tick()
+        self.lag_s.append(now - due_wall)
+        self._tick()
 
     def _lockstep_once(self) -> None:
         if self.pending_ticks == 0:
