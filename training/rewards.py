@@ -16,10 +16,12 @@ Variants (``REWARD_VARIANTS``):
   desired-zone and LOS scores pay for, up to ~2 per step) is worth more, in SAC's
   discounted objective, than finishing. The prototype showed the paper's Mission 2
   reward being gamed by loitering (SPEC section 3). A mission file may also override
-  step-reward weights for the variant (``[variants.finish.step_rewards]``): the approach
-  raises its close weight from 1 to 50 per km, because with the paper's weight closing
-  at 61 m/s earns 0.012 per step beside up to 1.67 of LOS score, and a policy that
-  flies aligned but slower than the target (D growing) out-scores one that closes.
+  step-reward weights for the variant (``[variants.finish.step_rewards]``): both
+  missions raise the close weight to 50 per km. With the paper's weights, closing at
+  61 m/s (approach) earns 0.012 per step beside up to 1.67 of LOS score, and closing at
+  30 m/s (tracking) 0.03 beside 0.6: our first training runs learned to point at the
+  target while falling behind it (final D growing to 75-117 km on the approach and
+  13-30 km in tracking) and out-scored any run that closed.
 """
 from __future__ import annotations
 

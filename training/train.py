@@ -16,6 +16,7 @@ leaves a broken checkpoint behind.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import shlex
 import sys
@@ -116,6 +117,14 @@ def _atomic(path: Path, write) -> None:
     tmp.replace(path)
 
 
+def _missions_digest(missions: list[str]) -> str:
+    """sha256 over the mission files' contents: a resumed run must train on the same rewards."""
+    digest = hashlib.sha256()
+    for m in missions:
+        digest.update(Path(load_mission(m).source).read_bytes())
+    return digest.hexdigest()
+
+
 def _truncate_csv(path: Path, episodes: int) -> None:
     """Keep the header and the first ``episodes`` rows (those the checkpoint knows of)."""
     if not path.exists():
@@ -136,12 +145,17 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
             saved = json.loads((run / "config.json").read_text())
         except (OSError, ValueError) as exc:
             raise ModuleError(f"corrupt run config {run / 'config.json'}: {exc}") from exc
-        if {k: v for k, v in saved.items() if k not in ("env_steps", "episodes")} != \
-                {k: v for k, v in asdict(cfg).items() if k not in ("env_steps", "episodes")}:
+        ignored = ("env_steps", "episodes", "wall_minutes", "missions_sha256")
+        if {k: v for k, v in saved.items() if k not in ignored} != \
+                {k: v for k, v in asdict(cfg).items() if k not in ignored}:
             raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
                              "resume with the same options, or choose another --run-dir")
     run.mkdir(parents=True, exist_ok=True)
-    (run / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    missions_sha = _missions_digest(cfg.missions)
+    if resuming and saved.get("missions_sha256", missions_sha) != missions_sha:
+        raise ValueError(f"the mission file(s) {cfg.missions} changed since {run} started (their rewards "
+                         "or conditions differ): resume with the files the run began with, or start a new run")
+    (run / "config.json").write_text(json.dumps({**asdict(cfg), "missions_sha256": missions_sha}, indent=2))
 
     mission_last = load_mission(cfg.missions[-1])
     algorithm = None

@@ -53,4 +53,6 @@ def test_a_variant_can_override_step_weights_from_the_mission_file():
     paper = step_reward(m, geom(D_m=20_000), 20_030, 0.0, 0.0, m.step_weights("paper"))
     finish = step_reward(m, geom(D_m=20_000), 20_030, 0.0, 0.0, m.step_weights("finish"))
     assert paper == pytest.approx(1.666 + 0.03) and finish == pytest.approx(1.666 + 50 * 0.03)
-    assert load_mission("track").step_weights("finish") == load_mission("track").step_rewards
+    track = load_mission("track")
+    assert track.step_weights("finish") == {**track.step_rewards, "close_weight_per_km": 50.0}
+    assert track.step_weights("paper") == track.step_rewards

@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from companion.missions import load_mission
 from training.modules import ModuleError, check_contract, load_model, read_contract
 from training.train import EPISODE_FIELDS, TrainConfig, train
 
@@ -90,3 +91,14 @@ def test_corrupt_checkpoint_is_refused_and_left_untouched(tmp_path):
         train(TrainConfig(run_dir=str(run), env_steps=600, **{**TINY, "learning_starts": 50}), progress_bar=False)
     assert model.read_bytes() == b"garbage"
     assert (run / "episodes.csv").read_bytes() == csv_before
+
+
+def test_resume_refuses_a_changed_mission_file(tmp_path):
+    text = open(load_mission("track").source).read()
+    mission = tmp_path / "track.toml"
+    mission.write_text(text)
+    cfg = dict(TINY, missions=[str(mission)])
+    train(TrainConfig(run_dir=str(tmp_path / "run"), env_steps=200, **cfg), progress_bar=False)
+    mission.write_text(text.replace("close_weight_per_km = 5.0", "close_weight_per_km = 6.0"))
+    with pytest.raises(ValueError, match="mission file.*changed"):
+        train(TrainConfig(run_dir=str(tmp_path / "run"), env_steps=400, **cfg), progress_bar=False)
