@@ -132,6 +132,9 @@ class Vehicle:
         self.intervals = {link.name: {k: self._ticks_of(1.0 / v) for k, v in DEFAULT_RATES_HZ.items()}
                           for link in self.links}
         self.next_due = {link.name: dict.fromkeys(DEFAULT_RATES_HZ, 0) for link in self.links}
+        # The flight record hears every stream at its default rate, listener or not.
+        self.intervals["tlog"] = {k: self._ticks_of(1.0 / v) for k, v in DEFAULT_RATES_HZ.items()}
+        self.next_due["tlog"] = dict.fromkeys(DEFAULT_RATES_HZ, 0)
         self.params = {"FS_TIMEOUT": cfg.failsafe_timeout_s, "MC_SYSID": float(cfg.control_sysid),
                        "MC_COMPID": float(cfg.control_compid), "SIM_SPEED": cfg.speed,
                        "SIM_SEED": float(cfg.seed)}
@@ -261,17 +264,25 @@ class Vehicle:
         for stream in DEFAULT_RATES_HZ:
             targets = []
             for link in listening if stream not in ("HEARTBEAT", "TARGET_HEARTBEAT") else self.links:
-                interval = self.intervals[link.name][stream]
-                due = self.next_due[link.name]
-                if interval is None or (now < due[stream] and not force):
-                    continue
-                targets.append(link)
-                due[stream] = max(due[stream] + interval, now + 1)
-            if targets:
+                if self._due(link.name, stream, now, force):
+                    targets.append(link)
+            record = self.tlog is not None and self._due("tlog", stream, now, force)
+            if targets or record:
                 msg, sysid = self._build(stream)
                 data = self.links[0].pack(msg, sysid, 1)
-                for i, link in enumerate(targets):
-                    link.send_bytes(data, t, log=i == 0)  # the tlog records each packet once
+                for link in targets:
+                    link.send_bytes(data, t, log=False)
+                if record:
+                    self.tlog.write(t, data)
+
+    def _due(self, name: str, stream: str, now: int, force: bool) -> bool:
+        """Is ``stream`` due on ``name`` at tick ``now``? If so, schedule its next time."""
+        interval = self.intervals[name][stream]
+        due = self.next_due[name]
+        if interval is None or (now < due[stream] and not force):
+            return False
+        due[stream] = max(due[stream] + interval, now + 1)
+        return True
 
     def _emit_idle(self) -> None:
         for link in self.links:

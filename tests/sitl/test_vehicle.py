@@ -2,7 +2,10 @@
 import math
 import os
 import random
+import subprocess
+import sys
 import time
+from pathlib import Path
 from collections import Counter
 
 import pytest
@@ -196,3 +199,37 @@ def test_params_commands_timesync_and_a_tlog_that_reads_back(tmp_path):
         stamps.append(m._timestamp)
     assert kinds["ATTITUDE"] > 20 and kinds["PARAM_REQUEST_LIST"] == 1 and kinds["PARAM_VALUE"] >= 5
     assert stamps == sorted(stamps)
+
+
+def test_only_the_configured_sender_controls_and_out_of_range_axes_are_counted(tmp_path):
+    with SitlProcess(tmp_path, "--scenario", "track", "--speed", "2") as sitl:
+        with MavPeer(sitl.companion_port, sysid=1, compid=42) as stranger:  # not compid 191
+            stranger.wait_for_vehicle()
+            for _ in range(3):
+                stranger.manual_control(y=900)
+            stranger.recv(0.2)
+        with MavPeer(sitl.companion_port) as comp:
+            comp.wait_for_vehicle()
+            comp.manual_control(x=2000, y=-5000, z=1200, r=0)  # three axes out of range
+            comp.manual_control(x=0, y=0, z=600, r=0, target=3)  # for another vehicle
+            comp.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_EXTRA1, 2, 1))
+            comp.recv(1.3)
+            slow = [m for m in comp.recv(2.0) if m.get_type() == "ATTITUDE" and m.get_srcSystem() == 1]
+            status = sitl.status()
+    c = status["links"]["companion"]
+    assert c["unauthorized_control"] == 3 and c["clamped_axes"] == 3 and c["other_sysid"] == 1
+    assert status["manual_control"] == 1
+    assert 6 <= len(slow) <= 10  # REQUEST_DATA_STREAM EXTRA1 (ATTITUDE) at 2 Hz: 4 s of sim
+
+
+def test_tlog_reads_with_mavlogdump(tmp_path):
+    tlog = tmp_path / "f.tlog"
+    with SitlProcess(tmp_path, "--scenario", "track", "--speed", "4", "--tlog", str(tlog),
+                     "--max-sim-s", "5") as sitl:
+        sitl.proc.wait(30)
+    dump = Path(sys.executable).with_name("mavlogdump.py")
+    out = subprocess.run([sys.executable, str(dump), "--types", "ATTITUDE", str(tlog)], capture_output=True,
+                         text=True, timeout=60)
+    lines = [line for line in out.stdout.splitlines() if "ATTITUDE" in line]
+    # nobody listened to either stream: the record still holds every stream at its rate
+    assert out.returncode == 0 and 150 <= len(lines) <= 153  # 5 s x (20 own + 10 target) + t = 0
