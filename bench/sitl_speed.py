@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pymavlink.dialects.v20 import common as mav  # noqa: E402
+from mavlink_defs import modpilot as mav  # noqa: E402
 
 from sitl import Controls, World  # noqa: E402
 

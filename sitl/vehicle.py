@@ -108,7 +108,7 @@ class Vehicle:
     def __init__(self, cfg: VehicleConfig, dialect=None):
         cfg.validate()
         if dialect is None:
-            from pymavlink.dialects.v20 import common as dialect
+            from mavlink_defs import modpilot as dialect  # common.xml + our messages
         self.cfg, self.d = cfg, dialect
         self.tick_s = cfg.control_period_s if cfg.lockstep else cfg.tick_s
         self.world = World(cfg.aircraft, cfg.scenario, control_period_s=self.tick_s, seed=cfg.seed)

@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink2
+from mavlink_defs import modpilot as mavlink2  # our dialect (common.xml + modpilot messages)
 
 _next_instance = [int(os.environ.get("MODPILOT_TEST_INSTANCE_BASE", "20"))]
 

@@ -1,0 +1,44 @@
+<?xml version="1.0"?>
+<!--
+  modpilot's MAVLink dialect: MAVLink common.xml plus the companion's own messages.
+  Message ids 45100-45199 are ours: none of common, ardupilotmega, or the other dialects
+  that ship with pymavlink use them (checked by tests/mavlink_defs/test_dialect.py).
+  Regenerate the Python module with:  python -m mavlink_defs.generate
+-->
+<mavlink>
+  <include>common.xml</include>
+  <dialect>45</dialect>
+  <enums>
+    <enum name="MODPILOT_PHASE">
+      <description>Where the companion's mission stands.</description>
+      <entry value="0" name="MODPILOT_PHASE_WAITING"><description>Waiting for the vehicle's and the target's telemetry.</description></entry>
+      <entry value="1" name="MODPILOT_PHASE_FLYING"><description>A module is flying its mission.</description></entry>
+      <entry value="2" name="MODPILOT_PHASE_SUCCEEDED"><description>The last module's mission succeeded.</description></entry>
+      <entry value="3" name="MODPILOT_PHASE_FAILED"><description>The mission ended by crash, overtake or timeout.</description></entry>
+      <entry value="4" name="MODPILOT_PHASE_LINK_LOST"><description>Telemetry is stale: the companion stopped commanding.</description></entry>
+    </enum>
+    <enum name="MODPILOT_TERMINATION">
+      <description>Why a module's mission ended (the mission conditions of the paper, Eq. 5-8 and 11-14).</description>
+      <entry value="0" name="MODPILOT_TERMINATION_NONE"><description>Not ended yet.</description></entry>
+      <entry value="1" name="MODPILOT_TERMINATION_SUCCESS"><description>The success condition was met.</description></entry>
+      <entry value="2" name="MODPILOT_TERMINATION_CRASH"><description>Altitude below the crash altitude.</description></entry>
+      <entry value="3" name="MODPILOT_TERMINATION_OVERTAKE"><description>Aspect angle above the overtake limit.</description></entry>
+      <entry value="4" name="MODPILOT_TERMINATION_TIMEOUT"><description>The mission's step limit was reached.</description></entry>
+    </enum>
+  </enums>
+  <messages>
+    <message id="45100" name="MODPILOT_MODULE_STATUS">
+      <description>The companion's modular-policy status: which module flies, where the mission stands, and the geometry to the target.</description>
+      <field type="uint64_t" name="time_usec" units="us">Vehicle time of the telemetry the status is based on (sim time since the vehicle started).</field>
+      <field type="float" name="distance" units="m">D: 3-D distance from the UAV to the target.</field>
+      <field type="float" name="aspect_angle" units="deg">AA: angle from the target's tail to the UAV, 0 directly behind, 180 directly in front.</field>
+      <field type="float" name="heading_cross_angle" units="deg">HCA: heading difference, 0 same direction, 180 opposite.</field>
+      <field type="uint16_t" name="handover_count">Number of module handovers so far in this mission.</field>
+      <field type="uint16_t" name="mission_steps">Decisions taken by the active module.</field>
+      <field type="uint8_t" name="active_module">Index of the active module in the module graph (0 = the first).</field>
+      <field type="uint8_t" name="mission_phase" enum="MODPILOT_PHASE">Where the mission stands.</field>
+      <field type="uint8_t" name="last_termination" enum="MODPILOT_TERMINATION">Why the last module's mission ended (NONE while flying).</field>
+      <field type="char[16]" name="module_name">Name of the active module.</field>
+    </message>
+  </messages>
+</mavlink>
