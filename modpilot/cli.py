@@ -132,6 +132,27 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--status-file", metavar="PATH", help="keep a JSON status (counters, timing) here")
     v.add_argument("--max-sim-s", type=float, help="stop after this much sim time")
 
+    m = sub.add_parser("companion", help="fly the SITL (or a vehicle) with modular policies over MAVLink",
+                       description="The on-board companion: reads the vehicle's and the target's telemetry on "
+                       "udp 127.0.0.1:14540 (+10 per --instance), flies the modules in order (each hands over "
+                       "at its mission's success condition), sends MANUAL_CONTROL as sysid 1 compid 191, and "
+                       "reports mission status over zenoh (tcp/127.0.0.1:7447 +10 per instance). Exits 0 when "
+                       "the last module's mission succeeds, 1 when the mission fails.")
+    src = m.add_mutually_exclusive_group(required=True)
+    src.add_argument("--module", nargs="+", metavar="DIR", help="module folders, flown in this order")
+    src.add_argument("--graph", metavar="FILE", help="a module graph TOML ([[modules]] name, path, mission)")
+    m.add_argument("--instance", type=int, default=0)
+    m.add_argument("--vehicle", help="vehicle name in the zenoh keys (default: uav<instance>)")
+    m.add_argument("--lockstep", action="store_true", help="the SITL runs --lockstep: one command per decision")
+    m.add_argument("--signing-key", metavar="FILE", help="the SITL's 32-byte signing key")
+    m.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (replaces the loopback default)")
+    m.add_argument("--no-zenoh", action="store_true", help="no status over zenoh")
+    m.add_argument("--connect-timeout", type=float, default=30.0, help="seconds to wait for the vehicle")
+    m.add_argument("--max-decisions", type=int, help="stop after this many decisions")
+    m.add_argument("--record", metavar="FILE", help="write one JSON line per decision (state, stick, positions)")
+    m.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
+                   help="before flying, wait up to S seconds for a zenoh events subscriber (a monitor)")
+
     c = sub.add_parser("training-curve", help="a training run's progress: table and plot",
                        description="Read RUN_DIR/episodes.csv and print the training progress in blocks "
                        "of episodes (success rates, scores, terminations, curriculum) as Markdown; "
@@ -312,6 +333,27 @@ def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _cmd_companion(args: argparse.Namespace, console: Console) -> int:
+    from companion.modules import graph_from_folders, load_graph
+    from companion.runner import Companion, CompanionConfig
+
+    specs = load_graph(args.graph) if args.graph else graph_from_folders(args.module)
+    cfg = CompanionConfig(vehicle=args.vehicle or f"uav{args.instance}", instance=args.instance,
+                          lockstep=args.lockstep, signing_key_file=args.signing_key,
+                          zenoh_config=args.zenoh_config, zenoh=not args.no_zenoh,
+                          connect_timeout_s=args.connect_timeout, max_decisions=args.max_decisions,
+                          record=args.record, zenoh_wait_s=args.zenoh_wait)
+    companion = Companion(cfg, specs)
+    console.print(f"modpilot companion {cfg.vehicle}: {' -> '.join(s.name + ' (' + s.mission.name + ')' for s in specs)}"
+                  f" · udp {companion.link.port}", highlight=False)
+    code = companion.run()
+    snap = companion.snapshot()
+    console.print(f"mission {snap['phase']} ({snap['termination']}) after {snap['decisions']} decisions, "
+                  f"{snap['handovers']} handover(s); decision latency median {snap['latency_ms']['median']} ms",
+                  highlight=False)
+    return code
+
+
 def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
@@ -349,10 +391,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly, "train": _cmd_train, "eval": _cmd_eval,
-                "experiment": _cmd_experiment, "training-curve": _cmd_curve, "sitl": _cmd_sitl}
+                "experiment": _cmd_experiment, "training-curve": _cmd_curve, "sitl": _cmd_sitl,
+                "companion": _cmd_companion}
     try:
         return handlers[args.command](args, console)
-    except (SitlError, ValueError, OSError) as exc:
+    except (SitlError, ValueError, OSError, TimeoutError) as exc:
         Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         return 2
 

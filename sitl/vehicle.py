@@ -145,6 +145,7 @@ class Vehicle:
         self.ticks = 0
         self.pending_ticks = 0
         self.manual_controls = 0
+        self.handovers_seen = 0
         self.lag_s: deque[float] = deque(maxlen=200_000)
         self.busy_s = 0.0
         self._running = True
@@ -285,10 +286,13 @@ class Vehicle:
         return True
 
     def _emit_idle(self) -> None:
-        for link in self.links:
-            for stream in ("HEARTBEAT", "TARGET_HEARTBEAT"):
-                msg, sysid = self._build(stream)
-                link.send(msg, sysid, 1, self.sim_s)
+        """Lockstep, waiting: the whole current picture again (every stream once), outside the
+        schedule, so that a companion that starts after the vehicle can begin."""
+        for stream in DEFAULT_RATES_HZ:
+            msg, sysid = self._build(stream)
+            data = self.links[0].pack(msg, sysid, 1)
+            for link in self.links:
+                link.send_bytes(data, self.sim_s, log=False)
 
     def _broadcast_text(self, severity: int, text: str) -> None:
         for link in self.links:
@@ -339,6 +343,16 @@ class Vehicle:
             self._broadcast_text(self.d.MAV_SEVERITY_NOTICE, "Failsafe cleared: MANUAL_CONTROL resumed")
         if self.cfg.lockstep:
             self.pending_ticks += 1
+
+    def _on_modpilot_module_status(self, link, msg) -> None:
+        """The companion reports its modules (our dialect): a new handover starts the target's
+        next scripted manoeuvre (the scenario's ``after_handover``), as in the training env."""
+        if (msg.get_srcSystem(), msg.get_srcComponent()) != (int(self.params["MC_SYSID"]), int(self.params["MC_COMPID"])):
+            link.counters["unauthorized_control"] += 1
+            return
+        while self.handovers_seen < msg.handover_count:
+            self.handovers_seen += 1
+            self.world.handover()
 
     def _on_command_long(self, link, msg) -> None:
         d = self.d

@@ -1,96 +1,22 @@
-"""Saved modules: a trained SAC policy plus its contract (``module.json`` beside ``model.zip``).
+"""Saved modules: a trained SAC policy (``model.zip``) plus its contract (``module.json``).
 
-The contract records what the policy was trained against -- observation layout and action
-mapping versions, aircraft, missions, reward variant -- and how (command, seed, steps,
-episodes, wall time, machine, code version). Loading checks it; a mismatch fails with a
-message that shows both sides.
+The contract (``companion.contract``) records what the policy was trained against --
+observation layout and action mapping versions, aircraft, missions, reward variant -- and
+how (command, seed, steps, episodes, wall time, machine, code version).
 """
 from __future__ import annotations
 
-import json
-import os
-import platform
-import subprocess
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from companion.action import ACTION_MAPPING_VERSION
-from companion.observation import OBSERVATION_SIZE, OBSERVATION_VERSION
-
-CONTRACT_FILE = "module.json"
-MODEL_FILE = "model.zip"
-
-
-class ModuleError(ValueError):
-    """A module folder that is missing, corrupt, or whose contract does not match."""
-
-
-@dataclass
-class Contract:
-    aircraft: str
-    missions: list[str]
-    reward: str
-    observation_version: int = OBSERVATION_VERSION
-    observation_size: int = OBSERVATION_SIZE
-    action_mapping_version: int = ACTION_MAPPING_VERSION
-    command: str = ""
-    seed: int | None = None
-    env_steps: int = 0
-    episodes: int = 0
-    wall_time_s: float = 0.0
-    machine: str = field(default_factory=lambda: f"{platform.node()} {platform.machine()} {os.cpu_count()} cores")
-    code_version: str = field(default_factory=lambda: code_version())
-    init_from: str | None = None
-    hyperparameters: dict = field(default_factory=dict)
-
-
-def code_version() -> str:
-    from modpilot import __version__
-
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        commit = ""
-    return f"{__version__}+{commit}" if commit else __version__
-
-
-def write_contract(folder: Path, contract: Contract) -> None:
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / (CONTRACT_FILE + ".tmp")
-    tmp.write_text(json.dumps(asdict(contract), indent=2))
-    tmp.replace(folder / CONTRACT_FILE)
-
-
-def read_contract(folder: Path) -> Contract:
-    path = Path(folder) / CONTRACT_FILE
-    if not path.is_file():
-        raise ModuleError(f"{folder} is not a module: no {CONTRACT_FILE} (expected a folder written "
-                          "by `modpilot train`)")
-    try:
-        data = json.loads(path.read_text())
-        return Contract(**data)
-    except (ValueError, TypeError) as exc:
-        raise ModuleError(f"corrupt module contract {path}: {exc}") from exc
-
-
-def check_contract(contract: Contract, *, aircraft: str | None = None, missions: list[str] | None = None,
-                   where: str = "") -> None:
-    """Fail, showing both sides, if ``contract`` does not fit the current code (and the request)."""
-    problems = []
-    if contract.observation_version != OBSERVATION_VERSION or contract.observation_size != OBSERVATION_SIZE:
-        problems.append(f"observation layout: module v{contract.observation_version} "
-                        f"({contract.observation_size} inputs), this code v{OBSERVATION_VERSION} "
-                        f"({OBSERVATION_SIZE} inputs)")
-    if contract.action_mapping_version != ACTION_MAPPING_VERSION:
-        problems.append(f"action mapping: module v{contract.action_mapping_version}, "
-                        f"this code v{ACTION_MAPPING_VERSION}")
-    if aircraft is not None and contract.aircraft != aircraft:
-        problems.append(f"aircraft: module {contract.aircraft!r}, requested {aircraft!r}")
-    if missions is not None and list(contract.missions) != list(missions):
-        problems.append(f"missions: module {contract.missions}, requested {list(missions)}")
-    if problems:
-        raise ModuleError(f"module {where} does not match: " + "; ".join(problems))
+from companion.contract import (  # noqa: F401  (re-exported: training's view of the contract)
+    CONTRACT_FILE,
+    MODEL_FILE,
+    Contract,
+    ModuleError,
+    check_contract,
+    read_contract,
+    write_contract,
+)
 
 
 def load_model(folder: str | Path, env=None, **expect):

@@ -1,0 +1,152 @@
+"""SITL and companion as two real processes on loopback; zenoh subscribers in the test process."""
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from companion.missions import load_mission
+from companion.policy import Policy
+from companion.status import default_endpoint, make_config
+from tests.mavtools import SitlProcess, fresh_instance
+from training.env import MissionEnv
+from training.train import TrainConfig, train
+
+pytestmark = pytest.mark.slow
+
+
+def tiny_module(folder, mission="track"):
+    cfg = TrainConfig(run_dir=str(folder), missions=[mission], env_steps=400, net_arch=[32, 32],
+                      learning_starts=100, batch_size=64, buffer_size=2_000, checkpoint_every=10_000)
+    return train(cfg, command="test", progress_bar=False)
+
+
+@pytest.fixture(scope="module")
+def track_module(tmp_path_factory):
+    return tiny_module(tmp_path_factory.mktemp("track"), "track")
+
+
+def companion(instance, *args):
+    return subprocess.Popen([sys.executable, "-m", "modpilot", "companion", "--instance", str(instance), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_observations_over_the_wire_match_the_training_env(track_module, tmp_path):
+    steps = 150
+    # In-process: the training env, nominal start (noise 0), the same module, deterministic.
+    policy = Policy(track_module)
+    env = MissionEnv("uav_type1", ["track"], noise_scale=0.0)
+    obs, _ = env.reset(seed=0)
+    local, local_pos = [obs[-20:]], [(env.world.state.own.lat_deg, env.world.state.own.lon_deg,
+                                      env.world.state.own.alt_m)]
+    for _ in range(steps - 1):
+        obs, _, terminated, truncated, _ = env.step(policy.act(obs))
+        local.append(obs[-20:])
+        s = env.world.state.own
+        local_pos.append((s.lat_deg, s.lon_deg, s.alt_m))
+        if terminated or truncated:
+            break
+    # Over the wire: SITL --lockstep and the companion, the same scenario and module.
+    record = tmp_path / "rec.jsonl"
+    with SitlProcess(tmp_path, "--scenario", "track", "--lockstep") as sitl:
+        proc = companion(sitl.instance, "--module", str(track_module), "--lockstep", "--no-zenoh",
+                         "--record", str(record), "--max-decisions", str(len(local)))
+        out, err = proc.communicate(timeout=120)
+    rows = [json.loads(line) for line in record.read_text().splitlines()]
+    assert len(rows) >= len(local) - 1, out + err
+    n = min(len(rows), len(local))
+    wire = np.array([r["state"] for r in rows[:n]])
+    ref = np.array(local[:n])
+    # within the quantisation of the MAVLink fields (1e-7 deg, mm, cm/s; float32 attitude)
+    assert np.abs(wire[:, :12] - ref[:, :12]).max() < 2e-3
+    assert np.abs(wire[:, 12:] - ref[:, 12:]).max() < 2e-3
+    # and the same module's trajectory stays close
+    drift_m = max(abs(r["own"][2] - p[2]) for r, p in zip(rows[:n], local_pos[:n]))
+    assert drift_m < 5.0
+
+
+def _graph(tmp_path, approach_module, track_module):
+    easy = tmp_path / "approach-easy.toml"  # an approach that succeeds at once: a handover on step 0
+    easy.write_text(open(load_mission("approach").source).read().replace("distance_km = 8.0", "distance_km = 100.0"))
+    graph = tmp_path / "graph.toml"
+    graph.write_text(f'[[modules]]\nname = "module1"\npath = "{approach_module}"\nmission = "{easy}"\n\n'
+                     f'[[modules]]\nname = "module2"\npath = "{track_module}"\nmission = "track"\n')
+    return graph
+
+
+def test_modular_mission_hands_over_reports_over_zenoh_and_mavlink(track_module, tmp_path):
+    approach_module = tiny_module(tmp_path / "approach", "approach")
+    graph = _graph(tmp_path, approach_module, track_module)
+    events, statuses = [], []
+    with SitlProcess(tmp_path, "--scenario", "approach+track", "--speed", "4") as sitl:
+        inst = sitl.instance
+        conf = make_config(inst, connect=default_endpoint(inst))
+        conf.insert_json5("connect/exit_on_failure", "false")  # the companion is not up yet: retry
+        conf.insert_json5("connect/timeout_ms", "-1")
+        proc = companion(inst, "--graph", str(graph), "--max-decisions", "60", "--zenoh-wait", "10")
+        with zenoh.open(conf) as session:
+            session.declare_subscriber(f"modpilot/uav{inst}/mission/events",
+                                       lambda s: events.append(json.loads(s.payload.to_string())))
+            session.declare_subscriber(f"modpilot/uav{inst}/mission/status",
+                                       lambda s: statuses.append(json.loads(s.payload.to_string())))
+            alive = session.liveliness().declare_subscriber(f"modpilot/uav{inst}/companion", history=True)
+            deadline = time.time() + 30
+            while not statuses and time.time() < deadline:
+                time.sleep(0.1)
+            token = alive.recv()
+            assert str(token.key_expr) == f"modpilot/uav{inst}/companion"
+            answer = [json.loads(r.ok.payload.to_string()) for r in session.get(f"modpilot/uav{inst}/mission/status")]
+            assert answer and answer[0]["vehicle"] == f"uav{inst}"
+            proc.communicate(timeout=60)
+            time.sleep(0.5)
+            gone = alive.recv()  # the token disappears with the process
+            assert gone.kind == zenoh.SampleKind.DELETE
+        status = sitl.status()
+    kinds = [e["event"] for e in events]
+    assert kinds[:2] == ["started", "handover"], kinds
+    handover = events[1]
+    assert handover["from"] == "module1" and handover["to"] == "module2" and handover["steps"] == 0
+    assert statuses[-1]["active_module"] == "module2" and statuses[-1]["handovers"] == 1
+    assert status["links"]["companion"]["manual_control"] >= 1
+
+
+def test_telemetry_loss_trips_the_watchdog_and_recovers(track_module, tmp_path):
+    events = []
+    with SitlProcess(tmp_path, "--scenario", "track") as sitl:
+        inst = sitl.instance
+        conf = make_config(inst, connect=default_endpoint(inst))
+        conf.insert_json5("connect/exit_on_failure", "false")
+        conf.insert_json5("connect/timeout_ms", "-1")
+        proc = companion(inst, "--module", str(track_module), "--max-decisions", "100", "--zenoh-wait", "10")
+        with zenoh.open(conf) as session:
+            session.declare_subscriber(f"modpilot/uav{inst}/mission/events",
+                                       lambda s: events.append(json.loads(s.payload.to_string())["event"]))
+            deadline = time.time() + 30
+            while "started" not in events and time.time() < deadline:
+                time.sleep(0.05)
+            time.sleep(1.0)
+            sitl.proc.send_signal(signal.SIGSTOP)  # the vehicle's stream stops
+            time.sleep(1.5)
+            sitl.proc.send_signal(signal.SIGCONT)
+            time.sleep(1.5)
+            proc.terminate()
+            proc.communicate(timeout=30)
+    assert "link_lost" in events and "link_regained" in events
+    assert events.index("link_lost") < events.index("link_regained")
+
+
+def test_a_module_whose_contract_does_not_match_is_refused(track_module, tmp_path):
+    bad = tmp_path / "bad-module"
+    bad.mkdir()
+    contract = json.loads((track_module / "module.json").read_text())
+    contract["observation_version"] = 99
+    (bad / "module.json").write_text(json.dumps(contract))
+    (bad / "model.zip").write_bytes((track_module / "model.zip").read_bytes())
+    proc = companion(fresh_instance(), "--module", str(bad), "--no-zenoh", "--connect-timeout", "1")
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "observation layout: module v99" in err and "this code v1" in err
