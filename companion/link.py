@@ -85,12 +85,16 @@ class VehicleLink:
     def fileno(self) -> int:
         return self.sock.fileno()
 
-    def poll(self, timeout_s: float = 0.0) -> list:
-        """Read what arrived (waiting up to ``timeout_s`` for the first datagram); update the picture."""
+    def poll(self, timeout_s: float = 0.0, until=None) -> list:
+        """Read what arrived (waiting up to ``timeout_s`` for the first datagram); update the picture.
+
+        ``until()`` true stops the draining early (the picture a decision waits for is complete:
+        decide now, read the rest after).
+        """
         if timeout_s > 0:
             select.select([self.sock], [], [], timeout_s)
         out = []
-        while True:
+        while until is None or not until():
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
@@ -149,6 +153,14 @@ class VehicleLink:
             return
         self.sock.sendto(bytes(msg.pack(self.encoder)), self.vehicle_addr)
         self.counters.sent += 1
+
+    def request_streams(self, off: tuple[str, ...] = ("GPS_RAW_INT", "VFR_HUD", "LOCAL_POSITION_NED",
+                                                       "ADSB_VEHICLE", "SYS_STATUS", "SYSTEM_TIME")) -> None:
+        """Turn off, on our link only, the own-ship streams the companion does not use."""
+        d = self.d
+        for name in off:
+            self._send(d.MAVLink_command_long_message(OWN_SYSID, 1, d.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                      getattr(d, f"MAVLINK_MSG_ID_{name}"), -1, 0, 0, 0, 0, 0))
 
     def send_heartbeat(self, system_status: int) -> None:
         d = self.d

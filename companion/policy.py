@@ -32,12 +32,19 @@ class Policy:
             raise ModuleError(f"corrupt module model {self.folder / MODEL_FILE}: {exc}") from exc
         self.name = self.folder.parent.name if self.folder.name == "module" else self.folder.name
         self.last_inference_s = math.nan
+        self._torch = torch
+        self._actor = self.model.actor
+        self._actor.eval()
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic action (s_x, s_y, tau, rho) for a 100-value observation."""
         if observation.shape != (OBSERVATION_SIZE,):
             raise ValueError(f"observation of shape {observation.shape}: expected ({OBSERVATION_SIZE},)")
         started = time.perf_counter()
-        action, _ = self.model.predict(observation, deterministic=True)
+        # SB3's actor directly (what ``predict(deterministic=True)`` does, without its
+        # per-call preprocessing): the tanh-squashed mean, rescaled to the action box.
+        with self._torch.no_grad():
+            squashed = self._actor(self._torch.as_tensor(observation).unsqueeze(0), deterministic=True)
+        action = self.model.policy.unscale_action(squashed.numpy()[0])
         self.last_inference_s = time.perf_counter() - started
         return np.asarray(action, dtype=np.float32)

@@ -124,6 +124,7 @@ class Companion:
                 if self.cfg.zenoh_wait_s > 0:
                     self.status.wait_for_subscribers(self.cfg.zenoh_wait_s)
             self.link.wait_ready(self.cfg.connect_timeout_s)
+            self.link.request_streams()  # what we do not read, the vehicle need not send us
             self.phase = PHASE_FLYING
             self._event("started", modules=[s.name for s in self.pilot.specs])
             return self._loop()
@@ -143,8 +144,15 @@ class Companion:
         home = self.link.home or (self.link.own.lat_deg, self.link.own.lon_deg, self.link.own.alt_m)
         while self._running:
             now = time.monotonic()
-            wait = min(next_command, next_heartbeat, next_status) - now
-            self.link.poll(max(0.0, min(wait, 0.05)))
+            deadlines = [next_heartbeat, next_module_status]
+            if self.status is not None:
+                deadlines.append(next_status)
+            if not self.cfg.lockstep and self.stick is not None and ended_at is None:
+                deadlines.append(next_command)
+            # Sleep in select() until telemetry arrives or the next deadline, never spin; stop
+            # reading as soon as the picture of the next decision is complete.
+            self.link.poll(min(0.05, max(0.0005, min(deadlines) - now)),
+                           until=lambda: self._picture_ms() >= next_decision_ms)
             now = time.monotonic()
             own, tgt = self.link.own, self.link.target
             stale = own.age_s(now) > self.cfg.stale_s or tgt.age_s(now) > self.cfg.stale_s
@@ -155,7 +163,7 @@ class Companion:
                 self.link_lost, self.phase = False, PHASE_FLYING
                 self._event("link_regained")
                 next_decision_ms = max(next_decision_ms, min(own.attitude_ms, own.position_ms))
-            picture_ms = min(own.attitude_ms, own.position_ms, tgt.attitude_ms, tgt.position_ms)
+            picture_ms = self._picture_ms()
             if ended_at is None and not self.link_lost and picture_ms >= next_decision_ms:
                 received = max(own.attitude_wall, own.position_wall, tgt.attitude_wall, tgt.position_wall)
                 self._decide(home)
@@ -190,6 +198,10 @@ class Companion:
             if ended_at is not None and now - ended_at >= self.cfg.linger_s:
                 break
         return 0 if self.pilot.termination == "success" else 1
+
+    def _picture_ms(self) -> int:
+        own, tgt = self.link.own, self.link.target
+        return min(own.attitude_ms, own.position_ms, tgt.attitude_ms, tgt.position_ms)
 
     def _decide(self, home) -> None:
         module = self.pilot.active

@@ -150,6 +150,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--connect-timeout", type=float, default=30.0, help="seconds to wait for the vehicle")
     m.add_argument("--max-decisions", type=int, help="stop after this many decisions")
     m.add_argument("--record", metavar="FILE", help="write one JSON line per decision (state, stick, positions)")
+    m.add_argument("--summary-json", metavar="FILE", help="write the final status snapshot (JSON) here")
     m.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
                    help="before flying, wait up to S seconds for a zenoh events subscriber (a monitor)")
 
@@ -348,6 +349,10 @@ def _cmd_companion(args: argparse.Namespace, console: Console) -> int:
                   f" · udp {companion.link.port}", highlight=False)
     code = companion.run()
     snap = companion.snapshot()
+    if args.summary_json:
+        from pathlib import Path
+
+        Path(args.summary_json).write_text(json.dumps({**snap, "events": companion.events}, indent=2))
     console.print(f"mission {snap['phase']} ({snap['termination']}) after {snap['decisions']} decisions, "
                   f"{snap['handovers']} handover(s); decision latency median {snap['latency_ms']['median']} ms",
                   highlight=False)

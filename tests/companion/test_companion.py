@@ -150,3 +150,14 @@ def test_a_module_whose_contract_does_not_match_is_refused(track_module, tmp_pat
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert "observation layout: module v99" in err and "this code v1" in err
+
+
+def test_policy_acts_exactly_as_sb3_predict(track_module):
+    policy = Policy(track_module)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs = rng.uniform(-1, 1, 100).astype(np.float32)
+        expected, _ = policy.model.predict(obs, deterministic=True)
+        assert np.allclose(policy.act(obs), expected, atol=1e-6)
+    with pytest.raises(ValueError, match="expected \\(100,\\)"):
+        policy.act(np.zeros(20, dtype=np.float32))
