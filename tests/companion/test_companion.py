@@ -161,3 +161,16 @@ def test_policy_acts_exactly_as_sb3_predict(track_module):
         assert np.allclose(policy.act(obs), expected, atol=1e-6)
     with pytest.raises(ValueError, match="expected \\(100,\\)"):
         policy.act(np.zeros(20, dtype=np.float32))
+
+
+def test_the_companion_signs_when_given_the_key(track_module, tmp_path):
+    key = tmp_path / "key.bin"
+    key.write_bytes(bytes(range(32)))
+    with SitlProcess(tmp_path, "--scenario", "track", "--lockstep", "--signing-key", str(key)) as sitl:
+        proc = companion(sitl.instance, "--module", str(track_module), "--lockstep", "--no-zenoh",
+                         "--signing-key", str(key), "--max-decisions", "20")
+        proc.communicate(timeout=60)
+        time.sleep(1.2)
+        status = sitl.status()
+    c = status["links"]["companion"]
+    assert status["manual_control"] >= 19 and not c.get("unsigned") and not c.get("bad_signature")
