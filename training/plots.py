@@ -16,6 +16,15 @@ from companion.geometry import ned_offset_m  # noqa: E402
 PHASE_COLOURS = ("#7fc8f8", "#1f4e9c", "#2a9d8f", "#e9c46a")  # light blue = Module #1, blue = #2
 
 
+def _save(fig, out: str | Path) -> Path:
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def read_episodes(path: str | Path) -> list[dict]:
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -56,12 +65,7 @@ def score_curves(runs: dict[str, str | Path], out: str | Path, title: str = "",
     ax2.set_ylim(-0.05, 1.05)
     ax2.set_xlabel("training episode")
     ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: str = "",
@@ -97,12 +101,7 @@ def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: s
         ax.legend(fontsize=7, loc="upper left")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def episode_blocks(path: str | Path, block: int = 25) -> list[dict]:
