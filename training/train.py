@@ -8,8 +8,10 @@ A run folder holds::
     checkpoint/          model.zip, replay_buffer.pkl, curriculum.json, progress.json
     module/              the trained module at the end: model.zip + module.json (contract)
 
-Killing a run and starting the same command again resumes from ``checkpoint/`` (model,
-replay buffer, curriculum state, episode count; the CSV is cut back to the checkpoint).
+Ctrl-C (SIGINT) or SIGTERM stops a run cleanly: a last checkpoint and the module are
+written. Starting the same command again resumes from ``checkpoint/`` (model, replay
+buffer, curriculum state, episode count; the CSV is cut back to the checkpoint), also
+after a hard kill, which loses at most ``checkpoint_every`` env steps.
 Checkpoint files are written to a temporary name and renamed, so a kill mid-write never
 leaves a broken checkpoint behind.
 """
@@ -19,6 +21,7 @@ import csv
 import hashlib
 import json
 import shlex
+import signal
 import sys
 import time
 from dataclasses import asdict
@@ -79,6 +82,27 @@ class EpisodeLog(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.file.close()
+
+
+class StopOnSignal(BaseCallback):
+    """SIGINT / SIGTERM end training cleanly: the checkpoint and the module are written."""
+
+    def __init__(self):
+        super().__init__()
+        self.requested = False
+
+    def _on_training_start(self) -> None:
+        self._previous = {sig: signal.signal(sig, self._request) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def _request(self, *_args) -> None:
+        self.requested = True
+
+    def _on_step(self) -> bool:
+        return not self.requested
+
+    def _on_training_end(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 class Checkpoint(BaseCallback):
@@ -187,7 +211,7 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
             model.set_parameters(source.get_parameters(), exact_match=True, device="cpu")
     log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
                      None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0)
-    callbacks = CallbackList([log, Checkpoint(ckpt, cfg.checkpoint_every, log, algorithm)]
+    callbacks = CallbackList([StopOnSignal(), log, Checkpoint(ckpt, cfg.checkpoint_every, log, algorithm)]
                              + ([CurriculumCallback(algorithm)] if algorithm else []))
     budget = cfg.env_steps if cfg.episodes is None else 10**12  # episodes: the log stops it
     remaining = max(0, budget - progress["env_steps"]) if cfg.episodes is None else budget

@@ -102,3 +102,26 @@ def test_resume_refuses_a_changed_mission_file(tmp_path):
     mission.write_text(text.replace("close_weight_per_km = 5.0", "close_weight_per_km = 6.0"))
     with pytest.raises(ValueError, match="mission file.*changed"):
         train(TrainConfig(run_dir=str(tmp_path / "run"), env_steps=400, **cfg), progress_bar=False)
+
+
+def test_sigterm_stops_cleanly_with_a_checkpoint_and_a_module(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "modpilot", "train", "--mission", "track", "--run-dir", str(run),
+                             "--env-steps", "1000000", "--net-arch", "16", "16", "--learning-starts", "100",
+                             "--buffer-size", "2000", "--checkpoint-every", "1000000", "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (run / "episodes.csv").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    progress = json.loads((run / "checkpoint" / "progress.json").read_text())
+    assert 0 < progress["env_steps"] < 1_000_000
+    assert read_contract(run / "module").env_steps == progress["env_steps"]
