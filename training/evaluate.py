@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from companion.missions import REASONS
+from companion.policy import Policy
 
 from .env import MissionEnv
-from .modules import ModuleError, load_model
+from .modules import ModuleError
 
 DEFAULT_NOISE_SCALE = 10.0  # the start noise of Table 4 x 10 (e.g. u +-20 ft/s, altitude +-50 ft)
 
@@ -60,7 +61,9 @@ def evaluate(modules: list[str | Path], episodes: int = 100, seed: int = 0,
         raise ModuleError("evaluate needs at least one module folder")
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r}: expected a positive count")
-    loaded = [load_model(m) for m in modules]
+    # The companion's Policy: SB3's actor called directly, the same actions as
+    # ``predict(deterministic=True)`` (tested) at a fraction of its per-call overhead.
+    loaded = [(policy, policy.contract) for policy in (Policy(m) for m in modules)]
     aircraft = {c.aircraft for _, c in loaded}
     if len(aircraft) != 1:
         raise ModuleError(f"modules of a chain must fly one aircraft, got {sorted(aircraft)}")
@@ -75,7 +78,7 @@ def evaluate(modules: list[str | Path], episodes: int = 100, seed: int = 0,
         obs, info = env.reset(seed=seed + i)
         handed_over = False
         while True:
-            action, _ = phase_policy[env.phase].predict(obs, deterministic=True)
+            action = phase_policy[env.phase].act(obs)
             obs, _, terminated, truncated, info = env.step(action)
             handed_over |= bool(info.get("handover"))
             if terminated or truncated:
