@@ -44,10 +44,12 @@ def test_vehicle_target_and_every_stream_at_its_rate(tmp_path):
     # never 0/0, and the target is also ADSB traffic on the own-ship's stream
     own = [m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == 1]
     assert all(abs(m.lat) > 1e6 and abs(m.lon) > 1e6 for m in own)
-    adsb = [m for m in msgs if m.get_type() == "ADSB_VEHICLE"]
-    tgt = [m for m in msgs if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == 2]
-    assert adsb and adsb[-1].get_srcSystem() == 1 and adsb[-1].callsign == "TARGET"
-    assert abs(adsb[-1].lat - tgt[-1].lat) < 2000  # within ~20 cm of the target's own report
+    i = max(k for k, m in enumerate(msgs[:-20]) if m.get_type() == "ADSB_VEHICLE")
+    adsb = msgs[i]
+    assert adsb.get_srcSystem() == 1 and adsb.callsign == "TARGET"
+    # the target's own report sent in the same tick (ADSB at 2 Hz, the target's at 10 Hz)
+    same_tick = next(m for m in msgs[i:] if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == 2)
+    assert adsb.lat == same_tick.lat and adsb.lon == same_tick.lon
     home = [m for m in msgs if m.get_type() == "HOME_POSITION"]
     assert home and home[0].latitude == 45_000_000
 
