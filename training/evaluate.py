@@ -49,6 +49,8 @@ class EvalReport:
     def to_dict(self, with_rows: bool = True) -> dict:
         d = asdict(self)
         d.pop("trajectories")
+        if isinstance(d["handover_rate"], float) and math.isnan(d["handover_rate"]):
+            d["handover_rate"] = None  # JSON has no NaN: no handover in a one-mission evaluation
         if not with_rows:
             d.pop("rows")
         return d
