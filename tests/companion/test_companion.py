@@ -14,15 +14,9 @@ from companion.policy import Policy
 from companion.status import default_endpoint, make_config
 from tests.mavtools import SitlProcess, fresh_instance
 from training.env import MissionEnv
-from training.train import TrainConfig, train
+from tests.tiny import tiny_module
 
 pytestmark = pytest.mark.slow
-
-
-def tiny_module(folder, mission="track"):
-    cfg = TrainConfig(run_dir=str(folder), missions=[mission], env_steps=400, net_arch=[32, 32],
-                      learning_starts=100, batch_size=64, buffer_size=2_000, checkpoint_every=10_000)
-    return train(cfg, command="test", progress_bar=False)
 
 
 @pytest.fixture(scope="module")

@@ -1,13 +1,11 @@
 import pytest
 
 from training.evaluate import evaluate
-from training.train import TrainConfig, train
+from tests.tiny import tiny_module
 
 
 def tiny(folder, mission):
-    cfg = TrainConfig(run_dir=str(folder), missions=[mission], env_steps=300, net_arch=[32, 32],
-                      learning_starts=100, batch_size=32, buffer_size=2_000, checkpoint_every=10_000)
-    return train(cfg, command="test", progress_bar=False)
+    return tiny_module(folder, mission, env_steps=300)
 
 
 @pytest.fixture(scope="module")
