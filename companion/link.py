@@ -14,6 +14,7 @@ import socket
 import time
 from dataclasses import dataclass, field
 
+from mavlink_defs.framing import pack
 from mavlink_defs.manual_control import StickCommand, stick_to_manual_control
 
 OWN_SYSID, TARGET_SYSID = 1, 2
@@ -151,7 +152,7 @@ class VehicleLink:
     def _send(self, msg) -> None:
         if self.vehicle_addr is None:
             return
-        self.sock.sendto(bytes(msg.pack(self.encoder)), self.vehicle_addr)
+        self.sock.sendto(pack(msg, self.encoder), self.vehicle_addr)
         self.counters.sent += 1
 
     def request_streams(self, off: tuple[str, ...] = ("GPS_RAW_INT", "VFR_HUD", "LOCAL_POSITION_NED",

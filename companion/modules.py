@@ -59,6 +59,12 @@ def load_graph(path: str | Path) -> list[ModuleSpec]:
     return specs
 
 
+def module_name(folder: str | Path) -> str:
+    """A module's display name: its folder's, or the run's for ``<run>/module``."""
+    folder = Path(folder)
+    return folder.parent.name if folder.name == "module" else folder.name
+
+
 def graph_from_folders(folders: list[str | Path]) -> list[ModuleSpec]:
     """A graph of module folders in the given order, each flying the mission it was trained on."""
     specs = []
@@ -67,8 +73,7 @@ def graph_from_folders(folders: list[str | Path]) -> list[ModuleSpec]:
         contract = read_contract(folder)
         if len(contract.missions) != 1:
             raise ModuleError(f"{folder} was trained on {contract.missions}: a graph module flies one mission")
-        name = folder.parent.name if folder.name == "module" else folder.name
-        specs.append(ModuleSpec(name, folder, load_mission(contract.missions[0])))
+        specs.append(ModuleSpec(module_name(folder), folder, load_mission(contract.missions[0])))
     return specs
 
 

@@ -5,6 +5,7 @@
   and a test checks it is what mavgen makes). Use it by passing it in:
   ``from mavlink_defs import modpilot as dialect`` -- never ``mavutil.set_dialect``.
 * ``manual_control``: stick commands <-> MANUAL_CONTROL (x, y, z, r).
+* ``framing.pack``: a message's bytes with the sender's sequence number advanced.
 
 ``DEFS_DIR`` is the folder that holds the XML definitions.
 """

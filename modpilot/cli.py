@@ -27,6 +27,7 @@ from sitl import Controls, SitlError, World, available_aircraft, available_scena
 from sitl.state import M_TO_FT
 
 from . import __version__
+from .cli_ground import COMMANDS as GROUND_COMMANDS
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -108,6 +109,8 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
     e.add_argument("--json", action="store_true", help="print the report as JSON")
     e.add_argument("--csv", metavar="FILE", help="also write one row per episode to FILE")
+    e.add_argument("--save-trajectories", metavar="DIR",
+                   help="write each episode's flight to DIR/episode-<seed>.json (for modpilot plot / export-acmi)")
 
     v = sub.add_parser("sitl", help="run the SITL vehicle: the simulated world over MAVLink",
                        description="Run the simulated world as a MAVLink vehicle: own-ship sysid 1, target "
@@ -153,6 +156,10 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--summary-json", metavar="FILE", help="write the final status snapshot (JSON) here")
     m.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
                    help="before flying, wait up to S seconds for a zenoh events subscriber (a monitor)")
+
+    from .cli_ground import add_parsers as ground_parsers
+
+    ground_parsers(sub)
 
     c = sub.add_parser("training-curve", help="a training run's progress: table and plot",
                        description="Read RUN_DIR/episodes.csv and print the training progress in blocks "
@@ -286,7 +293,18 @@ def _cmd_eval(args: argparse.Namespace, console: Console) -> int:
     from training.evaluate import evaluate
 
     report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
-                      alt_offset_ft=args.alt_offset_ft)
+                      alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories))
+    if args.save_trajectories:
+        from pathlib import Path
+
+        from companion.modules import module_name
+
+        from .records import save_flight
+
+        names = [module_name(m) for m in args.modules]
+        for row, samples in zip(report.rows, report.trajectories):
+            save_flight(Path(args.save_trajectories) / f"episode-{row['seed']}.json", samples, names,
+                        label=f"{' -> '.join(names)}, seed {row['seed']}: {row['reason']}")
     if args.csv:
         with open(args.csv, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(report.rows[0]))
@@ -397,7 +415,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly, "train": _cmd_train, "eval": _cmd_eval,
                 "experiment": _cmd_experiment, "training-curve": _cmd_curve, "sitl": _cmd_sitl,
-                "companion": _cmd_companion}
+                "companion": _cmd_companion, **GROUND_COMMANDS}
     try:
         return handlers[args.command](args, console)
     except (SitlError, ValueError, OSError, TimeoutError) as exc:

@@ -20,6 +20,8 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 
+from mavlink_defs.framing import pack
+
 MAVLINK_IFLAG_SIGNED = 0x01
 SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01, the MAVLink signing clock's origin (10 us units)
 MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot starve the streams
@@ -77,7 +79,7 @@ class UdpLink:
         return self._encoders[key]
 
     def pack(self, msg, sysid: int = 1, compid: int = 1) -> bytes:
-        return bytes(msg.pack(self.encoder(sysid, compid)))
+        return pack(msg, self.encoder(sysid, compid))
 
     def send(self, msg, sysid: int = 1, compid: int = 1, sim_time_s: float = 0.0) -> None:
         self.send_bytes(self.pack(msg, sysid, compid), sim_time_s)

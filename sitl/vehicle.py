@@ -34,6 +34,7 @@ from collections import deque
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from mavlink_defs.framing import pack
 from mavlink_defs.manual_control import StickCommand, manual_control_to_stick
 
 from .fdm import Controls
@@ -118,6 +119,7 @@ class Vehicle:
         self.telemetry = TelemetryBuilder(dialect, self.state.own, time.time())
         key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
         self.tlog = TlogWriter(cfg.tlog) if cfg.tlog else None
+        self._tlog_encoders: dict[int, object] = {}
         shift = 10 * cfg.instance
         self.links = [
             UdpLink("gcs", Endpoint(cfg.bind_host, 0, cfg.peer_host, cfg.gcs_port + shift), dialect, key, self.tlog),
@@ -126,9 +128,6 @@ class Vehicle:
         ]
         # Stream schedules count whole ticks: no float drift, and in lockstep a message due
         # at the end of a control period is always sent before the vehicle waits again.
-        shared: dict = {}
-        for link in self.links:  # one encoder (one sequence) per sysid, whichever link a message takes
-            link._encoders = shared
         self.intervals = {link.name: {k: self._ticks_of(1.0 / v) for k, v in DEFAULT_RATES_HZ.items()}
                           for link in self.links}
         self.next_due = {link.name: dict.fromkeys(DEFAULT_RATES_HZ, 0) for link in self.links}
@@ -270,11 +269,16 @@ class Vehicle:
             record = self.tlog is not None and self._due("tlog", stream, now, force)
             if targets or record:
                 msg, sysid = self._build(stream)
-                data = self.links[0].pack(msg, sysid, 1)
-                for link in targets:
-                    link.send_bytes(data, t, log=False)
+                for link in targets:  # each link its own sequence numbers: a gap means a lost packet
+                    link.send_bytes(link.pack(msg, sysid, 1), t, log=False)
                 if record:
-                    self.tlog.write(t, data)
+                    self.tlog.write(t, self._tlog_pack(msg, sysid))
+
+    def _tlog_pack(self, msg, sysid: int) -> bytes:
+        """The flight record's copy of a stream message, with its own sequence numbers."""
+        if sysid not in self._tlog_encoders:
+            self._tlog_encoders[sysid] = self.d.MAVLink(None, srcSystem=sysid, srcComponent=1)
+        return pack(msg, self._tlog_encoders[sysid])
 
     def _due(self, name: str, stream: str, now: int, force: bool) -> bool:
         """Is ``stream`` due on ``name`` at tick ``now``? If so, schedule its next time."""
@@ -290,9 +294,8 @@ class Vehicle:
         schedule, so that a companion that starts after the vehicle can begin."""
         for stream in DEFAULT_RATES_HZ:
             msg, sysid = self._build(stream)
-            data = self.links[0].pack(msg, sysid, 1)
             for link in self.links:
-                link.send_bytes(data, self.sim_s, log=False)
+                link.send_bytes(link.pack(msg, sysid, 1), self.sim_s, log=False)
 
     def _broadcast_text(self, severity: int, text: str) -> None:
         for link in self.links:
@@ -353,6 +356,18 @@ class Vehicle:
         while self.handovers_seen < msg.handover_count:
             self.handovers_seen += 1
             self.world.handover()
+        self._forward(link, msg)
+
+    def _on_statustext(self, link, msg) -> None:
+        self._forward(link, msg)
+
+    def _forward(self, came_on: UdpLink, msg) -> None:
+        """Relay the companion's reports to the other links (the ground station sees the mission
+        phase and the handovers without zenoh), as an autopilot routes its companion's messages."""
+        data = bytes(msg.get_msgbuf())
+        for other in self.links:
+            if other is not came_on:
+                other.send_bytes(data, self.sim_s, log=False)
 
     def _on_command_long(self, link, msg) -> None:
         d = self.d

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from mavlink_defs import modpilot as mavlink2  # our dialect (common.xml + modpilot messages)
+from mavlink_defs.framing import pack
 
 _next_instance = [int(os.environ.get("MODPILOT_TEST_INSTANCE_BASE", "20"))]
 
@@ -107,7 +108,7 @@ class MavPeer:
 
     def send(self, msg) -> bytes:
         assert self.vehicle is not None, "no vehicle address yet"
-        data = bytes(msg.pack(self.encoder))
+        data = pack(msg, self.encoder)
         self.send_raw(data)
         self.last_sent = data
         return data

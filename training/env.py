@@ -164,7 +164,11 @@ class MissionEnv(gym.Env):
         self.trajectory.append({
             "t_s": state.time_s, "phase": self.phase,
             "own_lat_deg": own.lat_deg, "own_lon_deg": own.lon_deg, "own_alt_m": own.alt_m,
+            "own_roll_deg": math.degrees(own.phi_rad), "own_pitch_deg": math.degrees(own.theta_rad),
+            "own_heading_deg": math.degrees(own.psi_rad),
             "tgt_lat_deg": tgt.lat_deg, "tgt_lon_deg": tgt.lon_deg, "tgt_alt_m": tgt.alt_m,
+            "tgt_roll_deg": math.degrees(tgt.phi_rad), "tgt_pitch_deg": math.degrees(tgt.theta_rad),
+            "tgt_heading_deg": math.degrees(tgt.psi_rad),
             "D_m": self._geometry.distance_m, "AA_deg": math.degrees(self._geometry.aspect_angle_rad),
             "HCA_deg": math.degrees(self._geometry.heading_cross_angle_rad),
             "tas_mps": own.tas_mps,

@@ -80,28 +80,33 @@ def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: s
     for k, (label, traj) in enumerate(trajectories.items(), start=1):
         ax = fig.add_subplot(1, n, k, projection="3d")
         names = module_names.get(label, ()) if isinstance(module_names, dict) else module_names
-        if traj:
-            lat0, lon0, alt0 = traj[0]["own_lat_deg"], traj[0]["own_lon_deg"], 0.0
-            own = np.array([ned_offset_m(lat0, lon0, alt0, s["own_lat_deg"], s["own_lon_deg"], s["own_alt_m"])
-                            for s in traj]) / 1000.0
-            tgt = np.array([ned_offset_m(lat0, lon0, alt0, s["tgt_lat_deg"], s["tgt_lon_deg"], s["tgt_alt_m"])
-                            for s in traj]) / 1000.0
-            phase = np.array([s["phase"] for s in traj])
-            ax.plot(tgt[:, 1], tgt[:, 0], -tgt[:, 2], color="#d62828", linewidth=1.2, label="target")
-            for p in sorted(set(phase.tolist())):
-                sel = phase == p
-                name = names[p] if p < len(names) else f"phase {p}"
-                ax.plot(own[sel, 1], own[sel, 0], -own[sel, 2], color=PHASE_COLOURS[p % len(PHASE_COLOURS)],
-                        linewidth=1.6, label=f"UAV, {name}")
-            ax.scatter([own[0, 1]], [own[0, 0]], [-own[0, 2]], color="black", s=12, label="start")
-        ax.set_xlabel("east (km)")
-        ax.set_ylabel("north (km)")
-        ax.set_zlabel("altitude (km)")
+        draw_trajectory_3d(ax, traj, names)
         ax.set_title(label, fontsize=10)
-        ax.legend(fontsize=7, loc="upper left")
     if title:
         fig.suptitle(title)
     return _save(fig, out)
+
+
+def draw_trajectory_3d(ax, traj: list[dict], names: Sequence[str]) -> None:
+    """Own-ship by phase (module colours) and target on one 3-D axes, in km from the start."""
+    if traj:
+        lat0, lon0, alt0 = traj[0]["own_lat_deg"], traj[0]["own_lon_deg"], 0.0
+        own = np.array([ned_offset_m(lat0, lon0, alt0, s["own_lat_deg"], s["own_lon_deg"], s["own_alt_m"])
+                        for s in traj]) / 1000.0
+        tgt = np.array([ned_offset_m(lat0, lon0, alt0, s["tgt_lat_deg"], s["tgt_lon_deg"], s["tgt_alt_m"])
+                        for s in traj]) / 1000.0
+        phase = np.array([s.get("phase", 0) for s in traj])
+        ax.plot(tgt[:, 1], tgt[:, 0], -tgt[:, 2], color="#d62828", linewidth=1.2, label="target")
+        for p in sorted(set(phase.tolist())):
+            sel = phase == p
+            name = names[p] if p < len(names) else f"phase {p}"
+            ax.plot(own[sel, 1], own[sel, 0], -own[sel, 2], color=PHASE_COLOURS[p % len(PHASE_COLOURS)],
+                    linewidth=1.6, label=f"UAV, {name}")
+        ax.scatter([own[0, 1]], [own[0, 0]], [-own[0, 2]], color="black", s=12, label="start")
+    ax.set_xlabel("east (km)")
+    ax.set_ylabel("north (km)")
+    ax.set_zlabel("altitude (km)")
+    ax.legend(fontsize=7, loc="upper left")
 
 
 def episode_blocks(path: str | Path, block: int = 25) -> list[dict]:

@@ -1,0 +1,191 @@
+"""Flight records: one form for every flight, whatever recorded it.
+
+A *flight* is a list of samples (dicts, SI units and degrees, names as below) with the
+names of the modules that flew each phase and the events on the way. It is read from
+
+* a **tlog** (the SITL's ``--tlog``, the monitor's ``--record``, MAVProxy's log): own-ship
+  (sysid 1) and target (sysid 2) from GLOBAL_POSITION_INT, ATTITUDE and VFR_HUD, the
+  controls from the MANUAL_CONTROL the vehicle received, the active module from
+  MODPILOT_MODULE_STATUS and the events from STATUSTEXT;
+* a **flight JSON** (``{"label", "names", "events", "samples"}``) that evaluation
+  (``modpilot eval --save-trajectories``), experiments (``trajectory.json``) and the demo
+  write with :func:`save_flight`;
+* a **companion record** (``modpilot companion --record``, JSON lines).
+
+Sample fields: ``t_s``, ``phase`` (index of the active module), ``own_lat_deg``,
+``own_lon_deg``, ``own_alt_m``, ``own_roll_deg``, ``own_pitch_deg``, ``own_heading_deg``,
+``tas_mps``, ``tgt_lat_deg``, ``tgt_lon_deg``, ``tgt_alt_m``, ``tgt_heading_deg``, ``D_m``,
+``AA_deg``, ``HCA_deg``, ``aileron``, ``elevator``, ``rudder``, ``throttle`` (normalised
+controls). A source that lacks a field leaves it out; plots and exports skip what is missing.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+from companion.geometry import relative_geometry
+from mavlink_defs.manual_control import manual_control_to_stick
+from sitl.tlog import read_tlog
+
+FORMAT = "modpilot-flight-1"
+OWN_SYSID, TARGET_SYSID = 1, 2
+
+
+class FlightFileError(ValueError):
+    """A file that is not a flight record modpilot can read."""
+
+
+@dataclass
+class Flight:
+    samples: list[dict]
+    names: list[str] = field(default_factory=lambda: ["Module #1", "Module #2"])
+    events: list[dict] = field(default_factory=list)  # {"t_s": ..., "text": ...}
+    label: str = ""
+    source: str = ""
+
+    def series(self, name: str) -> list[float]:
+        return [s.get(name, math.nan) for s in self.samples]
+
+    def has(self, name: str) -> bool:
+        return any(name in s for s in self.samples)
+
+
+class _Kin(NamedTuple):  # what companion.geometry needs of one aircraft
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    psi_rad: float
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+
+
+def add_geometry(sample: dict, own_v: tuple[float, float, float], tgt_v: tuple[float, float, float]) -> None:
+    """D, AA, HCA of one sample from its positions, headings and the two velocities (NED, m/s)."""
+    own = _Kin(sample["own_lat_deg"], sample["own_lon_deg"], sample["own_alt_m"],
+               math.radians(sample.get("own_heading_deg", 0.0)), *own_v)
+    tgt = _Kin(sample["tgt_lat_deg"], sample["tgt_lon_deg"], sample["tgt_alt_m"],
+               math.radians(sample.get("tgt_heading_deg", 0.0)), *tgt_v)
+    g = relative_geometry(own, tgt)
+    sample.update(D_m=g.distance_m, AA_deg=math.degrees(g.aspect_angle_rad),
+                  HCA_deg=math.degrees(g.heading_cross_angle_rad))
+
+
+def save_flight(path: str | Path, samples: list[dict], names=("Module #1", "Module #2"), events=(),
+                label: str = "") -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"format": FORMAT, "label": label, "names": list(names), "events": list(events),
+                                "samples": samples}))
+    return path
+
+
+def read_flight(path: str | Path) -> Flight:
+    """Read a tlog, a flight JSON or a companion record (by content, not by name)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FlightFileError(f"{path}: no such file (expected a .tlog, a flight .json or a companion .jsonl)")
+    head = path.read_bytes()[:64]
+    if head[8:9] in (b"\xfd", b"\xfe"):
+        return _from_tlog(path)
+    text = path.read_text(errors="replace")
+    if text.lstrip().startswith("{") and "\n{" in text.strip():
+        return _from_companion_record(path, text)
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise FlightFileError(f"{path}: not a tlog and not JSON ({exc}); expected a .tlog, a flight .json "
+                              "(eval --save-trajectories, experiment trajectory.json) or a companion --record "
+                              "file") from None
+    if not isinstance(data, dict) or not isinstance(data.get("samples"), list):
+        raise FlightFileError(f"{path}: JSON without a 'samples' list: not a flight record")
+    return Flight(samples=data["samples"], names=list(data.get("names") or ["Module #1", "Module #2"]),
+                  events=list(data.get("events", [])), label=data.get("label", path.stem), source=str(path))
+
+
+def _from_companion_record(path: Path, text: str) -> Flight:
+    samples, events = [], []
+    for n, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            r = json.loads(line)
+            t = r["t_ms"] / 1000.0
+            s = {"t_s": t, "phase": r["module"],
+                 "own_lat_deg": r["own"][0], "own_lon_deg": r["own"][1], "own_alt_m": r["own"][2],
+                 "tgt_lat_deg": r["target"][0], "tgt_lon_deg": r["target"][1], "tgt_alt_m": r["target"][2]}
+        except (ValueError, KeyError, TypeError, IndexError) as exc:
+            raise FlightFileError(f"{path}:{n}: not a companion record line ({exc!r})") from None
+        if r.get("stick"):
+            s.update(zip(("aileron", "elevator", "rudder", "throttle"), r["stick"]))
+        samples.append(s)
+        events += [{"t_s": t, "text": e} for e in r.get("events", [])]
+    return Flight(samples=samples, events=events, label=path.stem, source=str(path))
+
+
+def _from_tlog(path: Path) -> Flight:
+    """One sample per own-ship GLOBAL_POSITION_INT, with the latest of everything else."""
+    own: dict = {}
+    tgt: dict = {}
+    own_v = tgt_v = own_v_of_last = (0.0, 0.0, 0.0)
+    controls: dict = {}
+    stick = None
+    phase, names = 0, {}
+    samples, events = [], []
+    try:
+        records = list(read_tlog(path))
+    except ValueError as exc:
+        raise FlightFileError(str(exc)) from None
+    for _, msg in records:
+        kind, src = msg.get_type(), msg.get_srcSystem()
+        if kind == "GLOBAL_POSITION_INT":
+            fields = {"lat_deg": msg.lat * 1e-7, "lon_deg": msg.lon * 1e-7, "alt_m": msg.alt / 1000.0}
+            v = (msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0)
+            if src == TARGET_SYSID:
+                tgt.update(fields)
+                tgt_v = v
+                if msg.hdg != 65535 and "heading_deg" not in tgt:
+                    tgt["heading_deg"] = msg.hdg / 100.0
+                if samples and "own_lat_deg" in samples[-1] and round(samples[-1]["t_s"] * 1000) == msg.time_boot_ms:
+                    # the target's report of the same instant came after the own-ship's: use it
+                    samples[-1].update({f"tgt_{k}": val for k, val in tgt.items()})
+                    add_geometry(samples[-1], own_v_of_last, tgt_v)
+            elif src == OWN_SYSID and msg.get_srcComponent() == 1:
+                own.update(fields)
+                own_v = v
+                if tgt:
+                    s = {"t_s": msg.time_boot_ms / 1000.0, "phase": phase,
+                         **{f"own_{k}": val for k, val in own.items()},
+                         **{f"tgt_{k}": val for k, val in tgt.items()}, **controls}
+                    add_geometry(s, own_v, tgt_v)
+                    samples.append(s)
+                    own_v_of_last = own_v
+        elif kind == "ATTITUDE":
+            att = {"roll_deg": math.degrees(msg.roll), "pitch_deg": math.degrees(msg.pitch),
+                   "heading_deg": math.degrees(msg.yaw) % 360.0}
+            (tgt if src == TARGET_SYSID else own).update(att)
+            if src == TARGET_SYSID and samples and round(samples[-1]["t_s"] * 1000) == msg.time_boot_ms:
+                samples[-1].update({f"tgt_{k}": val for k, val in att.items()})
+                add_geometry(samples[-1], own_v_of_last, tgt_v)
+        elif kind == "VFR_HUD" and src == OWN_SYSID:
+            controls["tas_mps"] = msg.airspeed
+        elif kind == "MANUAL_CONTROL":
+            stick, _ = manual_control_to_stick(msg.x, msg.y, msg.z, msg.r, stick)
+            controls.update(aileron=stick.aileron_norm, elevator=stick.elevator_norm,
+                            rudder=stick.rudder_norm, throttle=stick.throttle_norm)
+        elif kind == "MODPILOT_MODULE_STATUS":
+            phase = msg.active_module
+            names[phase] = msg.module_name.rstrip("\x00") if isinstance(msg.module_name, str) else str(phase)
+        elif kind == "STATUSTEXT":
+            text = msg.text.rstrip("\x00") if isinstance(msg.text, str) else str(msg.text)
+            event = {"t_s": samples[-1]["t_s"] if samples else 0.0, "text": f"sysid {src}: {text}"}
+            if not events or events[-1] != event:  # the vehicle logs a text once per link it sends it on
+                events.append(event)
+    if not samples:
+        raise FlightFileError(f"{path}: a tlog without own-ship (sysid 1) and target (sysid 2) positions: "
+                              "nothing to draw")
+    module_names = [names.get(i, f"Module #{i + 1}") for i in range(max(names, default=1) + 1)]
+    return Flight(samples=samples, names=module_names, events=events, label=path.stem, source=str(path))
