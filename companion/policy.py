@@ -1,8 +1,10 @@
 """A trained module as the companion flies it: contract checked, actions deterministic.
 
-Modules are the folders ``modpilot train`` writes (``model.zip`` + ``module.json``). The
-policy network is SB3's SAC actor; the companion runs it on the CPU with one thread and
-takes the mean action (no sampling), exactly as ``modpilot eval`` does.
+Modules are the folders ``modpilot train`` writes (``module.json`` + ``actor.pt``, the actor
+alone, + ``model.zip``, the whole SB3 model for transfer learning) or ``modpilot ship-module``
+ships (``module.json`` + ``actor.pt``). The policy is SAC's actor, run on the CPU with one
+thread, taking the mean action (no sampling), exactly as ``modpilot eval`` does. With an
+``actor.pt`` no SB3 is imported; an older folder with only ``model.zip`` loads through SB3.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .actor import ACTOR_FILE, Actor
 from .contract import MODEL_FILE, Contract, ModuleError, check_contract, read_contract
 from .observation import OBSERVATION_SIZE
 
@@ -19,32 +22,41 @@ from .observation import OBSERVATION_SIZE
 class Policy:
     def __init__(self, folder: str | Path, aircraft: str | None = None, mission: str | None = None):
         import torch
-        from stable_baselines3 import SAC
 
         torch.set_num_threads(1)
         self.folder = Path(folder)
         self.contract: Contract = read_contract(self.folder)
         check_contract(self.contract, aircraft=aircraft, where=str(self.folder),
                        missions=None if mission is None else [mission])
-        try:
-            self.model = SAC.load(self.folder / MODEL_FILE, device="cpu")
-        except Exception as exc:
-            raise ModuleError(f"corrupt module model {self.folder / MODEL_FILE}: {exc}") from exc
         self.name = self.folder.parent.name if self.folder.name == "module" else self.folder.name
         self.last_inference_s = math.nan
         self._torch = torch
-        self._actor = self.model.actor
-        self._actor.eval()
+        self._actor = self._sb3 = None
+        try:
+            if (self.folder / ACTOR_FILE).is_file():
+                self._actor = Actor(self.folder / ACTOR_FILE)
+            elif (self.folder / MODEL_FILE).is_file():
+                from stable_baselines3 import SAC
+
+                self._sb3 = SAC.load(self.folder / MODEL_FILE, device="cpu")
+                self._sb3.actor.eval()
+            else:
+                raise ModuleError(f"module {self.folder} has neither {ACTOR_FILE} nor {MODEL_FILE}")
+        except ModuleError:
+            raise
+        except Exception as exc:
+            raise ModuleError(f"corrupt module weights in {self.folder}: {exc}") from exc
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic action (s_x, s_y, tau, rho) for a 100-value observation."""
         if observation.shape != (OBSERVATION_SIZE,):
             raise ValueError(f"observation of shape {observation.shape}: expected ({OBSERVATION_SIZE},)")
         started = time.perf_counter()
-        # SB3's actor directly (what ``predict(deterministic=True)`` does, without its
-        # per-call preprocessing): the tanh-squashed mean, rescaled to the action box.
-        with self._torch.no_grad():
-            squashed = self._actor(self._torch.as_tensor(observation).unsqueeze(0), deterministic=True)
-        action = self.model.policy.unscale_action(squashed.numpy()[0])
+        if self._actor is not None:
+            action = self._actor.act(observation)
+        else:  # SB3's actor directly (what predict(deterministic=True) does, without its preprocessing)
+            with self._torch.no_grad():
+                squashed = self._sb3.actor(self._torch.as_tensor(observation).unsqueeze(0), deterministic=True)
+            action = self._sb3.policy.unscale_action(squashed.numpy()[0])
         self.last_inference_s = time.perf_counter() - started
         return np.asarray(action, dtype=np.float32)

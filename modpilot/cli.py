@@ -28,6 +28,7 @@ from sitl.state import M_TO_FT
 
 from . import __version__
 from .cli_ground import COMMANDS as GROUND_COMMANDS
+from .demo import DemoError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -111,6 +112,18 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--csv", metavar="FILE", help="also write one row per episode to FILE")
     e.add_argument("--save-trajectories", metavar="DIR",
                    help="write each episode's flight to DIR/episode-<seed>.json (for modpilot plot / export-acmi)")
+
+    sh = sub.add_parser("ship-module", help="make a trained module ready to ship: actor, card, evaluation",
+                        description="From RUN_DIR (a modpilot train run) write OUT: module.json, actor.pt "
+                        "(the actor alone), episodes.csv, training_curve.png, eval.json (modpilot eval on seeded "
+                        "noisy starts) and MODEL_CARD.md. Replay buffers and checkpoints stay in RUN_DIR.")
+    sh.add_argument("run_dir", metavar="RUN_DIR")
+    sh.add_argument("out", metavar="OUT", help="e.g. modules/module1")
+    sh.add_argument("--title", default="", help="one line for the card, e.g. 'type 1, approach'")
+    sh.add_argument("--episodes", type=int, default=100, help="evaluation episodes (default: %(default)s)")
+    sh.add_argument("--seed", type=int, default=10_000, help="first evaluation seed (default: %(default)s)")
+    sh.add_argument("--noise", type=float, default=10.0, help="start-noise scale N (default: %(default)s)")
+    sh.add_argument("--notes", metavar="FILE", help="Markdown appended to the card under 'Notes'")
 
     v = sub.add_parser("sitl", help="run the SITL vehicle: the simulated world over MAVLink",
                        description="Run the simulated world as a MAVLink vehicle: own-ship sysid 1, target "
@@ -331,6 +344,18 @@ def _cmd_eval(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
+def _cmd_ship(args: argparse.Namespace, console: Console) -> int:
+    from pathlib import Path
+
+    from training.ship import ship_module
+
+    notes = Path(args.notes).read_text() if args.notes else ""
+    out = ship_module(args.run_dir, args.out, title=args.title, episodes=args.episodes, seed=args.seed,
+                      noise_scale=args.noise, notes=notes)
+    console.print(f"shipped {out}: {', '.join(sorted(p.name for p in out.iterdir()))}", highlight=False)
+    return 0
+
+
 def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
     from sitl.vehicle import Vehicle, VehicleConfig
 
@@ -414,11 +439,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly, "train": _cmd_train, "eval": _cmd_eval,
-                "experiment": _cmd_experiment, "training-curve": _cmd_curve, "sitl": _cmd_sitl,
+                "experiment": _cmd_experiment, "ship-module": _cmd_ship, "training-curve": _cmd_curve, "sitl": _cmd_sitl,
                 "companion": _cmd_companion, **GROUND_COMMANDS}
     try:
         return handlers[args.command](args, console)
-    except (SitlError, ValueError, OSError, TimeoutError) as exc:
+    except (SitlError, ValueError, OSError, TimeoutError, DemoError) as exc:
         Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         return 2
 

@@ -52,6 +52,28 @@ def add_parsers(sub) -> None:
     plot.add_argument("--out", help="PNG path (default: FLIGHT with .png)")
     plot.add_argument("--title", help="figure title (default: the file name)")
 
+    demo = sub.add_parser(
+        "demo", help="SITL + companion fly Mission 1 -> 2 with the shipped modules; result + plots",
+        description="The main job: start the SITL and the companion as two processes talking MAVLink on "
+        "loopback (companion status over zenoh), fly approach then track with the modules shipped in "
+        "modules/ (type 1: Modules #1 -> #2; type 2: #3 -> #4), show progress, print a summary and write "
+        "the tlog, the plot, the Tacview ACMI and summary.json to an output folder. Exit 0 on mission "
+        "success, 1 on failure, 2 on an error. Lockstep by default (as fast as the processes go); "
+        "--speed 1 flies in real time: watch it with MAVProxy (mavproxy.py --master udp:127.0.0.1:14550) "
+        "or QGroundControl (UDP, port 14550).")
+    demo.add_argument("--aircraft", default="uav_type1", choices=["uav_type1", "uav_type2"])
+    demo.add_argument("--seed", type=int, default=0, help="start-noise seed (default: %(default)s)")
+    demo.add_argument("--noise", type=float, default=10.0,
+                      help="start-noise scale N of Table 4 (default: %(default)s, the evaluation's)")
+    demo.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
+    demo.add_argument("--speed", type=float, help="K x real time instead of lockstep (1 = real time)")
+    demo.add_argument("--scenario", default="approach+track", help="SITL scenario (default: %(default)s)")
+    demo.add_argument("--graph", help="module graph TOML (default: modules/type1.toml or type2.toml)")
+    demo.add_argument("--instance", type=int, default=0, help="ports +10 x N (default: %(default)s)")
+    demo.add_argument("--out", help="output folder (default: ~/modpilot-runs/demo/<date-time>)")
+    demo.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit in seconds")
+    demo.add_argument("--quiet", action="store_true", help="no live progress, only the summary")
+
     acmi = sub.add_parser(
         "export-acmi", help="write a flight as a Tacview ACMI 2.2 file",
         description="Write FLIGHT (a tlog, a flight JSON or a companion record) as a Tacview ACMI 2.2 "
@@ -83,6 +105,52 @@ def cmd_export_acmi(args: argparse.Namespace, console: Console) -> int:
     out = write_acmi(flight, _default_out(args.flight, ".acmi", args.out))
     console.print(f"{len(flight.samples)} frames -> {out} (open it in Tacview)", highlight=False)
     return 0
+
+
+def cmd_demo(args: argparse.Namespace, console: Console) -> int:
+    from .demo import Demo, DemoConfig
+
+    if args.speed is not None and not args.speed > 0:
+        raise ValueError(f"--speed {args.speed}: expected > 0")
+    cfg = DemoConfig(aircraft=args.aircraft, scenario=args.scenario, graph=args.graph, seed=args.seed,
+                     noise=args.noise, alt_offset_ft=args.alt_offset_ft, speed=args.speed, instance=args.instance,
+                     out=args.out, timeout_s=args.timeout)
+    demo = Demo(cfg, console=console, live=not args.quiet)
+    console.print(f"modpilot demo: {cfg.aircraft}, {cfg.scenario}, seed {cfg.seed}, noise N={cfg.noise:g}, "
+                  f"altitude offset {cfg.alt_offset_ft:g} ft, "
+                  f"{'lockstep' if cfg.speed is None else f'{cfg.speed:g}x real time'}; modules "
+                  f"{cfg.graph_path()}; output {demo.out}", highlight=False)
+    try:
+        summary = demo.run()
+    except KeyboardInterrupt:
+        console.print(f"interrupted: every process stopped; what was recorded is in {demo.out}", highlight=False)
+        return 130
+    _print_summary(summary, console)
+    return summary["exit_code"]
+
+
+def _print_summary(s: dict, console: Console) -> None:
+    from rich.table import Table
+
+    t = Table(title=f"mission {s['result'].upper()} ({s['termination']})", title_style=(
+        "bold green" if s["result"] == "success" else "bold red"), show_header=False)
+    t.add_column(style="bold")
+    t.add_column()
+    t.add_row("modules", " -> ".join(s["modules"] or []))
+    t.add_row("time", f"{s['sim_s']:.1f} s of sim time in {s['wall_s']:.1f} s of wall time ({s['mode']}), "
+              f"{s['decisions']} decisions")
+    for h in s["handovers"]:
+        t.add_row("handover", f"{h['from']} -> {h['to']} at {h['t_s']:.1f} s (after {h['steps']} steps)")
+    if not s["handovers"]:
+        t.add_row("handover", "none")
+    f = s["final"]
+    if f["D_m"] is not None:
+        t.add_row("final geometry", f"D {f['D_m'] / 1000:.2f} km · AA {f['AA_deg']:.0f}° · HCA {f['HCA_deg']:.0f}° · "
+                  f"altitude {f['alt_m'] / 0.3048:,.0f} ft")
+    for name, path in s["files"].items():
+        t.add_row(name, path)
+    t.add_row("summary", f"{s['out']}/summary.json")
+    console.print(t)
 
 
 def _listen(text: str | None) -> tuple[str, int | None]:
@@ -136,4 +204,4 @@ def cmd_monitor(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-COMMANDS = {"monitor": cmd_monitor, "plot": cmd_plot, "export-acmi": cmd_export_acmi}
+COMMANDS = {"demo": cmd_demo, "monitor": cmd_monitor, "plot": cmd_plot, "export-acmi": cmd_export_acmi}

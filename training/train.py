@@ -32,6 +32,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.monitor import Monitor
 
+from companion.actor import ACTOR_FILE, export_actor
 from companion.missions import load_mission
 
 from .curriculum import Algorithm2, CurriculumCallback
@@ -222,6 +223,7 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     module = run / "module"
     module.mkdir(exist_ok=True)
     model.save(module / MODEL_FILE)
+    export_actor(model, module / ACTOR_FILE)
     write_contract(module, Contract(
         aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
         command=command or shlex.join(sys.argv), seed=cfg.seed, env_steps=final["env_steps"],

@@ -146,13 +146,23 @@ def test_a_module_whose_contract_does_not_match_is_refused(track_module, tmp_pat
     assert "observation layout: module v99" in err and "this code v1" in err
 
 
-def test_policy_acts_exactly_as_sb3_predict(track_module):
-    policy = Policy(track_module)
+def test_policy_acts_exactly_as_sb3_predict(track_module, tmp_path):
+    from stable_baselines3 import SAC
+
+    model = SAC.load(track_module / "model.zip", device="cpu")
+    policy = Policy(track_module)  # from actor.pt, without SB3
+    only_zip = tmp_path / "old"  # a module folder from before actor.pt: through SB3
+    only_zip.mkdir()
+    for name in ("module.json", "model.zip"):
+        (only_zip / name).write_bytes((track_module / name).read_bytes())
+    old = Policy(only_zip)
+    assert policy._actor is not None and old._sb3 is not None
     rng = np.random.default_rng(0)
     for _ in range(5):
         obs = rng.uniform(-1, 1, 100).astype(np.float32)
-        expected, _ = policy.model.predict(obs, deterministic=True)
+        expected, _ = model.predict(obs, deterministic=True)
         assert np.allclose(policy.act(obs), expected, atol=1e-6)
+        assert np.allclose(old.act(obs), expected, atol=1e-6)
     with pytest.raises(ValueError, match="expected \\(100,\\)"):
         policy.act(np.zeros(20, dtype=np.float32))
 

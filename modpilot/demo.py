@@ -1,0 +1,241 @@
+"""``modpilot demo``: the SITL and the companion, as two real processes on loopback, fly
+Mission 1 -> Mission 2 with the modules that ship in ``modules/``; the demo watches over
+zenoh, prints the result and leaves the flight in a folder (tlog, plot, ACMI, summary).
+
+Order of events: the companion starts first (loading torch takes seconds) and announces
+itself with its zenoh liveliness token; then the SITL starts -- in lockstep by default, so
+the whole mission runs as fast as the two processes can exchange MAVLink, or at a speed
+factor (``--speed 1`` is real time, for someone watching in a ground station on udp 14550).
+The companion's exit code is the mission's result. Every child is stopped when the demo
+ends, fails or is interrupted.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from companion.status import default_endpoint
+
+from .monitor import ZenohWatcher
+
+REPO_DIR = Path(__file__).resolve().parent.parent
+MODULES_DIR = REPO_DIR / "modules"
+GRAPHS = {"uav_type1": MODULES_DIR / "type1.toml", "uav_type2": MODULES_DIR / "type2.toml"}
+M_TO_FT = 1.0 / 0.3048
+
+
+class DemoError(RuntimeError):
+    """The demo could not run (a child failed to start, a missing module graph, a busy port)."""
+
+
+@dataclass
+class DemoConfig:
+    aircraft: str = "uav_type1"
+    scenario: str = "approach+track"
+    graph: str | None = None  # default: the shipped graph of the aircraft
+    seed: int = 0
+    noise: float = 0.0
+    alt_offset_ft: float = 0.0
+    speed: float | None = None  # None: lockstep
+    instance: int = 0
+    out: str | None = None
+    max_sim_s: float = 3600.0
+    startup_timeout_s: float = 120.0
+    timeout_s: float = 900.0  # wall clock for the whole flight
+
+    def graph_path(self) -> Path:
+        path = Path(self.graph) if self.graph else GRAPHS.get(self.aircraft)
+        if path is None:
+            raise DemoError(f"no shipped modules for aircraft {self.aircraft!r}: expected one of "
+                            f"{sorted(GRAPHS)} or --graph FILE")
+        if not path.is_file():
+            raise DemoError(f"module graph {path} not found (expected a TOML of [[modules]] name/path/mission)")
+        return path
+
+
+def default_out() -> Path:
+    return Path("~/modpilot-runs/demo").expanduser() / time.strftime("%Y%m%d-%H%M%S")
+
+
+class Demo:
+    def __init__(self, cfg: DemoConfig, console=None, live: bool = True):
+        self.cfg = cfg
+        self.console = console
+        self.live = live
+        self.out = Path(cfg.out).expanduser() if cfg.out else default_out()
+        self.children: list[subprocess.Popen] = []
+        self.watcher: ZenohWatcher | None = None
+        self.events: list[dict] = []
+        self._interrupted = False
+
+    # ------------------------------------------------------------------ processes
+    def _spawn(self, name: str, *args: str) -> subprocess.Popen:
+        log = open(self.out / f"{name}.log", "w")
+        proc = subprocess.Popen([sys.executable, "-m", "modpilot", *args], stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, env={**os.environ, "JSBSIM_DEBUG": "0"},
+                                start_new_session=True)  # our Ctrl-C is not theirs: we stop them in order
+        log.close()
+        self.children.append(proc)
+        return proc
+
+    def stop_children(self, grace_s: float = 10.0) -> None:
+        for proc in reversed(self.children):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for proc in self.children:
+            try:
+                proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    def _on_signal(self, *_):
+        self._interrupted = True
+
+    # ------------------------------------------------------------------ the flight
+    def run(self) -> dict:
+        cfg = self.cfg
+        graph = cfg.graph_path()
+        self.out.mkdir(parents=True, exist_ok=True)
+        previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        started = time.monotonic()
+        try:
+            self.watcher = ZenohWatcher([default_endpoint(cfg.instance)], on_event=self._event)
+            inst = str(cfg.instance)
+            companion = self._spawn(
+                "companion", "companion", "--graph", str(graph), "--instance", inst, "--zenoh-wait", "15",
+                "--connect-timeout", str(cfg.startup_timeout_s), "--summary-json", str(self.out / "companion.json"),
+                "--record", str(self.out / "companion.jsonl"), *(["--lockstep"] if cfg.speed is None else []))
+            self._wait_for_companion(companion)
+            mode = ["--lockstep"] if cfg.speed is None else ["--speed", f"{cfg.speed:g}"]
+            sitl = self._spawn(
+                "sitl", "sitl", "--aircraft", cfg.aircraft, "--scenario", cfg.scenario, "--seed", str(cfg.seed),
+                "--noise", f"{cfg.noise:g}", "--alt-offset-ft", f"{cfg.alt_offset_ft:g}", "--instance", inst,
+                "--tlog", str(self.out / "flight.tlog"), "--status-file", str(self.out / "sitl-status.json"),
+                "--max-sim-s", f"{cfg.max_sim_s:g}", *mode)
+            code = self._fly(companion, sitl, started)
+        finally:
+            self.stop_children()
+            if self.watcher is not None:
+                self.watcher.close()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        return self._finish(code, time.monotonic() - started)
+
+    def _event(self, vehicle, source, text, **fields) -> None:
+        self.events.append({"wall": time.time(), "source": source, "text": text, **fields})
+        if self.console is not None and self.live:
+            self.console.print(f"  [dim]{time.strftime('%H:%M:%S')}[/] {text}", highlight=False)
+
+    def _wait_for_companion(self, companion: subprocess.Popen) -> None:
+        deadline = time.monotonic() + self.cfg.startup_timeout_s
+        vehicle = f"uav{self.cfg.instance}"
+        while not self.watcher.view(vehicle, time.monotonic())["alive"]:
+            if self._interrupted:
+                raise KeyboardInterrupt
+            if companion.poll() is not None:
+                raise DemoError(f"the companion stopped at start (exit {companion.returncode}); see "
+                                f"{self.out / 'companion.log'}:\n{_tail(self.out / 'companion.log')}")
+            if time.monotonic() > deadline:
+                raise DemoError(f"the companion did not come up within {self.cfg.startup_timeout_s:g} s")
+            time.sleep(0.1)
+
+    def _fly(self, companion, sitl, started: float) -> int:
+        vehicle = f"uav{self.cfg.instance}"
+        deadline = time.monotonic() + self.cfg.timeout_s
+        progress = None
+        if self.console is not None and self.live:
+            from rich.live import Live
+
+            progress = Live(console=self.console, refresh_per_second=4, transient=True)
+            progress.start()
+        try:
+            while companion.poll() is None:
+                if self._interrupted:
+                    raise KeyboardInterrupt
+                if sitl.poll() is not None and companion.poll() is None:
+                    time.sleep(1.0)  # the vehicle ended (max sim time): let the companion report
+                    if companion.poll() is None:
+                        raise DemoError(f"the SITL stopped (exit {sitl.returncode}) before the mission ended; "
+                                        f"see {self.out / 'sitl.log'}:\n{_tail(self.out / 'sitl.log')}")
+                if time.monotonic() > deadline:
+                    raise DemoError(f"the mission took longer than {self.cfg.timeout_s:g} s of wall time")
+                if progress is not None:
+                    progress.update(_progress_line(self.watcher.view(vehicle, time.monotonic())["status"],
+                                                   time.monotonic() - started))
+                time.sleep(0.25)
+        finally:
+            if progress is not None:
+                progress.stop()
+        return companion.returncode
+
+    # ------------------------------------------------------------------ the record
+    def _finish(self, code: int, wall_s: float) -> dict:
+        from .acmi import write_acmi
+        from .flightplot import plot_flight
+        from .records import read_flight
+
+        companion = json.loads((self.out / "companion.json").read_text()) if (self.out / "companion.json").exists() \
+            else {}
+        sitl = json.loads((self.out / "sitl-status.json").read_text()) if (self.out / "sitl-status.json").exists() \
+            else {}
+        handovers = [e for e in companion.get("events", []) if e.get("event") == "handover"]
+        files = {}
+        tlog = self.out / "flight.tlog"
+        if tlog.exists() and tlog.stat().st_size:
+            flight = read_flight(tlog)
+            flight.label = f"demo: {self.cfg.aircraft}, seed {self.cfg.seed}, {companion.get('phase', '?')}"
+            files["tlog"] = str(tlog)
+            files["plot"] = str(plot_flight(flight, self.out / "flight.png"))
+            files["acmi"] = str(write_acmi(flight, self.out / "flight.acmi"))
+        success = code == 0 and companion.get("phase") == "succeeded"
+        summary = {
+            "result": "success" if success else "failure", "exit_code": 0 if success else 1,
+            "termination": companion.get("termination"), "aircraft": self.cfg.aircraft,
+            "scenario": self.cfg.scenario, "seed": self.cfg.seed, "alt_offset_ft": self.cfg.alt_offset_ft,
+            "mode": "lockstep" if self.cfg.speed is None else f"{self.cfg.speed:g}x real time",
+            "sim_s": (companion.get("t_ms") or 0) / 1000.0, "wall_s": round(wall_s, 1),
+            "decisions": companion.get("decisions"),
+            "modules": companion.get("events", [{}])[0].get("modules") if companion.get("events") else None,
+            "handovers": [{"t_s": h["t_ms"] / 1000.0, "from": h.get("from"), "to": h.get("to"),
+                           "steps": h.get("steps")} for h in handovers],
+            "final": {"D_m": companion.get("D_m"), "AA_deg": companion.get("AA_deg"),
+                      "HCA_deg": companion.get("HCA_deg"), "alt_m": companion.get("alt_m")},
+            "manual_control_received": sitl.get("manual_control"),
+            "out": str(self.out), "files": files,
+        }
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
+
+
+def _progress_line(status: dict | None, wall_s: float):
+    from rich.text import Text
+
+    if not status:
+        return Text(f"  waiting for the companion's first report ... {wall_s:.0f} s", style="dim")
+    d = status.get("D_m")
+    alt = status.get("alt_m")
+    return Text(f"  {status.get('phase')} · {status.get('active_module')} ({status.get('mission')}) · "
+                f"sim {(status.get('t_ms') or 0) / 1000:.0f} s · D {d / 1000:.2f} km · "
+                f"AA {_deg(status.get('AA_deg'))} · HCA {_deg(status.get('HCA_deg'))} · "
+                f"alt {alt * M_TO_FT:,.0f} ft · wall {wall_s:.0f} s" if d is not None and alt is not None
+                else f"  {status.get('phase')} · {status.get('active_module')} · wall {wall_s:.0f} s")
+
+
+def _deg(v) -> str:
+    return "-" if v is None or not math.isfinite(v) else f"{v:.0f}°"
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""

@@ -1,0 +1,93 @@
+"""`modpilot demo` end to end, as a user runs it: real SITL and companion processes on loopback,
+the shipped modules, zenoh on; and interrupted midway, leaving nothing behind."""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import matplotlib.image
+import pytest
+
+from modpilot.records import read_flight
+from tests.mavtools import fresh_instance
+
+pytestmark = pytest.mark.slow
+
+
+def demo(instance, out, *args):
+    return subprocess.Popen([sys.executable, "-m", "modpilot", "demo", "--instance", str(instance), "--out",
+                             str(out), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _processes_of(instance: int) -> list[str]:
+    """Command lines of modpilot processes still running for this instance."""
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if "modpilot" in cmd and f"--instance {instance} " in cmd + " " and " -m modpilot " in cmd:
+            found.append(cmd)
+    return found
+
+
+def _ports_free(instance: int) -> bool:
+    for kind, port in ((socket.SOCK_DGRAM, 14540 + 10 * instance), (socket.SOCK_DGRAM, 14550 + 10 * instance),
+                       (socket.SOCK_STREAM, 7447 + 10 * instance)):
+        with socket.socket(socket.AF_INET, kind) as s:
+            if kind == socket.SOCK_STREAM:  # closed connections may linger in TIME_WAIT: not a bound port
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return False
+    return True
+
+
+def test_demo_flies_the_shipped_modules_and_writes_the_flight(tmp_path):
+    inst = fresh_instance()
+    # the short way: the tracking start (8 km behind), where Module #1's approach succeeds at
+    # once and hands over to Module #2
+    proc = demo(inst, tmp_path / "out", "--scenario", "track", "--quiet")
+    out, err = proc.communicate(timeout=600)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert proc.returncode == summary["exit_code"], out + err
+    assert summary["result"] == "success" and proc.returncode == 0, out + err + json.dumps(summary)
+    assert "mission SUCCESS" in out and "module1 -> module2" in out
+    assert summary["modules"] == ["module1", "module2"] and len(summary["handovers"]) == 1
+    assert summary["handovers"][0]["from"] == "module1" and summary["manual_control_received"] > 100
+    assert summary["sim_s"] > 10 and summary["final"]["D_m"] < 3000
+    flight = read_flight(summary["files"]["tlog"])
+    assert flight.names == ["module1", "module2"] and {s["phase"] for s in flight.samples} == {0, 1}
+    assert abs(flight.samples[-1]["t_s"] - summary["sim_s"]) < 2.0
+    assert matplotlib.image.imread(summary["files"]["plot"]).shape[:2] == (880, 1650)
+    acmi = Path(summary["files"]["acmi"]).read_text()
+    assert acmi.startswith("FileType=text/acmi/tacview\nFileVersion=2.2\n") and "module2 flying" in acmi
+    assert not _processes_of(inst), _processes_of(inst)
+    assert _ports_free(inst)
+
+
+def test_interrupting_the_demo_stops_every_process_and_frees_the_ports(tmp_path):
+    inst = fresh_instance()
+    proc = demo(inst, tmp_path / "out", "--quiet")  # the full approach: minutes of flying left
+    tlog = tmp_path / "out" / "flight.tlog"
+    deadline = time.time() + 120
+    while not (tlog.exists() and tlog.stat().st_size > 50_000) and time.time() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.2)
+    assert tlog.exists(), "the demo never started flying"
+    children = [c for c in _processes_of(inst) if " modpilot demo " not in c]
+    assert len(children) == 2, children  # SITL and companion, both ours, both running
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out + err
+    assert "interrupted" in out
+    assert not _processes_of(inst)
+    assert _ports_free(inst)

@@ -1,0 +1,109 @@
+"""``modpilot ship-module``: a trained module made ready to ship in the repo.
+
+From a run folder (``modpilot train --run-dir RUN``) it takes ``RUN/module`` and writes to
+``OUT``: ``module.json`` (the contract), ``actor.pt`` (the actor alone, a few hundred kB;
+exported from ``model.zip`` when the run predates it), ``training_curve.png`` and
+``episodes.csv`` (the training record, small), ``eval.json`` (``modpilot eval`` on seeded
+noisy starts) and ``MODEL_CARD.md``, which says who trained it how and what it does.
+Replay buffers, checkpoints and TensorBoard logs stay in the run folder.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from companion.actor import ACTOR_FILE, Actor, export_actor
+from companion.contract import CONTRACT_FILE, MODEL_FILE, ModuleError, read_contract
+
+from .evaluate import DEFAULT_NOISE_SCALE, EvalReport, evaluate
+from .plots import blocks_markdown, episode_blocks, read_episodes, score_curves
+
+EVAL_SEED = 10_000
+
+
+def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes: int = 100,
+                seed: int = EVAL_SEED, noise_scale: float = DEFAULT_NOISE_SCALE, notes: str = "") -> Path:
+    run = Path(run_dir).expanduser()
+    module = run / "module"
+    contract = read_contract(module)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(module / CONTRACT_FILE, out / CONTRACT_FILE)
+    if (module / ACTOR_FILE).is_file():
+        shutil.copyfile(module / ACTOR_FILE, out / ACTOR_FILE)
+    elif (module / MODEL_FILE).is_file():
+        from stable_baselines3 import SAC
+
+        export_actor(SAC.load(module / MODEL_FILE, device="cpu"), out / ACTOR_FILE)
+    else:
+        raise ModuleError(f"{module}: neither {ACTOR_FILE} nor {MODEL_FILE}: not a trained module")
+    Actor(out / ACTOR_FILE)  # it loads
+    episodes_csv = run / "episodes.csv"
+    rows = read_episodes(episodes_csv) if episodes_csv.exists() else []
+    if rows:
+        shutil.copyfile(episodes_csv, out / "episodes.csv")
+        from companion.missions import load_mission
+
+        r_s = sum(load_mission(m).curriculum.success_score for m in contract.missions)
+        score_curves({out.name: episodes_csv}, out / "training_curve.png",
+                     title=title or f"{out.name}: {contract.aircraft}, {' + '.join(contract.missions)}",
+                     success_score=r_s)
+    report = evaluate([out], episodes=episodes, seed=seed, noise_scale=noise_scale)
+    (out / "eval.json").write_text(json.dumps(report.to_dict(with_rows=True), indent=2))
+    (out / "MODEL_CARD.md").write_text(model_card(out.name, title, contract, report,
+                                                  out / "episodes.csv" if rows else None, notes))
+    return out
+
+
+def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv: Path | None, notes: str) -> str:
+    h = contract.hyperparameters
+    blocks = ""
+    if episodes_csv is not None:
+        count = len(read_episodes(episodes_csv))
+        blocks = blocks_markdown(episode_blocks(episodes_csv, block=max(25, -(-count // 12))))
+    lines = [
+        f"# {name}: {title}" if title else f"# {name}",
+        "",
+        f"**Aircraft** `{contract.aircraft}` · **mission** {' + '.join(contract.missions)} · "
+        f"**reward** `{contract.reward}` · observation v{contract.observation_version} "
+        f"({contract.observation_size} inputs) · action mapping v{contract.action_mapping_version}",
+        "",
+        "## How it was trained",
+        "",
+        f"- command: `{contract.command}`",
+        f"- seed {contract.seed}; {contract.env_steps:,} env steps; {contract.episodes} episodes; "
+        f"{contract.wall_time_s / 60:.1f} min of wall time on {contract.machine}",
+        f"- initialised from: {contract.init_from or 'scratch'}",
+        f"- SAC: net {h.get('net_arch')}, lr {h.get('learning_rate')}, batch {h.get('batch_size')}, "
+        f"train_freq {h.get('train_freq')}, gradient_steps {h.get('gradient_steps')}, gamma {h.get('gamma')}, "
+        f"tau {h.get('tau')}; curriculum {h.get('curriculum')} (counting {h.get('curriculum_counts')})",
+        f"- code: {contract.code_version}",
+        "",
+        "![training curve](training_curve.png)",
+        "",
+    ]
+    if blocks:
+        lines += ["Training progress (from `episodes.csv`):", "", blocks, ""]
+    reasons = ", ".join(f"{k} {v}" for k, v in report.reasons.items())
+    lines += [
+        "## Evaluation",
+        "",
+        f"`modpilot eval {name} --episodes {report.episodes} --seed {report.seed} --noise {report.noise_scale:g}`: "
+        f"{report.episodes} deterministic episodes from seeded noisy starts (Table 4 noise, N = "
+        f"{report.noise_scale:g}), seeds {report.seed}..{report.seed + report.episodes - 1}.",
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| score min / max / mean | {report.min_score:.1f} / {report.max_score:.1f} / {report.mean_score:.1f} |",
+        f"| success (condition: the mission's success condition ended the episode) | {report.success_rate:.0%} |",
+        f"| success (score >= R_s) | {report.score_success_rate:.0%} |",
+        f"| terminations | {reasons} |",
+        f"| mean final distance D | {report.mean_final_distance_km:.2f} km |",
+        "",
+        "Every episode is in `eval.json`.",
+        "",
+    ]
+    if notes:
+        lines += ["## Notes", "", notes.strip(), ""]
+    return "\n".join(lines)
