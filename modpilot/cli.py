@@ -28,7 +28,6 @@ from sitl.state import M_TO_FT
 
 from . import __version__
 from .cli_ground import COMMANDS as GROUND_COMMANDS
-from .demo import DemoError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -191,7 +190,17 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("--profile", default="smoke", help="smoke (minutes), session (~25 min per training run), "
                    "paper (1500 episodes) (default: %(default)s)")
     x.add_argument("--out", default="~/modpilot-runs/experiments", help="output folder (default: %(default)s)")
-    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--seed", type=int, default=0, help="first seed (default: %(default)s)")
+    x.add_argument("--seeds", type=int, default=1, metavar="K",
+                   help="run every experiment with K seeds (SEED .. SEED+K-1); tables show mean ± std")
+    x.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local: worker processes on this machine; ray: Ray tasks (pip install "
+                   "'modpilot[cluster]') (default: %(default)s)")
+    x.add_argument("--workers", type=int, default=2,
+                   help="runs at a time: local worker processes, or the CPUs of Ray's private local cluster "
+                   "(default: %(default)s)")
+    x.add_argument("--ray-address", metavar="ADDR", help="join this Ray cluster (e.g. 10.0.0.5:6379) instead of "
+                   "starting a private one on 127.0.0.1")
     x.add_argument("--plan", help="an experiment plan TOML (default: training/experiments.toml)")
     return p
 
@@ -420,14 +429,35 @@ def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
 def _cmd_experiment(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from training.experiments import load_plan, run_experiments
+    from training.experiments import load_plan
+    from training.sweep import LocalBackend, Sweep
 
+    if args.seeds < 1:
+        raise ValueError(f"--seeds {args.seeds}: expected >= 1")
+    if args.ray_address and args.backend != "ray":
+        raise ValueError("--ray-address needs --backend ray")
     plan = load_plan(args.plan) if args.plan else load_plan()
     ids = sorted(plan["experiments"]) if args.ids == ["all"] else args.ids
     out = Path(args.out).expanduser() / args.profile
-    results = run_experiments(ids, profile=args.profile, out=out, plan=plan, seed=args.seed)
+
+    def log(text: str) -> None:
+        console.print(f"[dim]{time.strftime('%H:%M:%S')}[/] {text}", highlight=False)
+
+    sweep = Sweep(ids, list(range(args.seed, args.seed + args.seeds)), profile=args.profile, out=out,
+                  plan_file=args.plan, log=log)
+    log(f"{len(sweep.runs)} runs ({len(sweep.ids)} experiments x {args.seeds} seed(s)) on {args.backend}, "
+        f"output {out}")
+    if args.backend == "ray":
+        try:
+            from training.ray_backend import RayBackend
+        except ImportError as exc:
+            raise ValueError(f"--backend ray needs Ray: pip install 'modpilot[cluster]' ({exc})") from None
+        backend = RayBackend(args.ray_address, workers=args.workers, log=log)
+    else:
+        backend = LocalBackend(args.workers, log=log)
+    results = sweep.run(backend)
     console.print((out / "results.md").read_text(), markup=False, highlight=False)
-    console.print(f"{len(results)} experiments; results, plots and runs in {out}")
+    console.print(f"{len(results)} runs; results, plots and runs in {out}")
     return 0
 
 
@@ -443,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
                 "companion": _cmd_companion, **GROUND_COMMANDS}
     try:
         return handlers[args.command](args, console)
-    except (SitlError, ValueError, OSError, TimeoutError, DemoError) as exc:
+    except (SitlError, ValueError, OSError, TimeoutError, RuntimeError) as exc:  # DemoError, RunFailed, ...
         Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         return 2
 

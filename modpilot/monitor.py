@@ -294,7 +294,8 @@ class ZenohWatcher:
             return
         kind = event.pop("event", "?")
         event.pop("vehicle", None)
-        detail = ", ".join(f"{k}={v}" for k, v in event.items() if k != "t_ms")
+        detail = ", ".join(f"{k}={v:.1f}" if isinstance(v, float) else f"{k}={v}"
+                           for k, v in event.items() if k != "t_ms")
         self.on_event(self._vehicle(sample.key_expr), "zenoh", f"{kind}" + (f" ({detail})" if detail else ""),
                       event=kind, data=event)
 

@@ -12,12 +12,16 @@ Kinds of experiment (``training/experiments.toml``):
   combined mission for the profile's episode count -- no further training.
 * ``test`` (4-1, 4-2): the same, on noisy starts with an altitude offset.
 
-Each experiment writes ``out/<id>/result.json``; the whole plan writes ``out/results.md``
-(our tables beside the paper's), ``out/<id>/scores.png`` and the 3-D trajectory plots.
+Each run of an experiment with one seed writes ``out/<id>/seed-<s>/result.json`` (and its
+``run/``, ``scores.png``, trajectory plots); the plan writes ``out/results.md`` (our tables
+beside the paper's; with several seeds, each figure as mean ± standard deviation),
+``out/<id>/scores.png`` (the spread over seeds) and Figures 16 and 18.
+``training.sweep`` runs the (experiment, seed) runs on worker processes or on Ray.
 """
 from __future__ import annotations
 
 import json
+import statistics
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -25,7 +29,7 @@ from pathlib import Path
 from companion.missions import load_mission
 
 from .evaluate import DEFAULT_NOISE_SCALE, evaluate
-from .plots import read_episodes, score_curves, trajectory_3d
+from .plots import read_episodes, score_curves, score_spread, trajectory_3d
 from .train import TrainConfig, train
 
 PLAN_FILE = Path(__file__).resolve().parent / "experiments.toml"
@@ -39,6 +43,7 @@ class ExperimentError(ValueError):
 @dataclass
 class Result:
     id: str
+    seed: int
     what: str
     kind: str
     episodes: int
@@ -83,40 +88,62 @@ def order(ids: list[str], plan: dict) -> list[str]:
     return done
 
 
-def run_experiments(ids: list[str], profile: str = "smoke", out: str | Path = "~/modpilot-runs/experiments",
-                    plan: dict | None = None, seed: int = 0, progress: bool = True) -> list[Result]:
+def run_folder(out: Path, i: str, seed: int) -> Path:
+    return Path(out) / i / f"seed-{seed}"
+
+
+def run_dependencies(i: str, plan: dict) -> list[str]:
+    return _dependencies(plan["experiments"][i])
+
+
+def run_one(i: str, seed: int, profile: str, out: str | Path, plan: dict | None = None,
+            progress: bool = False) -> Result:
+    """One experiment with one seed (its dependencies' runs of the same seed must be done);
+    reuses a finished run. Writes ``out/<i>/seed-<seed>/result.json``."""
     plan = plan or load_plan()
     if profile not in plan["profiles"]:
         raise ExperimentError(f"unknown profile {profile!r}: expected one of {sorted(plan['profiles'])}")
-    prof = plan["profiles"][profile]
+    if i not in plan["experiments"]:
+        raise ExperimentError(f"unknown experiment {i!r}: expected one of {sorted(plan['experiments'])}")
+    prof, spec = plan["profiles"][profile], plan["experiments"][i]
     out = Path(out).expanduser()
-    results = []
-    for i in order(ids, plan):
-        spec = plan["experiments"][i]
-        folder = out / i
-        done = folder / "result.json"
-        if done.exists():  # finished before: reuse it (a sweep resumes without redoing)
-            results.append(Result(**json.loads(done.read_text())))
-            continue
-        folder.mkdir(parents=True, exist_ok=True)
-        if spec["kind"] == "train":
-            result = _train(i, spec, prof, folder, out, seed, progress)
-        elif spec["kind"] in ("connected", "test"):
-            result = _fly(i, spec, prof, folder, out, seed)
-        else:
-            raise ExperimentError(f"experiment {i}: kind {spec['kind']!r} is not train/connected/test")
-        done.write_text(json.dumps(asdict(result), indent=2))
-        results.append(result)
-    write_report(results, out, profile, prof)
+    folder = run_folder(out, i, seed)
+    done = folder / "result.json"
+    if done.exists():  # finished before: reuse it (a sweep resumes without redoing)
+        return Result(**json.loads(done.read_text()))
+    folder.mkdir(parents=True, exist_ok=True)
+    if spec["kind"] == "train":
+        result = _train(i, spec, prof, folder, out, seed, progress)
+    elif spec["kind"] in ("connected", "test"):
+        result = _fly(i, spec, prof, folder, out, seed)
+    else:
+        raise ExperimentError(f"experiment {i}: kind {spec['kind']!r} is not train/connected/test")
+    tmp = done.with_suffix(".tmp")
+    tmp.write_text(json.dumps(asdict(result), indent=2))
+    tmp.replace(done)
+    return result
+
+
+def run_experiments(ids: list[str], profile: str = "smoke", out: str | Path = "~/modpilot-runs/experiments",
+                    plan: dict | None = None, seed: int = 0, progress: bool = True) -> list[Result]:
+    """Run ``ids`` (and their dependencies) with one seed, in this process, and tabulate."""
+    plan = plan or load_plan()
+    if profile not in plan["profiles"]:
+        raise ExperimentError(f"unknown profile {profile!r}: expected one of {sorted(plan['profiles'])}")
+    out = Path(out).expanduser()
+    results = [run_one(i, seed, profile, out, plan, progress) for i in order(ids, plan)]
+    write_report(results, out, profile, plan["profiles"][profile])
     return results
 
 
 def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) -> Result:
-    knobs = {k: prof[k] for k in ("net_arch", "learning_starts", "buffer_size", "batch_size") if k in prof}
+    knobs = {k: prof[k] for k in ("net_arch", "learning_starts", "buffer_size", "batch_size", "checkpoint_every")
+             if k in prof}
     cfg = TrainConfig(aircraft=spec["aircraft"], missions=list(spec["missions"]), run_dir=str(folder / "run"),
                       seed=seed, env_steps=prof.get("train_env_steps"), episodes=prof.get("train_episodes"),
                       wall_minutes=prof.get("train_wall_minutes"),
-                      init_from=str(out / spec["init_from"] / "run" / "module") if spec.get("init_from") else None,
+                      init_from=str(run_folder(out, spec["init_from"], seed) / "run" / "module")
+                      if spec.get("init_from") else None,
                       **knobs)
     module = train(cfg, command=f"modpilot experiment {i}", progress_bar=progress)
     rows = read_episodes(folder / "run" / "episodes.csv")
@@ -128,7 +155,7 @@ def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) ->
     if len(spec["missions"]) > 1:  # one network on a combined mission: picture it as 3-1's chain
         _picture(i, [module], spec["what"], folder, 0.0, [f"network of {i}"] * 2)
     return Result(
-        id=i, what=spec["what"], kind="train", episodes=len(rows), min_score=min(scores),
+        id=i, seed=seed, what=spec["what"], kind="train", episodes=len(rows), min_score=min(scores),
         max_score=max(scores), mean_score=sum(scores) / len(scores),
         score_successes=sum(float(r["score"]) >= success_score for r in rows),
         condition_successes=sum(r["success"] == "True" for r in rows),
@@ -139,7 +166,7 @@ def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) ->
 
 
 def _fly(i, spec, prof, folder: Path, out: Path, seed: int) -> Result:
-    modules = [out / m / "run" / "module" for m in spec["modules"]]
+    modules = [run_folder(out, m, seed) / "run" / "module" for m in spec["modules"]]
     episodes = prof["connected_episodes"] if spec["kind"] == "connected" else prof["eval_episodes"]
     offset = spec.get("alt_offset_ft", 0.0)
     report = evaluate(modules, episodes=episodes, seed=seed * 100_000, noise_scale=DEFAULT_NOISE_SCALE,
@@ -148,7 +175,7 @@ def _fly(i, spec, prof, folder: Path, out: Path, seed: int) -> Result:
              else [f"network of {spec['modules'][0]}"] * 2)
     _picture(i, modules, spec["what"], folder, offset, names)
     return Result(
-        id=i, what=spec["what"], kind=spec["kind"], episodes=episodes, min_score=report.min_score,
+        id=i, seed=seed, what=spec["what"], kind=spec["kind"], episodes=episodes, min_score=report.min_score,
         max_score=report.max_score, mean_score=report.mean_score,
         score_successes=round(report.score_success_rate * episodes),
         condition_successes=round(report.success_rate * episodes),
@@ -169,28 +196,59 @@ def _picture(i: str, modules: list[Path], what: str, folder: Path, offset_ft: fl
 
 
 def _figure(out: Path, ids: tuple[str, str], name: str, title: str) -> None:
-    """Two experiments' pictures side by side (the paper's Figures 16 and 18)."""
-    files = [out / i / "trajectory.json" for i in ids]
-    if not all(f.exists() for f in files):
-        return
+    """Two experiments' pictures side by side (the paper's Figures 16 and 18), first seed."""
+    files = []
+    for i in ids:
+        seeds = sorted((out / i).glob("seed-*/trajectory.json"))
+        if not seeds:
+            return
+        files.append(seeds[0])
     pictures = [json.loads(f.read_text()) for f in files]
     trajectory_3d({p["label"]: p["samples"] for p in pictures}, out / name, title=title,
                   module_names={p["label"]: p["names"] for p in pictures})
 
 
+def _mean_std(values: list[float], fmt: str = "{:.1f}") -> str:
+    if len(values) == 1:
+        return fmt.format(values[0])
+    mean = statistics.fmean(values)
+    return f"{fmt.format(mean)} ± {fmt.format(statistics.stdev(values))}"
+
+
 def write_report(results: list[Result], out: Path, profile: str, prof: dict) -> Path:
+    """results.md: one row per experiment; with several seeds each figure is mean ± std."""
+    by_id: dict[str, list[Result]] = {}
+    for r in results:
+        by_id.setdefault(r.id, []).append(r)
+    seeds = sorted({r.seed for r in results})
     lines = [f"# Experiments, profile `{profile}`", "", prof.get("description", ""), "",
+             f"Seeds: {', '.join(map(str, seeds))}" + (" (figures: mean ± standard deviation over seeds)"
+                                                         if len(seeds) > 1 else ""), "",
              "| expt | what | budget | ours: min / max / mean score | ours: successes (score >= R_s) "
              "| ours: successes (condition) | paper: min / max / mean | paper: successes |",
              "|---|---|---|---|---|---|---|---|"]
-    for r in results:
-        p = r.paper
+    for i, runs in by_id.items():
+        runs = sorted(runs, key=lambda r: r.seed)
+        r0 = runs[0]
+        p = r0.paper
         paper = (f"{p['min']:.2f} / {p['max']:.2f} / {p['mean']:.2f}", str(p["successes"])) if "min" in p \
             else (p.get("claim", "-"), "-")
-        ours = (f"{r.min_score:.1f} / {r.max_score:.1f} / {r.mean_score:.1f}" if r.episodes
-                else "no episode finished")
-        lines.append(f"| {r.id} | {r.what} | {r.budget} | {ours} | {r.score_successes} of {r.episodes} | "
-                     f"{r.condition_successes} of {r.episodes} | {paper[0]} | {paper[1]} |")
+        flown = [r for r in runs if r.episodes]
+        if flown:
+            ours = " / ".join(_mean_std([getattr(r, k) for r in flown]) for k in ("min_score", "max_score",
+                                                                                   "mean_score"))
+        else:
+            ours = "no episode finished"
+        episodes = _mean_std([r.episodes for r in runs], "{:.0f}")
+        budget = r0.budget if len(runs) == 1 else f"{len(runs)} seeds; seed {r0.seed}: {r0.budget}"
+        lines.append(f"| {i} | {r0.what} | {budget} | {ours} | "
+                     f"{_mean_std([r.score_successes for r in runs], '{:.1f}' if len(runs) > 1 else '{:.0f}')} of "
+                     f"{episodes} | "
+                     f"{_mean_std([r.condition_successes for r in runs], '{:.1f}' if len(runs) > 1 else '{:.0f}')} "
+                     f"of {episodes} | {paper[0]} | {paper[1]} |")
+        if len(runs) > 1 and r0.kind == "train":
+            csvs = {f"seed {r.seed}": run_folder(out, i, r.seed) / "run" / "episodes.csv" for r in runs}
+            score_spread(csvs, out / i / "scores.png", title=f"Experiment {i}: {r0.what} ({len(runs)} seeds)")
     _figure(out, ("3-1", "3-2"), "figure16.png", "modular (3-1) and single network (3-2), same start")
     _figure(out, ("4-1", "4-2"), "figure18.png", "4000 ft altitude offset: modular (4-1) and single network (4-2)")
     path = out / "results.md"

@@ -68,6 +68,39 @@ def score_curves(runs: dict[str, str | Path], out: str | Path, title: str = "",
     return _save(fig, out)
 
 
+def score_spread(runs: dict[str, str | Path], out: str | Path, title: str = "", window: int = 20) -> Path:
+    """Several seeds of one experiment: each seed's rolling score (faint) and, over the
+    episodes all seeds reached, their mean with a band of ± one standard deviation."""
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
+    curves, successes = [], []
+    for label, path in runs.items():
+        rows = read_episodes(path) if Path(path).exists() else []
+        if not rows:
+            continue
+        score = rolling([float(r["score"]) for r in rows], window)
+        success = rolling([1.0 if r["success"] == "True" else 0.0 for r in rows], window)
+        ax.plot(np.arange(1, len(score) + 1), score, linewidth=0.8, alpha=0.35, label=label)
+        curves.append(score)
+        successes.append(success)
+    if curves:
+        n = min(len(c) for c in curves)
+        ep = np.arange(1, n + 1)
+        for axis, data, name in ((ax, curves, "score"), (ax2, successes, "success")):
+            stack = np.array([c[:n] for c in data])
+            mean, std = stack.mean(axis=0), stack.std(axis=0)
+            axis.plot(ep, mean, color="black", linewidth=1.6, label=f"mean of {len(data)} seeds")
+            axis.fill_between(ep, mean - std, mean + std, color="grey", alpha=0.3, label="± 1 std")
+    ax.set_ylabel(f"episode score (mean of {window})")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    ax2.set_ylabel("success rate\n(condition)")
+    ax2.set_ylim(-0.05, 1.05)
+    ax2.set_xlabel("training episode")
+    ax2.grid(alpha=0.3)
+    return _save(fig, out)
+
+
 def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: str = "",
                   module_names: Sequence[str] | dict[str, Sequence[str]] = ("Module #1", "Module #2")) -> Path:
     """Own-ship coloured by active module (as the paper's Figures 16 and 18), target in red.

@@ -201,6 +201,8 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
                 f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
                 "move the folder aside to start afresh, or restore the checkpoint") from exc
         _truncate_csv(run / "episodes.csv", progress["episodes"])
+        print(f"resuming {run} from its checkpoint: {progress['env_steps']} env steps, "
+              f"{progress['episodes']} episodes", file=sys.stderr, flush=True)
     else:
         model = SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
                     learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,

@@ -21,15 +21,15 @@ def test_smoke_plan_runs_and_tabulates(tmp_path):
     assert [r.id for r in results] == ["1-1", "2-1", "3-1", "3-2"]
     table = (tmp_path / "results.md").read_text()
     assert "| 2-1 |" in table and "-283.89 / 1620.16 / 452.16" in table  # the paper's beside ours
-    assert (tmp_path / "3-1" / "trajectory.png").stat().st_size > 10_000
-    assert (tmp_path / "2-1" / "scores.png").stat().st_size > 10_000
+    assert (tmp_path / "3-1" / "seed-0" / "trajectory.png").stat().st_size > 10_000
+    assert (tmp_path / "2-1" / "seed-0" / "scores.png").stat().st_size > 10_000
     assert (tmp_path / "figure16.png").stat().st_size > 10_000  # 3-1 beside 3-2
-    contract = json.loads((tmp_path / "2-1" / "run" / "module" / "module.json").read_text())
-    assert contract["init_from"].endswith("1-1/run/module")
+    contract = json.loads((tmp_path / "2-1" / "seed-0" / "run" / "module" / "module.json").read_text())
+    assert contract["init_from"].endswith("1-1/seed-0/run/module")
     # A second call reuses the finished runs (a sweep resumes without redoing them).
-    stamp = (tmp_path / "1-1" / "result.json").stat().st_mtime_ns
+    stamp = (tmp_path / "1-1" / "seed-0" / "result.json").stat().st_mtime_ns
     run_experiments(["2-1"], profile="smoke", out=tmp_path, progress=False)
-    assert (tmp_path / "1-1" / "result.json").stat().st_mtime_ns == stamp
+    assert (tmp_path / "1-1" / "seed-0" / "result.json").stat().st_mtime_ns == stamp
 
 
 def test_score_plot_has_the_expected_size(tmp_path):
