@@ -92,6 +92,13 @@ def run_folder(out: Path, i: str, seed: int) -> Path:
     return Path(out) / i / f"seed-{seed}"
 
 
+def training_run(out: Path, i: str, seed: int, prof: dict) -> Path:
+    """The training run folder of experiment ``i``: its own, or one the profile adopts
+    (``runs = { "1-1" = "~/modpilot-runs/module1" }``: a run made by ``modpilot train``)."""
+    adopted = prof.get("runs", {}).get(i)
+    return Path(adopted).expanduser() if adopted else run_folder(out, i, seed) / "run"
+
+
 def run_dependencies(i: str, plan: dict) -> list[str]:
     return _dependencies(plan["experiments"][i])
 
@@ -137,19 +144,32 @@ def run_experiments(ids: list[str], profile: str = "smoke", out: str | Path = "~
 
 
 def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) -> Result:
-    knobs = {k: prof[k] for k in ("net_arch", "learning_starts", "buffer_size", "batch_size", "checkpoint_every")
-             if k in prof}
-    cfg = TrainConfig(aircraft=spec["aircraft"], missions=list(spec["missions"]), run_dir=str(folder / "run"),
-                      seed=seed, env_steps=prof.get("train_env_steps"), episodes=prof.get("train_episodes"),
-                      wall_minutes=prof.get("train_wall_minutes"),
-                      init_from=str(run_folder(out, spec["init_from"], seed) / "run" / "module")
-                      if spec.get("init_from") else None,
-                      **knobs)
-    module = train(cfg, command=f"modpilot experiment {i}", progress_bar=progress)
-    rows = read_episodes(folder / "run" / "episodes.csv")
+    run = training_run(out, i, seed, prof)
+    if prof.get("runs", {}).get(i):  # adopted: tabulate that run as it stands
+        module = run / "module"
+        try:
+            trained_seed = json.loads((run / "config.json").read_text())["seed"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise ExperimentError(f"experiment {i}: adopted run {run} has no readable config.json ({exc})") from None
+        if trained_seed != seed:
+            raise ExperimentError(f"experiment {i}: the adopted run {run} was trained with seed {trained_seed}; "
+                                  f"run this profile with --seed {trained_seed} --seeds 1")
+        if not (module / "module.json").is_file():
+            raise ExperimentError(f"experiment {i}: adopted run {run} has no module/ yet (finish its training)")
+    else:
+        knobs = {k: prof[k] for k in ("net_arch", "learning_starts", "buffer_size", "batch_size",
+                                      "checkpoint_every") if k in prof}
+        cfg = TrainConfig(aircraft=spec["aircraft"], missions=list(spec["missions"]), run_dir=str(run),
+                          seed=seed, env_steps=prof.get("train_env_steps"), episodes=prof.get("train_episodes"),
+                          wall_minutes=prof.get("train_wall_minutes"),
+                          init_from=str(training_run(out, spec["init_from"], seed, prof) / "module")
+                          if spec.get("init_from") else None,
+                          **knobs)
+        module = train(cfg, command=f"modpilot experiment {i}", progress_bar=progress)
+    rows = read_episodes(run / "episodes.csv")
     success_score = sum(load_mission(m).curriculum.success_score for m in spec["missions"])
     scores = [float(r["score"]) for r in rows] or [float("nan")]
-    score_curves({i: folder / "run" / "episodes.csv"}, folder / "scores.png",
+    score_curves({i: run / "episodes.csv"}, folder / "scores.png",
                  title=f"Experiment {i}: {spec['what']}", success_score=success_score)
     contract = json.loads((module / "module.json").read_text())
     if len(spec["missions"]) > 1:  # one network on a combined mission: picture it as 3-1's chain
@@ -159,14 +179,15 @@ def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) ->
         max_score=max(scores), mean_score=sum(scores) / len(scores),
         score_successes=sum(float(r["score"]) >= success_score for r in rows),
         condition_successes=sum(r["success"] == "True" for r in rows),
-        budget=f"{contract['env_steps']} env steps, {contract['episodes']} episodes, "
+        budget=("adopted run " + str(run) + ": " if prof.get("runs", {}).get(i) else "") +
+               f"{contract['env_steps']} env steps, {contract['episodes']} episodes, "
                f"{contract['wall_time_s'] / 60:.1f} min",
         paper=spec.get("paper", {}),
     )
 
 
 def _fly(i, spec, prof, folder: Path, out: Path, seed: int) -> Result:
-    modules = [run_folder(out, m, seed) / "run" / "module" for m in spec["modules"]]
+    modules = [training_run(out, m, seed, prof) / "module" for m in spec["modules"]]
     episodes = prof["connected_episodes"] if spec["kind"] == "connected" else prof["eval_episodes"]
     offset = spec.get("alt_offset_ft", 0.0)
     report = evaluate(modules, episodes=episodes, seed=seed * 100_000, noise_scale=DEFAULT_NOISE_SCALE,

@@ -39,3 +39,18 @@ def test_score_plot_has_the_expected_size(tmp_path):
     from PIL import Image
 
     assert Image.open(out).size == (990, 715)
+
+
+@pytest.mark.slow
+def test_a_profile_can_adopt_a_finished_training_run(tmp_path):
+    from tests.tiny import tiny_module
+
+    tiny_module(tmp_path / "adopted", "track", env_steps=3200)  # seed 0, at least one episode
+    plan = load_plan()
+    plan["profiles"]["adopt"] = {"description": "d", "runs": {"1-2": str(tmp_path / "adopted")},
+                                 "eval_episodes": 1, "connected_episodes": 1}
+    [result] = run_experiments(["1-2"], profile="adopt", out=tmp_path / "out", plan=plan, progress=False)
+    assert result.budget.startswith(f"adopted run {tmp_path / 'adopted'}: 3200 env steps")
+    assert result.episodes >= 1 and not (tmp_path / "out" / "1-2" / "seed-0" / "run").exists()
+    with pytest.raises(ExperimentError, match="trained with seed 0; run this profile with --seed 0"):
+        run_experiments(["1-2"], profile="adopt", out=tmp_path / "out2", plan=plan, seed=1, progress=False)
