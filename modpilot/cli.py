@@ -314,8 +314,12 @@ def _cmd_eval(args: argparse.Namespace, console: Console) -> int:
 
     from training.evaluate import evaluate
 
-    report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
-                      alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories))
+    from .progress import episode_progress
+
+    with episode_progress(args.episodes, "evaluating") as on_episode:
+        report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
+                          alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories),
+                          on_episode=on_episode)
     if args.save_trajectories:
         from pathlib import Path
 
@@ -359,8 +363,11 @@ def _cmd_ship(args: argparse.Namespace, console: Console) -> int:
     from training.ship import ship_module
 
     notes = Path(args.notes).read_text() if args.notes else ""
-    out = ship_module(args.run_dir, args.out, title=args.title, episodes=args.episodes, seed=args.seed,
-                      noise_scale=args.noise, notes=notes)
+    from .progress import episode_progress
+
+    with episode_progress(args.episodes, f"evaluating {Path(args.out).name}") as on_episode:
+        out = ship_module(args.run_dir, args.out, title=args.title, episodes=args.episodes, seed=args.seed,
+                          noise_scale=args.noise, notes=notes, on_episode=on_episode)
     console.print(f"shipped {out}: {', '.join(sorted(p.name for p in out.iterdir()))}", highlight=False)
     return 0
 

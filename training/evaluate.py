@@ -58,7 +58,8 @@ class EvalReport:
 
 def evaluate(modules: list[str | Path], episodes: int = 100, seed: int = 0,
              noise_scale: float = DEFAULT_NOISE_SCALE, alt_offset_ft: float = 0.0,
-             record: bool = False, reward: str | None = None) -> EvalReport:
+             record: bool = False, reward: str | None = None, on_episode=None) -> EvalReport:
+    """``on_episode(row)`` is called after each episode (progress display)."""
     if not modules:
         raise ModuleError("evaluate needs at least one module folder")
     if episodes <= 0:
@@ -93,6 +94,8 @@ def evaluate(modules: list[str | Path], episodes: int = 100, seed: int = 0,
         if record:
             trajectories.append(env.trajectory)
         env.close()
+        if on_episode is not None:
+            on_episode(rows[-1])
     scores = np.array([r["score"] for r in rows])
     reasons = Counter(r["reason"] for r in rows)
     return EvalReport(

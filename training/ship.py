@@ -23,7 +23,8 @@ EVAL_SEED = 10_000
 
 
 def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes: int = 100,
-                seed: int = EVAL_SEED, noise_scale: float = DEFAULT_NOISE_SCALE, notes: str = "") -> Path:
+                seed: int = EVAL_SEED, noise_scale: float = DEFAULT_NOISE_SCALE, notes: str = "",
+                on_episode=None) -> Path:
     run = Path(run_dir).expanduser()
     module = run / "module"
     contract = read_contract(module)
@@ -49,7 +50,7 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
         score_curves({out.name: episodes_csv}, out / "training_curve.png",
                      title=title or f"{out.name}: {contract.aircraft}, {' + '.join(contract.missions)}",
                      success_score=r_s)
-    report = evaluate([out], episodes=episodes, seed=seed, noise_scale=noise_scale)
+    report = evaluate([out], episodes=episodes, seed=seed, noise_scale=noise_scale, on_episode=on_episode)
     (out / "eval.json").write_text(json.dumps(report.to_dict(with_rows=True), indent=2))
     (out / "MODEL_CARD.md").write_text(model_card(out.name, title, contract, report,
                                                   out / "episodes.csv" if rows else None, notes))
