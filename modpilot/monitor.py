@@ -111,6 +111,10 @@ class MavlinkVehicle:
             raise OSError(f"cannot listen on udp {host}:{self.port} ({exc.strerror}): another ground station "
                           "(MAVProxy, QGroundControl, a second monitor) has it; fan the stream out with "
                           "MAVProxy --out and pass --listen HOST:PORT") from None
+        try:  # room for bursts while the screen redraws (best effort: the kernel may cap it)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        except OSError:
+            pass
         self.sock.setblocking(False)
         self.decoder = dialect.MAVLink(None)
         self.decoder.robust_parsing = True

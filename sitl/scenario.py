@@ -33,6 +33,7 @@ _NOISE_FIELDS = {
     "lat_deg": ("lat_deg", 1.0),
     "alt_ft": ("alt_m", FT_TO_M),
     "theta_deg": ("dtheta_rad", math.pi / 180.0),
+    "heading_deg": ("psi_rad", math.pi / 180.0),  # the heading the own-ship is trimmed at
     "u_fps": ("du_mps", FT_TO_M),
     "v_fps": ("dv_mps", FT_TO_M),
     "w_fps": ("dw_mps", FT_TO_M),

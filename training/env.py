@@ -59,9 +59,11 @@ class MissionEnv(gym.Env):
         if len(steps) != 1:
             raise ValueError(f"missions in sequence must share one agent step, got {sorted(steps)}")
         names = tuple(m.name for m in self.missions)
-        scenario = self.missions[0].scenario if len(names) == 1 else COMBINED_SCENARIOS.get(names)
+        kinds = tuple(m.kind for m in self.missions)  # a mission variant (track-handover) combines as its kind
+        scenario = self.missions[0].scenario if len(names) == 1 else COMBINED_SCENARIOS.get(kinds)
         if scenario is None:
-            raise ValueError(f"no scenario combines missions {names}; known: {list(COMBINED_SCENARIOS)}")
+            raise ValueError(f"no scenario combines missions {names} (kinds {kinds}); known: "
+                             f"{list(COMBINED_SCENARIOS)}")
         self.world = World(aircraft, load_scenario(scenario), control_period_s=steps.pop())
         self.aircraft = aircraft
         self.reward_variant = reward

@@ -53,11 +53,12 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     report = evaluate([out], episodes=episodes, seed=seed, noise_scale=noise_scale, on_episode=on_episode)
     (out / "eval.json").write_text(json.dumps(report.to_dict(with_rows=True), indent=2))
     (out / "MODEL_CARD.md").write_text(model_card(out.name, title, contract, report,
-                                                  out / "episodes.csv" if rows else None, notes))
+                                                  out / "episodes.csv" if rows else None, notes, str(out)))
     return out
 
 
-def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv: Path | None, notes: str) -> str:
+def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv: Path | None, notes: str,
+               where: str = "") -> str:
     h = contract.hyperparameters
     blocks = ""
     if episodes_csv is not None:
@@ -90,7 +91,7 @@ def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv
     lines += [
         "## Evaluation",
         "",
-        f"`modpilot eval {name} --episodes {report.episodes} --seed {report.seed} --noise {report.noise_scale:g}`: "
+        f"`modpilot eval {where or name} --episodes {report.episodes} --seed {report.seed} --noise {report.noise_scale:g}`: "
         f"{report.episodes} deterministic episodes from seeded noisy starts (Table 4 noise, N = "
         f"{report.noise_scale:g}), seeds {report.seed}..{report.seed + report.episodes - 1}.",
         "",

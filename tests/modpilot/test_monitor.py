@@ -11,7 +11,7 @@ import pytest
 
 from modpilot.acmi import write_acmi
 from modpilot.flightplot import PANELS, flight_figure, plot_flight
-from modpilot.monitor import LOST_AFTER_S, GroundStation, MonitorConfig
+from modpilot.monitor import LOST_AFTER_S, RATE_WINDOW_S, GroundStation, MonitorConfig
 from modpilot.records import read_flight
 from tests.mavtools import SitlProcess
 from tests.tiny import tiny_module
@@ -56,21 +56,29 @@ def test_snapshot_reports_vehicle_target_and_companion_phase(track_module, tmp_p
                 cli = json.loads(out)["vehicles"][0]
                 assert cli["companion"]["alive"] is True and cli["companion"]["status"]["phase"] == "flying"
                 v = _wait(gs, lambda v: v["geometry"] is not None and v["mavlink"]["rates_hz"].get("ATTITUDE"), 10)
+                # while we waited for the CLI nobody read our socket (real losses are counted);
+                # from now on, reading all the time, nothing is lost
+                dropped = v["mavlink"]["dropped"]
+                gs.run_for(RATE_WINDOW_S + 1.0)  # and the backlog out of the rate window
+                v = gs.snapshot()["vehicles"][0]
         finally:
             comp.terminate()
             comp.communicate(timeout=30)
     assert v["vehicle"] == f"uav{inst}" and v["mavlink"]["state"] == "ok"
-    assert v["mavlink"]["dropped"] == 0 and v["mavlink"]["bad"] == 0
+    assert v["mavlink"]["dropped"] == dropped and v["mavlink"]["bad"] == 0
     own, tgt, status = v["own"], v["target"], v["companion"]["status"]
-    # the track scenario: both at 25,000 ft, the target ~8 km ahead (north) of the UAV
-    assert abs(own["alt_m"] - 7620) < 150 and abs(tgt["alt_m"] - 7620) < 150
+    # the track scenario: the target holds 25,000 ft ~8 km ahead (north); the UAV flies an
+    # untrained module, so its altitude is compared with what the companion reports
+    assert abs(tgt["alt_m"] - 7620) < 5 and abs(own["alt_m"] - status["alt_m"]) < 100
     assert tgt["lat_deg"] > own["lat_deg"]
     assert 1000 < v["geometry"]["D_m"] < 12000
     # the monitor's geometry (from MAVLink) agrees with what the companion reports (zenoh)
     assert abs(v["geometry"]["D_m"] - status["D_m"]) < 0.05 * status["D_m"] + 200
     assert status["active_module"] == "tracker" and status["mission"] == "track"
     assert v["mavlink"]["module"]["active_module"] == "tracker"  # relayed by the SITL over MAVLink
-    assert 15 < v["mavlink"]["rates_hz"]["ATTITUDE"] < 60  # 20 Hz at 2x real time: ~40
+    # ATTITUDE: own-ship 20 Hz + target 10 Hz, GLOBAL_POSITION_INT: 10 + 10 Hz of sim time, at 2x
+    rates = v["mavlink"]["rates_hz"]
+    assert 1.3 < rates["ATTITUDE"] / rates["GLOBAL_POSITION_INT"] < 1.7 and 45 < rates["ATTITUDE"] < 75
     events = [json.loads(line) for line in (tmp_path / "rec" / "events.jsonl").read_text().splitlines()]
     assert any(e.get("event") == "started" for e in events)
     assert read_flight(tmp_path / "rec" / "monitor.tlog").samples  # what it heard, as a tlog

@@ -113,3 +113,19 @@ def test_scenario_errors_name_the_file_and_field(tmp_path):
     bad.write_text(text.replace("alt_ft = 25000.0", "alt_ft = -100.0"))
     with pytest.raises(ScenarioError, match="alt_m"):
         load_scenario(bad)
+
+
+def test_the_handover_start_spans_what_mission_1_hands_over_in():
+    """track-handover: Mission 2's start with noise over Mission 1's success envelope (Eq. 5)."""
+    world = World("uav_type1", "track-handover")
+    alts, headings = [], []
+    for seed in range(12):
+        s = world.reset(seed=seed, noise_scale=10.0)
+        g = relative_geometry(s.own, s.target)
+        alts.append(g.dz_m)
+        headings.append(math.degrees((s.own.psi_rad + math.pi) % (2 * math.pi) - math.pi))
+        assert 7.0 < g.distance_m / 1000 < 8.5
+    assert max(abs(a) for a in alts) > 150 and max(abs(a) for a in alts) < 400 + 5  # ±1300 ft at N = 10
+    assert max(abs(h) for h in headings) > 8 and max(abs(h) for h in headings) <= 20.5
+    nominal = world.reset(seed=0, noise_scale=0.0)
+    assert abs(nominal.own.psi_rad) < 1e-6 and abs(nominal.own.alt_m - 25000 * FT_TO_M) < 1.0

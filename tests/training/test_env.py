@@ -60,3 +60,9 @@ def test_combined_mission_hands_over_to_tracking(tmp_path):
     _, _, terminated, truncated, info = env.step(hands_off(env))
     assert info.get("handover") and env.phase == 1 and not (terminated or truncated)
     assert env.mission.name == "track"
+
+
+def test_a_mission_variant_combines_as_its_kind():
+    env = MissionEnv("uav_type1", ["approach", "track-handover"])
+    assert env.world.scenario.name == "approach+track"
+    assert [m.name for m in env.missions] == ["approach", "track-handover"]
