@@ -91,8 +91,9 @@ def score_spread(runs: dict[str, str | Path], out: str | Path, title: str = "", 
             axis.plot(ep, mean, color="black", linewidth=1.6, label=f"mean of {len(data)} seeds")
             axis.fill_between(ep, mean - std, mean + std, color="grey", alpha=0.3, label="± 1 std")
     ax.set_ylabel(f"episode score (mean of {window})")
-    ax.set_title(title)
-    ax.legend(fontsize=7)
+    ax.set_title(title if curves else f"{title} (no finished episode yet)")
+    if curves:
+        ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     ax2.set_ylabel("success rate\n(condition)")
     ax2.set_ylim(-0.05, 1.05)
