@@ -9,7 +9,8 @@ tracking; any number of modules, the paper's future work)::
     path = "../modules/uav_type1-approach"   # a module folder, relative to this file
     mission = "approach"                      # a mission name or .toml path
 
-The 5-step observation history carries over the handover. Mission end -- success of the
+The 5-step observation history carries over the handover, re-expressed from the point
+where the next module's mission begins (``companion.observation``: x, y reference). Mission end -- success of the
 last module, crash, overtake, timeout -- is detected with ``companion.missions``, the same
 conditions training used (at the final goal G: no curriculum on board).
 """
@@ -26,9 +27,9 @@ from mavlink_defs.manual_control import StickCommand
 
 from .action import action_to_stick
 from .contract import ModuleError, read_contract
-from .geometry import Geometry, relative_geometry
+from .geometry import Geometry, ned_offset_m, relative_geometry
 from .missions import CRASH, OVERTAKE, SUCCESS, TIMEOUT, Mission, load_mission
-from .observation import ObservationStack, state_vector
+from .observation import STATE_SIZE, ObservationStack, state_vector
 
 TERMINATION_CODES = {None: 0, SUCCESS: 1, CRASH: 2, OVERTAKE: 3, TIMEOUT: 4}
 
@@ -95,6 +96,7 @@ class ModularPilot:
         self.termination: str | None = None
         self.geometry: Geometry | None = None
         self._stack = ObservationStack()
+        self.reference: tuple[float, float] | None = None  # (lat, lon) of x = y = 0: the active mission's start
         self._started = False
         self.last_state = np.zeros(0)
 
@@ -113,8 +115,9 @@ class ModularPilot:
             return None, events
         g = relative_geometry(own, target)
         self.geometry = g
-        state = state_vector(own, g, ref_lat_deg, ref_lon_deg)
-        self.last_state = state
+        if self.reference is None:  # the first module's mission begins here
+            self.reference = (ref_lat_deg, ref_lon_deg)
+        state = state_vector(own, g, *self.reference)
         obs = self._stack.push(state) if self._started else self._stack.reset(state)
         self._started = True
         while True:  # a handover can be followed by the next module's immediate end
@@ -126,8 +129,13 @@ class ModularPilot:
                 self.active += 1
                 self.handovers += 1
                 self.phase_steps = 0
+                # the next module's mission begins here: x, y from this point (companion.observation)
+                north, east, _ = ned_offset_m(*self.reference, own.alt_m, own.lat_deg, own.lon_deg, own.alt_m)
+                obs = self._stack.move_reference(north, east)
+                self.reference = (own.lat_deg, own.lon_deg)
                 continue
             break
+        self.last_state = obs[-STATE_SIZE:]
         if reason is not None:
             self.termination = reason
             events.append({"event": "success" if reason == SUCCESS else "failure", "reason": reason,

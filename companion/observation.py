@@ -34,6 +34,12 @@ Layout version 1 (index: value / scale, clipped to +-CLIP):
 
 p^t and h^t enter relative to the UAV's own pitch and heading -- exactly the differences
 the rewards and success conditions use -- so that the input stays continuous across north.
+
+The reference point of x and y is where the current module's mission began: the start
+of the flight for the first module, the UAV's position at the handover for the next one
+(``ObservationStack.move_reference`` shifts the history with it). A module trained on
+Mission 2 alone always began at its reference point; without the move it would meet x
+of 60 km and more after Module #1's approach, values it never saw in training.
 The stack holds the last ``HISTORY`` observations, oldest first (5 x 20 = 100 inputs).
 """
 from __future__ import annotations
@@ -119,6 +125,15 @@ class ObservationStack:
 
     def push(self, state: np.ndarray) -> np.ndarray:
         self._frames.append(state)
+        return self.vector()
+
+    def move_reference(self, north_m: float, east_m: float) -> np.ndarray:
+        """The reference point of x, y moved ``north_m``/``east_m``: every frame in the history
+        re-expressed from the new point (what a module handed over to expects)."""
+        shift = np.zeros(STATE_SIZE)
+        shift[INDEX["x"]], shift[INDEX["y"]] = north_m / SCALES[INDEX["x"]], east_m / SCALES[INDEX["y"]]
+        for i, frame in enumerate(self._frames):
+            self._frames[i] = np.clip(frame - shift, -CLIP, CLIP)
         return self.vector()
 
     def vector(self) -> np.ndarray:

@@ -15,6 +15,11 @@ Rewards
 Start
     The mission's scenario (``sitl/scenarios``), start noise scaled by the curriculum's N,
     an optional altitude offset (Experiment 4), seeded through ``reset(seed=...)``.
+Reference point of x, y
+    ``reference="flight"``: the flight's start throughout (one network flies every mission:
+    Experiment 3-2, and training); ``"mission"``: each mission's start, moved to the UAV's
+    position at the handover -- what a chain of modules sees (``companion.modules``), used
+    by ``training.evaluate`` for chains.
 Episode end
     success, crash, overtake -> ``terminated``; timeout -> ``truncated`` (per phase, at
     the mission's ``timeout_steps``); a non-finite flight-model state counts as a crash.
@@ -33,7 +38,7 @@ import gymnasium as gym
 import numpy as np
 
 from companion.action import ACTION_HIGH, ACTION_LOW, action_to_stick
-from companion.geometry import relative_geometry
+from companion.geometry import ned_offset_m, relative_geometry
 from companion.missions import CRASH, SUCCESS, TIMEOUT, Mission, load_mission
 from companion.observation import CLIP, OBSERVATION_SIZE, ObservationStack, state_vector
 from sitl import Controls, NonFiniteStateError, World, load_scenario
@@ -50,7 +55,8 @@ class MissionEnv(gym.Env):
 
     def __init__(self, aircraft: str = "uav_type1", missions: Sequence[str | Mission] = ("track",),
                  reward: str = "finish", gamma: float = 0.99, curriculum: Algorithm2 | None = None,
-                 noise_scale: float = 0.0, alt_offset_ft: float = 0.0, record: bool = False):
+                 noise_scale: float = 0.0, alt_offset_ft: float = 0.0, record: bool = False,
+                 reference: str = "flight"):
         super().__init__()
         if isinstance(missions, (str, Mission)):
             missions = [missions]
@@ -71,6 +77,10 @@ class MissionEnv(gym.Env):
         self.curriculum = curriculum
         self.noise_scale = noise_scale
         self.alt_offset_m = alt_offset_ft * FT_TO_M
+        if reference not in ("flight", "mission"):
+            raise ValueError(f"reference={reference!r}: expected 'flight' (x, y from the flight's start: one "
+                             "network for all missions) or 'mission' (from each mission's start: a module chain)")
+        self.reference = reference
         self.record = record
         self.observation_space = gym.spaces.Box(-CLIP, CLIP, (OBSERVATION_SIZE,), np.float32)
         self.action_space = gym.spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
@@ -138,6 +148,11 @@ class MissionEnv(gym.Env):
             self.phase += 1
             self.phase_steps = 0
             self.world.handover()
+            if self.reference == "mission":  # the next module's x, y begin here (companion.observation)
+                north, east, _ = ned_offset_m(*self._ref, state.own.alt_m, state.own.lat_deg, state.own.lon_deg,
+                                              state.own.alt_m)
+                obs = self._stack.move_reference(north, east)
+                self._ref = (state.own.lat_deg, state.own.lon_deg)
             return obs, reward, False, False, {"phase": self.phase, "handover": True}
         if reason is None:
             return obs, reward, False, False, {"phase": self.phase}

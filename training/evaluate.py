@@ -77,7 +77,8 @@ def evaluate(modules: list[str | Path], episodes: int = 100, seed: int = 0,
     rows, trajectories = [], []
     for i in range(episodes):
         env = MissionEnv(loaded[0][1].aircraft, missions, reward=reward,
-                         noise_scale=noise_scale, alt_offset_ft=alt_offset_ft, record=record)
+                         noise_scale=noise_scale, alt_offset_ft=alt_offset_ft, record=record,
+                         reference="mission" if len(loaded) > 1 else "flight")  # a chain: as the companion
         obs, info = env.reset(seed=seed + i)
         handed_over = False
         while True:

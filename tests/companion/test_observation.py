@@ -58,3 +58,15 @@ def test_stack_keeps_the_last_five_oldest_first():
     for k in range(2, 8):
         v = stack.push(np.full(STATE_SIZE, float(k)))
     assert list(v[::STATE_SIZE]) == [3.0, 4.0, 5.0, 6.0, 7.0]
+
+
+def test_moving_the_reference_re_expresses_the_history():
+    from companion.observation import INDEX, SCALES, ObservationStack
+
+    stack = ObservationStack()
+    frame = np.zeros(20)
+    frame[INDEX["x"]], frame[INDEX["y"]], frame[INDEX["D"]] = 60e3 / SCALES[0], -2e3 / SCALES[1], 0.8
+    stack.reset(frame)
+    moved = stack.move_reference(60e3, -2e3).reshape(5, 20)
+    assert np.allclose(moved[:, INDEX["x"]], 0.0) and np.allclose(moved[:, INDEX["y"]], 0.0)
+    assert np.allclose(moved[:, INDEX["D"]], 0.8)  # everything else as it was

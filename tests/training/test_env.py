@@ -66,3 +66,25 @@ def test_a_mission_variant_combines_as_its_kind():
     env = MissionEnv("uav_type1", ["approach", "track-handover"])
     assert env.world.scenario.name == "approach+track"
     assert [m.name for m in env.missions] == ["approach", "track-handover"]
+
+
+def test_a_chain_sees_x_y_from_where_its_mission_began(tmp_path):
+    """reference='mission': at the handover x, y restart from the UAV's position (as the companion)."""
+    from companion.observation import INDEX
+
+    easy = tmp_path / "approach-easy.toml"  # succeeds at once: the handover comes on step 1
+    easy.write_text(open(load_mission("approach").source).read().replace("distance_km = 8.0", "distance_km = 100.0"))
+    after = {}
+    for reference in ("flight", "mission"):
+        env = MissionEnv("uav_type1", [str(easy), "track"], reference=reference)
+        env.reset(seed=0)
+        obs, _, _, _, info = env.step(np.array([0.0, 0.0, 0.8, 0.0], dtype=np.float32))
+        assert info.get("handover")
+        after[reference] = obs.reshape(5, 20)
+    x = INDEX["x"]
+    assert after["flight"][-1, x] > 1e-4  # 0.2 s of flight north of the flight's start
+    assert abs(after["mission"][-1, x]) < 1e-9  # the new mission begins here
+    # the history moved with it: the same differences between frames
+    assert np.allclose(np.diff(after["flight"][:, x]), np.diff(after["mission"][:, x]))
+    with pytest.raises(ValueError, match="expected 'flight'"):
+        MissionEnv("uav_type1", ["track"], reference="home")
