@@ -41,7 +41,6 @@ def _link(v: dict) -> Table:
     c = v.get("companion")
     if c is not None:
         alive = c["alive"]
-        status = c["status"] or {}
         state = Text("up", style="green") if alive else Text("not seen" if alive is None else "gone",
                                                                style="yellow" if alive is None else "bold red")
         age = c["status_age_s"]
