@@ -71,7 +71,8 @@ def add_parsers(sub) -> None:
     demo.add_argument("--graph", help="module graph TOML (default: modules/type1.toml or type2.toml)")
     demo.add_argument("--instance", type=int, default=0, help="ports +10 x N (default: %(default)s)")
     demo.add_argument("--out", help="output folder (default: ~/modpilot-runs/demo/<date-time>)")
-    demo.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit in seconds")
+    demo.add_argument("--timeout", type=float, help="wall-clock limit in seconds (default: 900 in lockstep; "
+                      "the mission's sim-time limit / SPEED + 5 min with --speed)")
     demo.add_argument("--quiet", action="store_true", help="no live progress, only the summary")
 
     acmi = sub.add_parser(
@@ -114,7 +115,11 @@ def cmd_demo(args: argparse.Namespace, console: Console) -> int:
         raise ValueError(f"--speed {args.speed}: expected > 0")
     cfg = DemoConfig(aircraft=args.aircraft, scenario=args.scenario, graph=args.graph, seed=args.seed,
                      noise=args.noise, alt_offset_ft=args.alt_offset_ft, speed=args.speed, instance=args.instance,
-                     out=args.out, timeout_s=args.timeout)
+                     out=args.out)
+    if args.timeout is not None:
+        cfg.timeout_s = args.timeout
+    elif args.speed is not None:  # real time (or K x) takes as long as the flight does
+        cfg.timeout_s = max(cfg.timeout_s, cfg.max_sim_s / args.speed + 300.0)
     demo = Demo(cfg, console=console, live=not args.quiet)
     console.print(f"modpilot demo: {cfg.aircraft}, {cfg.scenario}, seed {cfg.seed}, noise N={cfg.noise:g}, "
                   f"altitude offset {cfg.alt_offset_ft:g} ft, "
