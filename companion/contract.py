@@ -58,6 +58,12 @@ def code_version() -> str:
     return f"{package}+{commit}" if commit else package
 
 
+def module_name(folder: str | Path) -> str:
+    """A module's display name: its folder's, or the run's for ``<run>/module``."""
+    folder = Path(folder)
+    return folder.parent.name if folder.name == "module" else folder.name
+
+
 def write_contract(folder: Path, contract: Contract) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     tmp = folder / (CONTRACT_FILE + ".tmp")

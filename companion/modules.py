@@ -26,7 +26,7 @@ import numpy as np
 from mavlink_defs.manual_control import StickCommand
 
 from .action import action_to_stick
-from .contract import ModuleError, read_contract
+from .contract import ModuleError, module_name, read_contract  # noqa: F401  (module_name: re-exported)
 from .geometry import Geometry, ned_offset_m, relative_geometry
 from .missions import CRASH, OVERTAKE, SUCCESS, TIMEOUT, Mission, load_mission
 from .observation import STATE_SIZE, ObservationStack, state_vector
@@ -58,12 +58,6 @@ def load_graph(path: str | Path) -> list[ModuleSpec]:
         folder = (path.parent / entry["path"]).resolve()
         specs.append(ModuleSpec(entry["name"], folder, load_mission(entry["mission"])))
     return specs
-
-
-def module_name(folder: str | Path) -> str:
-    """A module's display name: its folder's, or the run's for ``<run>/module``."""
-    folder = Path(folder)
-    return folder.parent.name if folder.name == "module" else folder.name
 
 
 def graph_from_folders(folders: list[str | Path]) -> list[ModuleSpec]:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .actor import ACTOR_FILE, Actor
-from .contract import MODEL_FILE, Contract, ModuleError, check_contract, read_contract
+from .contract import MODEL_FILE, Contract, ModuleError, check_contract, module_name, read_contract
 from .observation import OBSERVATION_SIZE
 
 
@@ -28,7 +28,7 @@ class Policy:
         self.contract: Contract = read_contract(self.folder)
         check_contract(self.contract, aircraft=aircraft, where=str(self.folder),
                        missions=None if mission is None else [mission])
-        self.name = self.folder.parent.name if self.folder.name == "module" else self.folder.name
+        self.name = module_name(self.folder)
         self.last_inference_s = math.nan
         self._torch = torch
         self._actor = self._sb3 = None

@@ -323,7 +323,7 @@ def _cmd_eval(args: argparse.Namespace, console: Console) -> int:
     if args.save_trajectories:
         from pathlib import Path
 
-        from companion.modules import module_name
+        from companion.contract import module_name
 
         from .records import save_flight
 
@@ -421,13 +421,16 @@ def _cmd_companion(args: argparse.Namespace, console: Console) -> int:
 def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from training.plots import blocks_markdown, episode_blocks, score_curves
+    from training.plots import blocks_markdown, episode_blocks, first_sustained_success, score_curves
 
     run = Path(args.run_dir).expanduser()
     csv_path = run / "episodes.csv"
     if not csv_path.is_file():
         raise ValueError(f"{run} has no episodes.csv (expected a run folder of `modpilot train`)")
     print(blocks_markdown(episode_blocks(csv_path, args.block)))
+    first = first_sustained_success(csv_path)
+    print(f"\nfirst 20 episodes with >= 90 % condition success: "
+          f"{f'episodes {first - 19}-{first}' if first else 'not yet'}")
     out = score_curves({run.name: csv_path}, args.out or run / "training_curve.png", title=args.title)
     print(f"\nplot: {out}")
     return 0

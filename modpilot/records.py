@@ -92,14 +92,16 @@ def read_flight(path: str | Path) -> Flight:
     if head[8:9] in (b"\xfd", b"\xfe"):
         return _from_tlog(path)
     text = path.read_text(errors="replace")
-    if text.lstrip().startswith("{") and "\n{" in text.strip():
-        return _from_companion_record(path, text)
     try:
         data = json.loads(text)
     except ValueError as exc:
+        if text.lstrip().startswith("{"):  # one JSON object per line: a companion record
+            return _from_companion_record(path, text)
         raise FlightFileError(f"{path}: not a tlog and not JSON ({exc}); expected a .tlog, a flight .json "
                               "(eval --save-trajectories, experiment trajectory.json) or a companion --record "
                               "file") from None
+    if isinstance(data, dict) and "t_ms" in data and "own" in data:  # a companion record of one decision
+        return _from_companion_record(path, text)
     if not isinstance(data, dict) or not isinstance(data.get("samples"), list):
         raise FlightFileError(f"{path}: JSON without a 'samples' list: not a flight record")
     return Flight(samples=data["samples"], names=list(data.get("names") or ["Module #1", "Module #2"]),
@@ -131,7 +133,7 @@ def _from_tlog(path: Path) -> Flight:
     own: dict = {}
     tgt: dict = {}
     own_v = tgt_v = own_v_of_last = (0.0, 0.0, 0.0)
-    controls: dict = {}
+    latest: dict = {}  # airspeed and controls, carried into every sample until they change
     stick = None
     phase, names = 0, {}
     samples, events = [], []
@@ -159,7 +161,7 @@ def _from_tlog(path: Path) -> Flight:
                 if tgt:
                     s = {"t_s": msg.time_boot_ms / 1000.0, "phase": phase,
                          **{f"own_{k}": val for k, val in own.items()},
-                         **{f"tgt_{k}": val for k, val in tgt.items()}, **controls}
+                         **{f"tgt_{k}": val for k, val in tgt.items()}, **latest}
                     add_geometry(s, own_v, tgt_v)
                     samples.append(s)
                     own_v_of_last = own_v
@@ -171,10 +173,10 @@ def _from_tlog(path: Path) -> Flight:
                 samples[-1].update({f"tgt_{k}": val for k, val in att.items()})
                 add_geometry(samples[-1], own_v_of_last, tgt_v)
         elif kind == "VFR_HUD" and src == OWN_SYSID:
-            controls["tas_mps"] = msg.airspeed
+            latest["tas_mps"] = msg.airspeed
         elif kind == "MANUAL_CONTROL":
             stick, _ = manual_control_to_stick(msg.x, msg.y, msg.z, msg.r, stick)
-            controls.update(aileron=stick.aileron_norm, elevator=stick.elevator_norm,
+            latest.update(aileron=stick.aileron_norm, elevator=stick.elevator_norm,
                             rudder=stick.rudder_norm, throttle=stick.throttle_norm)
         elif kind == "MODPILOT_MODULE_STATUS":
             phase = msg.active_module

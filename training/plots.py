@@ -165,6 +165,16 @@ def episode_blocks(path: str | Path, block: int = 25) -> list[dict]:
     return out
 
 
+def first_sustained_success(path: str | Path, window: int = 20, rate: float = 0.9) -> int | None:
+    """The episode that ends the first ``window`` episodes with at least ``rate`` condition
+    successes (how soon a run learned), or None if it never did."""
+    success = [r["success"] == "True" for r in read_episodes(path)]
+    for end in range(window, len(success) + 1):
+        if sum(success[end - window:end]) >= rate * window:
+            return end
+    return None
+
+
 def blocks_markdown(blocks: list[dict]) -> str:
     lines = ["| episodes | env steps | wall (min) | success (condition) | success (score >= R_s) | "
              "mean score | crash / overtake / timeout | zone T (km) | noise N |",

@@ -54,3 +54,14 @@ def test_a_profile_can_adopt_a_finished_training_run(tmp_path):
     assert result.episodes >= 1 and not (tmp_path / "out" / "1-2" / "seed-0" / "run").exists()
     with pytest.raises(ExperimentError, match="trained with seed 0; run this profile with --seed 0"):
         run_experiments(["1-2"], profile="adopt", out=tmp_path / "out2", plan=plan, seed=1, progress=False)
+
+
+def test_first_sustained_success_finds_the_first_good_window(tmp_path):
+    from training.plots import first_sustained_success
+
+    csv = tmp_path / "e.csv"
+    pattern = [False] * 10 + [True, False] * 10 + [True] * 18 + [False] * 2 + [True] * 5
+    csv.write_text("episode,score,success\n" + "".join(f"{i},0,{s}\n" for i, s in enumerate(pattern, 1)))
+    # episodes 27-46 are the first 20 with 18 successes (27, 29 and 31-46); 26-45 hold 17
+    assert first_sustained_success(csv) == 46
+    assert first_sustained_success(csv, rate=1.0) is None
