@@ -6,6 +6,7 @@ with a message that shows both sides.
 """
 from __future__ import annotations
 
+import difflib
 import json
 import os
 import platform
@@ -18,6 +19,10 @@ from .observation import OBSERVATION_SIZE, OBSERVATION_VERSION
 
 CONTRACT_FILE = "module.json"
 MODEL_FILE = "model.zip"
+# What flies a module: a trained SAC actor ("sac", the default of module.json files older than
+# this field) or a classical guidance law with its gains (``companion.guidance``).
+MODULE_KINDS = ("sac", "guidance")
+ANY_AIRCRAFT = "any"  # a guidance module's aircraft: the law reads no airframe-specific input
 
 
 class ModuleError(ValueError):
@@ -41,6 +46,7 @@ class Contract:
     code_version: str = field(default_factory=lambda: code_version())
     init_from: str | None = None
     hyperparameters: dict = field(default_factory=dict)
+    kind: str = "sac"
 
 
 def code_version() -> str:
@@ -78,9 +84,15 @@ def read_contract(folder: Path) -> Contract:
                           "by `modpilot train`)")
     try:
         data = json.loads(path.read_text())
-        return Contract(**data)
+        contract = Contract(**data)
     except (ValueError, TypeError) as exc:
         raise ModuleError(f"corrupt module contract {path}: {exc}") from exc
+    if contract.kind not in MODULE_KINDS:
+        close = difflib.get_close_matches(str(contract.kind), MODULE_KINDS, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ModuleError(f"{path}: kind = {contract.kind!r} is not a module kind.{hint} Expected one of "
+                          f"{MODULE_KINDS} ('sac': a trained actor, 'guidance': a guidance law)")
+    return contract
 
 
 def check_contract(contract: Contract, *, aircraft: str | None = None, missions: list[str] | None = None,
@@ -94,7 +106,8 @@ def check_contract(contract: Contract, *, aircraft: str | None = None, missions:
     if contract.action_mapping_version != ACTION_MAPPING_VERSION:
         problems.append(f"action mapping: module v{contract.action_mapping_version}, "
                         f"this code v{ACTION_MAPPING_VERSION}")
-    if aircraft is not None and contract.aircraft != aircraft:
+    any_aircraft = contract.kind == "guidance" and contract.aircraft == ANY_AIRCRAFT
+    if aircraft is not None and contract.aircraft != aircraft and not any_aircraft:
         problems.append(f"aircraft: module {contract.aircraft!r}, requested {aircraft!r}")
     if missions is not None and list(contract.missions) != list(missions):
         problems.append(f"missions: module {contract.missions}, requested {list(missions)}")

@@ -6,6 +6,26 @@ pass its path). Both the companion (to detect mission end and hand over) and tra
 
 Values are written in the paper's units and converted on load by their name's suffix:
 ``*_deg`` -> ``*_rad``, ``*_km`` -> ``*_m``; everything else is kept as written.
+
+Beyond the paper (the sustained variants ``approach-hold`` and ``track-hold``), a mission
+file may ask for more than Eq. 5 / Eq. 11 (every field optional, the paper's files use none):
+
+* ``[success] hold_s``: the condition must hold *continuously* for this long (0 = the first
+  step it holds, as in the paper). A transient that meets Eq. 11 pitched 27 deg up and
+  slower than the target then does not count.
+* ``[success] altitude_difference_max_m`` (track) / ``hca_max_deg`` (either kind): also
+  |d^z| and HCA within these. HCA < 20 deg is what makes an approach from beside or ahead
+  of the target arrive *behind* it: Eq. 5 alone is met head-on.
+* ``[failure] separation_min_m``: passing closer than this to the target, at any time,
+  is a ``near_miss`` failure (tracking another aircraft that closely is one).
+* ``[failure] overtake_within_km``: the overtake of Eq. 7 / 13 counts only within this
+  range. The paper's starts are behind the target, where AA > 90 deg means the UAV has
+  passed it; a start beside or ahead of the target has AA > 90 deg from the first step,
+  so there an overtake is *passing it* in front or abeam within a few km.
+
+The state these need across steps (how long the condition has held) lives in
+:class:`MissionJudge`, one per flown mission; the training env and the companion's
+:class:`~companion.modules.ModularPilot` both judge through it.
 """
 from __future__ import annotations
 
@@ -20,8 +40,9 @@ from .geometry import Geometry, wrap_pi
 MISSION_DIR = Path(__file__).resolve().parent / "missions"
 KINDS = ("approach", "track")
 
-SUCCESS, CRASH, OVERTAKE, TIMEOUT = "success", "crash", "overtake", "timeout"
-REASONS = (SUCCESS, CRASH, OVERTAKE, TIMEOUT)
+SUCCESS, CRASH, OVERTAKE, NEAR_MISS, TIMEOUT = "success", "crash", "overtake", "near_miss", "timeout"
+REASONS = (SUCCESS, CRASH, OVERTAKE, NEAR_MISS, TIMEOUT)
+FAILURES = (CRASH, OVERTAKE, NEAR_MISS, TIMEOUT)
 
 # The reward parameters each kind needs (after unit conversion).
 _STEP_REWARD_KEYS = {
@@ -34,6 +55,15 @@ _STEP_REWARD_KEYS = {
 _SUCCESS_KEYS = {
     "approach": ("distance_m", "altitude_diff_max_m", "heading_error_max_rad", "pitch_max_rad"),
     "track": ("distance_m", "aspect_angle_max_rad", "heading_error_max_rad"),
+}
+# Optional beyond the paper: the sustained variants (module docstring).
+_OPTIONAL_SUCCESS_KEYS = ("hold_s", "altitude_difference_max_m", "hca_max_rad")
+_OPTIONAL_FAILURE_KEYS = ("separation_min_m", "overtake_within_m")
+# Task reward parameters (training.rewards, variant "task"): optional, kind-specific.
+_TASK_REWARD_KEYS = {
+    "approach": ("close_weight_per_km", "aim_distance_m", "alignment_weight", "alignment_sigma_rad",
+                 "alignment_distance_m"),
+    "track": ("range_weight_per_km", "desired_range_m", "altitude_weight", "altitude_sigma_m"),
 }
 
 
@@ -66,7 +96,31 @@ class Mission:
     step_rewards: dict[str, float]
     curriculum: Curriculum
     variant_step_rewards: dict[str, dict[str, float]] = field(default_factory=dict)
+    hold_s: float = 0.0
+    separation_min_m: float | None = None
+    overtake_within_m: float | None = None
+    task_rewards: dict[str, float] = field(default_factory=dict)
     source: str = field(default="", compare=False)
+
+    @property
+    def hold_steps(self) -> int:
+        """Consecutive agent steps the condition must hold: 1 + hold_s / agent step (1 = at once)."""
+        return 1 + round(self.hold_s / self.agent_step_s)
+
+    def judge(self, zone_m: float | None = None) -> "MissionJudge":
+        """A fresh judge for one flight of this mission (``zone_m``: the curriculum's T)."""
+        return MissionJudge(self, zone_m)
+
+    def failure(self, geometry: Geometry, own_alt_m: float) -> str | None:
+        """The failure the state is in now (crash, near miss, overtake), else None."""
+        if own_alt_m < self.crash_altitude_m:  # Eq. (6) / (12)
+            return CRASH
+        if self.separation_min_m is not None and geometry.distance_m < self.separation_min_m:
+            return NEAR_MISS
+        if geometry.aspect_angle_rad > self.overtake_aspect_angle_rad and (  # Eq. (7) / (13)
+                self.overtake_within_m is None or geometry.distance_m < self.overtake_within_m):
+            return OVERTAKE
+        return None
 
     def step_weights(self, variant: str = "paper") -> dict[str, float]:
         """The step-reward parameters of a reward variant: the paper's, with the file's overrides."""
@@ -74,32 +128,61 @@ class Mission:
 
     def termination(self, geometry: Geometry, own_alt_m: float, own_theta_rad: float,
                     own_psi_rad: float, steps: int, zone_m: float | None = None) -> str | None:
-        """Why the episode ends after ``steps`` agent steps, or None if it goes on.
+        """Why a one-step (``hold_s`` = 0) mission ends after ``steps`` agent steps, or None.
 
-        ``zone_m`` is the curriculum's target zone T (default: the final goal G).
-        Crash and overtake are checked first: a success condition met while crashing
-        is still a crash.
+        Stateless, for the paper's missions; a mission with ``hold_s`` needs a
+        :class:`MissionJudge`. ``zone_m`` is the curriculum's target zone T (default: the
+        final goal G). Failures are checked first: a success condition met while
+        crashing is still a crash.
         """
-        if own_alt_m < self.crash_altitude_m:  # Eq. (6) / (12)
-            return CRASH
-        if geometry.aspect_angle_rad > self.overtake_aspect_angle_rad:  # Eq. (7) / (13)
-            return OVERTAKE
-        if self.is_success(geometry, own_theta_rad, own_psi_rad, zone_m):
-            return SUCCESS
-        if steps >= self.timeout_steps:  # Eq. (8) / (14)
-            return TIMEOUT
-        return None
+        if self.hold_s:
+            raise ValueError(f"mission {self.name!r} holds its condition for {self.hold_s} s: "
+                             "judge it with Mission.judge(), not termination()")
+        return self.judge(zone_m).update(geometry, own_alt_m, own_theta_rad, own_psi_rad, steps)
 
     def is_success(self, geometry: Geometry, own_theta_rad: float, own_psi_rad: float,
                    zone_m: float | None = None) -> bool:
+        """The success condition at this instant (held for ``hold_s`` it ends the mission)."""
         s = self.success
         distance_m = s["distance_m"] if zone_m is None else zone_m
         heading_error = abs(wrap_pi(geometry.heading_to_target_rad - own_psi_rad))
         if not (geometry.distance_m < distance_m and heading_error < s["heading_error_max_rad"]):
             return False
+        if "hca_max_rad" in s and geometry.heading_cross_angle_rad >= s["hca_max_rad"]:
+            return False
         if self.kind == "approach":  # Eq. (5)
             return abs(geometry.dz_m) < s["altitude_diff_max_m"] and abs(own_theta_rad) < s["pitch_max_rad"]
+        if "altitude_difference_max_m" in s and abs(geometry.dz_m) >= s["altitude_difference_max_m"]:
+            return False
         return geometry.aspect_angle_rad < s["aspect_angle_max_rad"]  # Eq. (11)
+
+
+class MissionJudge:
+    """Judges one flight of one mission step by step: failures, the hold timer, timeout.
+
+    ``update`` is called once per agent step with the state after it and returns why the
+    mission ends now, or None. ``held_steps`` counts the consecutive steps the success
+    condition has held (reset to 0 by any step where it does not).
+    """
+
+    def __init__(self, mission: Mission, zone_m: float | None = None):
+        self.mission, self.zone_m = mission, zone_m
+        self.held_steps = 0
+        self.condition = False  # the condition at the last update
+
+    def update(self, geometry: Geometry, own_alt_m: float, own_theta_rad: float,
+               own_psi_rad: float, steps: int) -> str | None:
+        m = self.mission
+        reason = m.failure(geometry, own_alt_m)
+        self.condition = m.is_success(geometry, own_theta_rad, own_psi_rad, self.zone_m)
+        self.held_steps = self.held_steps + 1 if self.condition else 0
+        if reason is not None:
+            return reason
+        if self.held_steps >= m.hold_steps:
+            return SUCCESS
+        if steps >= m.timeout_steps:  # Eq. (8) / (14)
+            return TIMEOUT
+        return None
 
 
 def available_missions() -> list[str]:
@@ -130,22 +213,22 @@ def _si(table: dict, where: str, source: str) -> dict[str, float]:
             raise MissionError(f"{source}: field {where}{key} = {value!r}: expected a number")
         if key.endswith("_deg"):
             out[key[:-4] + "_rad"] = math.radians(value)
-        elif key.endswith("_km") and key != "close_weight_per_km":
+        elif key.endswith("_km") and not key.endswith("_per_km"):
             out[key[:-3] + "_m"] = float(value) * 1000.0
         else:
             out[key] = float(value)
     return out
 
 
-def _require(table: dict, keys, where: str, source: str) -> None:
+def _require(table: dict, keys, where: str, source: str, optional=()) -> None:
     missing = [k for k in keys if k not in table]
     if missing:
         raise MissionError(f"{source}: missing field(s) {', '.join(where + k for k in missing)} "
                            "(after unit conversion: *_deg -> *_rad, *_km -> *_m)")
-    unknown = sorted(set(table) - set(keys))
+    unknown = sorted(set(table) - set(keys) - set(optional))
     if unknown:
         raise MissionError(f"{source}: unknown field(s) {', '.join(where + k for k in unknown)}; "
-                           f"expected {sorted(keys)}")
+                           f"expected {sorted(keys)}" + (f", optionally {sorted(optional)}" if optional else ""))
 
 
 def _parse(data: dict, source: str) -> Mission:
@@ -169,16 +252,24 @@ def _parse(data: dict, source: str) -> Mission:
     if kind not in KINDS:
         raise MissionError(f"{source}: field kind = {kind!r}: expected one of {KINDS}")
     known_top = {"name", "kind", "description", "scenario", "agent_step_s", "timeout_steps",
-                 "success", "failure", "episode_rewards", "step_rewards", "curriculum", "variants"}
+                 "success", "failure", "episode_rewards", "step_rewards", "curriculum", "variants",
+                 "task_rewards"}
     unknown = sorted(set(data) - known_top)
     if unknown:
         raise MissionError(f"{source}: unknown field(s) {unknown}; expected among {sorted(known_top)}")
     success = _si(table("success"), "success.", source)
-    _require(success, _SUCCESS_KEYS[kind], "success.", source)
+    _require(success, _SUCCESS_KEYS[kind], "success.", source, optional=_OPTIONAL_SUCCESS_KEYS)
+    hold_s = success.pop("hold_s", 0.0)
+    if hold_s < 0:
+        raise MissionError(f"{source}: field success.hold_s = {hold_s!r}: expected >= 0 s")
     failure = _si(table("failure"), "failure.", source)
-    _require(failure, ("crash_altitude_m", "overtake_aspect_angle_rad"), "failure.", source)
+    _require(failure, ("crash_altitude_m", "overtake_aspect_angle_rad"), "failure.", source,
+             optional=_OPTIONAL_FAILURE_KEYS)
     episode = _si(table("episode_rewards"), "episode_rewards.", source)
-    _require(episode, REASONS, "episode_rewards.", source)
+    _require(episode, (SUCCESS, CRASH, OVERTAKE, TIMEOUT), "episode_rewards.", source, optional=(NEAR_MISS,))
+    episode.setdefault(NEAR_MISS, episode[CRASH])  # a near miss costs what a crash costs
+    task = _si(data.get("task_rewards", {}), "task_rewards.", source)
+    _require(task, (), "task_rewards.", source, optional=_TASK_REWARD_KEYS[kind])
     step = _si(table("step_rewards"), "step_rewards.", source)
     _require(step, _STEP_REWARD_KEYS[kind], "step_rewards.", source)
     variants = {}
@@ -204,5 +295,7 @@ def _parse(data: dict, source: str) -> Mission:
         episode_rewards=episode, step_rewards=step,
         curriculum=Curriculum(success_score=cur["success_score"], zone_start_m=cur["zone_start_m"],
                               zone_step_m=cur["zone_step_m"], goal_m=success["distance_m"]),
-        variant_step_rewards=variants, source=source,
+        variant_step_rewards=variants, hold_s=hold_s,
+        separation_min_m=failure.get("separation_min_m"), overtake_within_m=failure.get("overtake_within_m"),
+        task_rewards=task, source=source,
     )

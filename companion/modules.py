@@ -28,10 +28,10 @@ from mavlink_defs.manual_control import StickCommand
 from .action import action_to_stick
 from .contract import ModuleError, module_name, read_contract  # noqa: F401  (module_name: re-exported)
 from .geometry import Geometry, ned_offset_m, relative_geometry
-from .missions import CRASH, OVERTAKE, SUCCESS, TIMEOUT, Mission, load_mission
+from .missions import CRASH, NEAR_MISS, OVERTAKE, SUCCESS, TIMEOUT, Mission, load_mission
 from .observation import STATE_SIZE, ObservationStack, state_vector
 
-TERMINATION_CODES = {None: 0, SUCCESS: 1, CRASH: 2, OVERTAKE: 3, TIMEOUT: 4}
+TERMINATION_CODES = {None: 0, SUCCESS: 1, CRASH: 2, OVERTAKE: 3, TIMEOUT: 4, NEAR_MISS: 5}  # MODPILOT_TERMINATION
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,7 @@ class ModularPilot:
         self.phase_steps = 0
         self.decisions = 0
         self.termination: str | None = None
+        self.judge = specs[0].mission.judge()  # the active mission's hold timer and failures
         self.geometry: Geometry | None = None
         self._stack = ObservationStack()
         self.reference: tuple[float, float] | None = None  # (lat, lon) of x = y = 0: the active mission's start
@@ -115,7 +116,7 @@ class ModularPilot:
         obs = self._stack.push(state) if self._started else self._stack.reset(state)
         self._started = True
         while True:  # a handover can be followed by the next module's immediate end
-            reason = self.spec.mission.termination(g, own.alt_m, own.theta_rad, own.psi_rad, self.phase_steps)
+            reason = self.judge.update(g, own.alt_m, own.theta_rad, own.psi_rad, self.phase_steps)
             if reason == SUCCESS and self.active < len(self.specs) - 1:
                 events.append({"event": "handover", "from": self.spec.name,
                                "to": self.specs[self.active + 1].name, "D_m": g.distance_m,
@@ -123,6 +124,7 @@ class ModularPilot:
                 self.active += 1
                 self.handovers += 1
                 self.phase_steps = 0
+                self.judge = self.spec.mission.judge()
                 # the next module's mission begins here: x, y from this point (companion.observation)
                 north, east, _ = ned_offset_m(*self.reference, own.alt_m, own.lat_deg, own.lon_deg, own.alt_m)
                 obs = self._stack.move_reference(north, east)

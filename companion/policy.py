@@ -1,4 +1,7 @@
-"""A trained module as the companion flies it: contract checked, actions deterministic.
+"""A module as the companion flies it: contract checked, actions deterministic.
+
+``load_pilot`` opens any module folder by its contract's kind (a trained SAC actor here, a
+guidance law in ``companion.guidance``).
 
 Modules are the folders ``modpilot train`` writes (``module.json`` + ``actor.pt``, the actor
 alone, + ``model.zip``, the whole SB3 model for transfer learning) or ``modpilot ship-module``
@@ -19,6 +22,19 @@ from .contract import MODEL_FILE, Contract, ModuleError, check_contract, module_
 from .observation import OBSERVATION_SIZE
 
 
+def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | None = None):
+    """The pilot of a module folder, by its contract's kind: a :class:`Policy` for a trained
+    SAC module, a ``companion.guidance`` pilot for a guidance module. Every pilot has
+    ``act(observation)``, ``reset(trim_throttle=None)``, ``name``, ``contract`` and
+    ``last_inference_s``."""
+    contract = read_contract(Path(folder))
+    if contract.kind == "guidance":
+        from .guidance import load_guidance
+
+        return load_guidance(folder, aircraft=aircraft, mission=mission)
+    return Policy(folder, aircraft=aircraft, mission=mission)
+
+
 class Policy:
     def __init__(self, folder: str | Path, aircraft: str | None = None, mission: str | None = None):
         import torch
@@ -26,6 +42,9 @@ class Policy:
         torch.set_num_threads(1)
         self.folder = Path(folder)
         self.contract: Contract = read_contract(self.folder)
+        if self.contract.kind != "sac":
+            raise ModuleError(f"{self.folder} is a {self.contract.kind!r} module, not a trained actor: "
+                              "open it with companion.policy.load_pilot")
         check_contract(self.contract, aircraft=aircraft, where=str(self.folder),
                        missions=None if mission is None else [mission])
         self.name = module_name(self.folder)
@@ -46,6 +65,9 @@ class Policy:
             raise
         except Exception as exc:
             raise ModuleError(f"corrupt module weights in {self.folder}: {exc}") from exc
+
+    def reset(self, trim_throttle: float | None = None) -> None:
+        """The module becomes active: a network keeps no state between decisions, nothing to clear."""
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic action (s_x, s_y, tau, rho) for a 100-value observation."""

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .link import VehicleLink
 from .modules import TERMINATION_CODES, ModularPilot, ModuleSpec
-from .policy import Policy
+from .policy import load_pilot
 from .status import StatusPublisher
 
 PHASE_WAITING, PHASE_FLYING, PHASE_SUCCEEDED, PHASE_FAILED, PHASE_LINK_LOST = range(5)
@@ -61,7 +61,8 @@ class Companion:
         key = Path(cfg.signing_key_file).read_bytes() if cfg.signing_key_file else None
         if key is not None and len(key) != 32:
             raise ValueError(f"signing key {cfg.signing_key_file}: expected 32 bytes, got {len(key)}")
-        self.policies = [Policy(s.path, mission=None) for s in specs]
+        # a trained actor or a guidance law, by each folder's contract (companion.policy.load_pilot)
+        self.policies = [load_pilot(s.path) for s in specs]
         self.pilot = ModularPilot(specs, self.policies)
         self.link = VehicleLink(dialect, cfg.instance, signing_key=key)
         self.status = StatusPublisher(cfg.vehicle, cfg.instance, cfg.zenoh_config) if cfg.zenoh else None

@@ -368,7 +368,7 @@ enums["MODPILOT_PHASE"][1] = EnumEntry("MODPILOT_PHASE_FLYING", """A module is f
 MODPILOT_PHASE_SUCCEEDED = 2
 enums["MODPILOT_PHASE"][2] = EnumEntry("MODPILOT_PHASE_SUCCEEDED", """The last module's mission succeeded.""")
 MODPILOT_PHASE_FAILED = 3
-enums["MODPILOT_PHASE"][3] = EnumEntry("MODPILOT_PHASE_FAILED", """The mission ended by crash, overtake or timeout.""")
+enums["MODPILOT_PHASE"][3] = EnumEntry("MODPILOT_PHASE_FAILED", """The mission ended by crash, overtake, near miss or timeout.""")
 MODPILOT_PHASE_LINK_LOST = 4
 enums["MODPILOT_PHASE"][4] = EnumEntry("MODPILOT_PHASE_LINK_LOST", """Telemetry is stale: the companion stopped commanding.""")
 MODPILOT_PHASE_ENUM_END = 5
@@ -387,8 +387,10 @@ MODPILOT_TERMINATION_OVERTAKE = 3
 enums["MODPILOT_TERMINATION"][3] = EnumEntry("MODPILOT_TERMINATION_OVERTAKE", """Aspect angle above the overtake limit.""")
 MODPILOT_TERMINATION_TIMEOUT = 4
 enums["MODPILOT_TERMINATION"][4] = EnumEntry("MODPILOT_TERMINATION_TIMEOUT", """The mission's step limit was reached.""")
-MODPILOT_TERMINATION_ENUM_END = 5
-enums["MODPILOT_TERMINATION"][5] = EnumEntry("MODPILOT_TERMINATION_ENUM_END", """""")
+MODPILOT_TERMINATION_NEAR_MISS = 5
+enums["MODPILOT_TERMINATION"][5] = EnumEntry("MODPILOT_TERMINATION_NEAR_MISS", """Closer to the target than the mission's minimum separation.""")
+MODPILOT_TERMINATION_ENUM_END = 6
+enums["MODPILOT_TERMINATION"][6] = EnumEntry("MODPILOT_TERMINATION_ENUM_END", """""")
 
 # HL_FAILURE_FLAG
 enums["HL_FAILURE_FLAG"] = Enum()

@@ -14,7 +14,7 @@
       <entry value="0" name="MODPILOT_PHASE_WAITING"><description>Waiting for the vehicle's and the target's telemetry.</description></entry>
       <entry value="1" name="MODPILOT_PHASE_FLYING"><description>A module is flying its mission.</description></entry>
       <entry value="2" name="MODPILOT_PHASE_SUCCEEDED"><description>The last module's mission succeeded.</description></entry>
-      <entry value="3" name="MODPILOT_PHASE_FAILED"><description>The mission ended by crash, overtake or timeout.</description></entry>
+      <entry value="3" name="MODPILOT_PHASE_FAILED"><description>The mission ended by crash, overtake, near miss or timeout.</description></entry>
       <entry value="4" name="MODPILOT_PHASE_LINK_LOST"><description>Telemetry is stale: the companion stopped commanding.</description></entry>
     </enum>
     <enum name="MODPILOT_TERMINATION">
@@ -24,6 +24,7 @@
       <entry value="2" name="MODPILOT_TERMINATION_CRASH"><description>Altitude below the crash altitude.</description></entry>
       <entry value="3" name="MODPILOT_TERMINATION_OVERTAKE"><description>Aspect angle above the overtake limit.</description></entry>
       <entry value="4" name="MODPILOT_TERMINATION_TIMEOUT"><description>The mission's step limit was reached.</description></entry>
+      <entry value="5" name="MODPILOT_TERMINATION_NEAR_MISS"><description>Closer to the target than the mission's minimum separation.</description></entry>
     </enum>
   </enums>
   <messages>

@@ -7,7 +7,8 @@ Subcommands so far:
 * ``modpilot fly`` flies a scenario in the simulated world with the stick neutral and
   the throttle at trim, and prints the flight and the geometry to the target.
 * ``modpilot train`` trains one module with SAC (``training.train``).
-* ``modpilot eval`` evaluates a module or a chain of modules (``training.evaluate``).
+* ``modpilot eval`` / ``modpilot suite`` judge a module, a chain or a baseline on seeded
+  flights (``training.evaluate``, ``training.suite``; parsers in ``modpilot.cli_eval``).
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from sitl import Controls, SitlError, World, available_aircraft, available_scena
 from sitl.state import M_TO_FT
 
 from . import __version__
+from .cli_eval import COMMANDS as EVAL_COMMANDS
 from .cli_ground import COMMANDS as GROUND_COMMANDS
 
 
@@ -83,8 +85,8 @@ def _parser() -> argparse.ArgumentParser:
                         "(default: %(default)s)")
     budget.add_argument("--episodes", type=int, help="budget in episodes")
     t.add_argument("--wall-minutes", type=float, help="also stop after this much wall-clock time")
-    t.add_argument("--reward", choices=("paper", "finish"), default=d.reward,
-                   help="reward variant (training.rewards; default: %(default)s)")
+    t.add_argument("--reward", choices=("paper", "finish", "task"), default=d.reward,
+                   help="reward variant (training.rewards: task for the sustained -hold missions; default: %(default)s)")
     t.add_argument("--no-curriculum", action="store_true", help="train at the final goal, no start noise")
     t.add_argument("--curriculum-counts", choices=("condition", "score"), default=d.curriculum_counts,
                    help="what grows the curriculum's success counter N (default: %(default)s)")
@@ -98,19 +100,9 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="env steps")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs)")
 
-    e = sub.add_parser("eval", help="evaluate a module or a chain of modules",
-                       description="Fly MODULE (or MODULE1 MODULE2 ... as a chain, handing over at each "
-                       "mission's success condition) deterministically on K seeded noisy starts; print "
-                       "min / max / mean score, both success rates and the termination reasons.")
-    e.add_argument("modules", nargs="+", metavar="MODULE", help="module folder(s) written by modpilot train")
-    e.add_argument("--episodes", type=int, default=100)
-    e.add_argument("--seed", type=int, default=10_000, help="episode i uses seed SEED + i (default: %(default)s)")
-    e.add_argument("--noise", type=float, default=10.0, help="start-noise scale N of Table 4 (default: %(default)s)")
-    e.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
-    e.add_argument("--json", action="store_true", help="print the report as JSON")
-    e.add_argument("--csv", metavar="FILE", help="also write one row per episode to FILE")
-    e.add_argument("--save-trajectories", metavar="DIR",
-                   help="write each episode's flight to DIR/episode-<seed>.json (for modpilot plot / export-acmi)")
+    from .cli_eval import add_parsers as eval_parsers
+
+    eval_parsers(sub)
 
     sh = sub.add_parser("ship-module", help="make a trained module ready to ship: actor, card, evaluation",
                         description="From RUN_DIR (a modpilot train run) write OUT: module.json, actor.pt "
@@ -309,54 +301,6 @@ def _cmd_train(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-def _cmd_eval(args: argparse.Namespace, console: Console) -> int:
-    import csv
-
-    from training.evaluate import evaluate
-
-    from .progress import episode_progress
-
-    with episode_progress(args.episodes, "evaluating") as on_episode:
-        report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
-                          alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories),
-                          on_episode=on_episode)
-    if args.save_trajectories:
-        from pathlib import Path
-
-        from companion.contract import module_name
-
-        from .records import save_flight
-
-        names = [module_name(m) for m in args.modules]
-        for row, samples in zip(report.rows, report.trajectories):
-            save_flight(Path(args.save_trajectories) / f"episode-{row['seed']}.json", samples, names,
-                        label=f"{' -> '.join(names)}, seed {row['seed']}: {row['reason']}")
-    if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(report.rows[0]))
-            w.writeheader()
-            w.writerows(report.rows)
-    if args.json:
-        print(json.dumps(report.to_dict(with_rows=False), indent=2))
-        return 0
-    table = Table(title=f"{' -> '.join(args.modules)} · {report.aircraft} · {' + '.join(report.missions)} · "
-                  f"{report.episodes} episodes, seeds {report.seed}..{report.seed + report.episodes - 1}, "
-                  f"noise N={report.noise_scale:g}, altitude offset {report.alt_offset_ft:g} ft")
-    table.add_column("figure")
-    table.add_column("value", justify="right")
-    table.add_row("score min / max / mean",
-                  f"{report.min_score:.1f} / {report.max_score:.1f} / {report.mean_score:.1f}")
-    table.add_row("success (condition)", f"{report.success_rate:.0%}")
-    table.add_row("success (score >= R_s)", f"{report.score_success_rate:.0%}")
-    for reason, count in report.reasons.items():
-        table.add_row(f"ended by {reason}", str(count))
-    if not math.isnan(report.handover_rate):
-        table.add_row("handed over", f"{report.handover_rate:.0%}")
-    table.add_row("mean final D (km)", f"{report.mean_final_distance_km:.2f}")
-    console.print(table)
-    return 0
-
-
 def _cmd_ship(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
@@ -478,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly, "train": _cmd_train, "eval": _cmd_eval,
+    handlers = {"aircraft": _cmd_aircraft, "fly": _cmd_fly, "train": _cmd_train, **EVAL_COMMANDS,
                 "experiment": _cmd_experiment, "ship-module": _cmd_ship, "training-curve": _cmd_curve, "sitl": _cmd_sitl,
                 "companion": _cmd_companion, **GROUND_COMMANDS}
     try:

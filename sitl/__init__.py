@@ -1,4 +1,5 @@
 """The simulated world (JSBSim own-ship, kinematic target, one clock) and, later, the MAVLink vehicle."""
+from .atmosphere import Atmosphere, Gusts, Turbulence
 from .errors import (
     AircraftLoadError,
     InitialConditionError,
@@ -9,14 +10,16 @@ from .errors import (
     UnknownAircraftError,
 )
 from .fdm import Controls, FlightDynamics, InitialConditions, TrimResult, available_aircraft
-from .scenario import Scenario, available_scenarios, load_scenario
+from .scenario import (Scenario, ScenarioDraw, TargetStart, available_scenarios, load_scenario,
+                       parse_scenario, scenario_data)
 from .state import AircraftState
-from .target import Manoeuvre, Target
+from .target import Envelope, Manoeuvre, Segment, Target
 from .world import World, WorldState
 
 __all__ = [
-    "AircraftLoadError", "AircraftState", "Controls", "FlightDynamics", "InitialConditionError",
-    "InitialConditions", "Manoeuvre", "NonFiniteStateError", "Scenario", "ScenarioError",
-    "SitlError", "Target", "TrimError", "TrimResult", "UnknownAircraftError", "World",
-    "WorldState", "available_aircraft", "available_scenarios", "load_scenario",
+    "AircraftLoadError", "AircraftState", "Atmosphere", "Controls", "Envelope", "FlightDynamics",
+    "Gusts", "InitialConditionError", "InitialConditions", "Manoeuvre", "NonFiniteStateError",
+    "Scenario", "ScenarioDraw", "ScenarioError", "Segment", "SitlError", "Target", "TargetStart",
+    "TrimError", "TrimResult", "Turbulence", "UnknownAircraftError", "World", "WorldState",
+    "available_aircraft", "available_scenarios", "load_scenario", "parse_scenario", "scenario_data",
 ]

@@ -26,6 +26,7 @@ import jsbsim  # noqa: E402
 
 from aircraft import AIRCRAFT_DIR  # noqa: E402
 
+from .atmosphere import Atmosphere, enter_air_mass, gust_nodes, start_turbulence, still_air  # noqa: E402
 from .errors import (  # noqa: E402
     AircraftLoadError,
     InitialConditionError,
@@ -222,6 +223,10 @@ class FlightDynamics:
             self._tank_full_lbs.append(self._exec[f"propulsion/tank[{len(self._tank_full_lbs)}]/contents-lbs"])
         self._state_nodes = [(manager.get_node(p, False), f, s) for p, f, s in _STATE_PROPERTIES]
         self._state_reads = [(node, scale) for node, _, scale in self._state_nodes]
+        self._aero_angles = (manager.get_node("aero/alpha-rad", False), manager.get_node("aero/beta-rad", False))
+        self._gust_nodes = gust_nodes(manager)
+        self._time_node = manager.get_node("simulation/sim-time-sec", False)
+        self.atmosphere = Atmosphere()
         self._aileron = manager.get_node("fcs/aileron-cmd-norm", False)
         self._elevator = manager.get_node("fcs/elevator-cmd-norm", False)
         self._rudder = manager.get_node("fcs/rudder-cmd-norm", False)
@@ -234,18 +239,25 @@ class FlightDynamics:
             self._exec.run_ic()
             self._exec.run()
         self.trim: TrimResult | None = None
+        self._moving_air = False
 
     # ----------------------------------------------------------------- episode start
-    def reset(self, ic: InitialConditions, trim: bool = True) -> AircraftState:
+    def reset(self, ic: InitialConditions, trim: bool = True,
+              atmosphere: Atmosphere | None = None) -> AircraftState:
         """Start a flight at ``ic``: gear up, tanks full, engines running, controls zero, trimmed.
 
-        Reuses the loaded model (``reset_to_initial_conditions``), never a new FGFDMExec.
+        Trimmed in still air, then put into ``atmosphere`` (wind, turbulence, gusts:
+        ``sitl.atmosphere``). Reuses the loaded model (``reset_to_initial_conditions``),
+        never a new FGFDMExec.
         """
         ic.validate()
+        self.atmosphere = atmosphere or Atmosphere()
+        self._moving_air = False
         # Shipped models with <output> elements (global5000) report their disabled CSV
         # output on every reset; keep the console clean.
         with _captured_console():
             self._reset(ic, trim)
+            self._enter_atmosphere(self.atmosphere)
         return self.state()
 
     def _reset(self, ic: InitialConditions, trim: bool) -> None:
@@ -289,10 +301,15 @@ class FlightDynamics:
             self._still_air()
 
     def _still_air(self) -> None:
-        # JSBSim derives a wind of ~1e-13 ft/s from the IC's rounding; zero it so that it
-        # cannot carry over into the next flight.
-        for axis in ("north", "east", "down"):
-            self._exec[f"atmosphere/wind-{axis}-fps"] = 0.0
+        still_air(self._exec)
+
+    def _enter_atmosphere(self, atmosphere: Atmosphere) -> None:
+        """After the still-air trim: the wind, then turbulence and the gust schedule."""
+        if atmosphere.wind_north_mps or atmosphere.wind_east_mps:
+            enter_air_mass(self._exec, atmosphere)
+        if atmosphere.turbulence is not None:
+            start_turbulence(self._exec, atmosphere.turbulence)
+        self._moving_air = not atmosphere.still
 
     def _neutral_controls(self) -> None:
         x = self._exec
@@ -347,9 +364,21 @@ class FlightDynamics:
         for node in self._throttles:
             node.set_double_value(throttle)
         run = self._exec.run
-        for _ in range(frames):
-            run()
+        if self.atmosphere.gusts is None:
+            for _ in range(frames):
+                run()
+        else:
+            self._run_with_gusts(frames)
         return self.state()
+
+    def _run_with_gusts(self, frames: int) -> None:
+        gusts, run = self.atmosphere.gusts, self._exec.run
+        peak = (gusts.north_mps * M_TO_FT, gusts.east_mps * M_TO_FT, gusts.down_mps * M_TO_FT)
+        for _ in range(frames):
+            factor = gusts.factor(self._time_node.get_double_value())
+            for node, value in zip(self._gust_nodes, peak):
+                node.set_double_value(factor * value)
+            run()
 
     def state(self) -> AircraftState:
         """The current state in SI units; raises :class:`NonFiniteStateError` on NaN/inf."""
@@ -359,6 +388,8 @@ class FlightDynamics:
                 if not math.isfinite(value):
                     raise NonFiniteStateError(name, value, self._exec["simulation/sim-time-sec"])
         v[_PSI] %= _TWO_PI  # JSBSim reports 2*pi for due north at times
+        if self._moving_air:  # u, v, w are relative to the ground; the angles to the air
+            return AircraftState(*v, *(node.get_double_value() for node in self._aero_angles))
         # In still air the aerodynamic angles follow from the body velocities; computing
         # them here keeps the reset's first state free of the previous flight's values.
         u, vb, w, tas = v[_U], v[_U + 1], v[_U + 2], v[_TAS]

@@ -1,22 +1,23 @@
 """The simulated world: the JSBSim own-ship, the kinematic target and one sim clock.
 
-``World.reset(seed, noise_scale)`` starts a flight from a scenario (seeded: the same
-seed and scale give the same trajectory bit for bit); ``World.step(controls)`` holds
-the controls for one control period (0.2 s = 24 JSBSim frames at 120 Hz by default)
-and advances the target by the same time.
+``World.reset(seed, noise_scale)`` starts a flight from a scenario: it draws the
+scenario's ranges and choices, then Table 4's start noise, from the world's generator
+(seeded: the same seed and scale give the same draw and trajectory bit for bit); what
+was drawn is ``World.drawn``. ``World.step(controls)`` holds the controls for one
+control period (0.2 s = 24 JSBSim frames at 120 Hz by default) and advances the target
+by the same time.
 """
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import NamedTuple
 
 import numpy as np
 
 from .fdm import Controls, FlightDynamics, InitialConditions, TrimResult
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario, ScenarioDraw, load_scenario
 from .state import AircraftState
-from .target import Target, offset_lat_lon_deg
+from .target import Target
 
 DEFAULT_CONTROL_PERIOD_S = 0.2
 
@@ -44,9 +45,10 @@ class World:
             )
         self.frames_per_step = round(frames)
         self.control_period_s = self.frames_per_step / self.fdm.frame_rate_hz
-        self.target = Target(self.scenario.target.manoeuvre)
+        self.target = Target()
         self.rng = np.random.default_rng(seed)
         self.steps = 0
+        self.draw: ScenarioDraw | None = None  # this flight's draw of the scenario
         self.start: InitialConditions | None = None
         self.state: WorldState | None = None
 
@@ -59,28 +61,31 @@ class World:
     def trim(self) -> TrimResult | None:
         return self.fdm.trim
 
+    @property
+    def drawn(self) -> dict[str, float | int | str]:
+        """What this flight drew: field -> value, segment lists -> the chosen option's name
+        (empty for a scenario without ranges), for reports to group episodes by."""
+        return {} if self.draw is None else self.draw.values
+
     def reset(self, seed: int | None = None, noise_scale: float = 0.0,
               alt_offset_m: float = 0.0) -> WorldState:
-        """Start a flight: own-ship at the scenario's start plus noise, trimmed; target placed.
+        """Start a flight: draw the scenario (``World.drawn``), then the start noise; the
+        own-ship trimmed at the drawn start plus noise, in the drawn air; the target placed
+        from the drawn start.
 
         ``alt_offset_m`` shifts the own-ship's start altitude (the paper's Experiment 4).
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-        scenario = self.scenario
-        start = scenario.sample_start(self.rng, noise_scale)
+        draw = self.scenario.draw(self.rng)  # ranges and choices first, then the noise
+        start = self.scenario.sample_start(self.rng, noise_scale, draw.own_ship)
         if alt_offset_m:
             start = dataclasses.replace(start, alt_m=start.alt_m + alt_offset_m)
-        self.start = start
-        own = self.fdm.reset(start)
-        nominal = scenario.own_ship
-        t = scenario.target
-        lat, lon = offset_lat_lon_deg(
-            nominal.lat_deg, nominal.lon_deg, nominal.alt_m,
-            t.range_m * math.cos(t.bearing_rad), t.range_m * math.sin(t.bearing_rad),
-        )
-        self.target.manoeuvre = t.manoeuvre
-        target = self.target.reset(lat, lon, nominal.alt_m + t.alt_offset_m, t.heading_rad, t.speed_mps)
+        self.draw, self.start = draw, start
+        own = self.fdm.reset(start, atmosphere=draw.atmosphere)
+        t = draw.target  # placed from the drawn start, before the noise
+        target = self.target.reset(t.lat_deg, t.lon_deg, t.alt_m, t.heading_rad, t.speed_mps,
+                                   flight=t.segments, envelope=t.envelope)
         self.steps = 0
         self.state = WorldState(0.0, own, target)
         return self.state
@@ -94,8 +99,9 @@ class World:
         return self.state
 
     def handover(self) -> None:
-        """The mission phase changed (Module #1 -> #2): the target starts its next manoeuvre."""
-        after = self.scenario.target.after_handover
+        """The mission phase changed (Module #1 -> #2): the target starts its after-handover
+        segments (their times count from now); without them it flies on as it was."""
+        after = None if self.draw is None else self.draw.target.after_handover
         if after is not None:
-            self.target.restart_manoeuvre(after)
+            self.target.restart(after)
 

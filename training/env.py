@@ -15,6 +15,18 @@ Rewards
 Start
     The mission's scenario (``sitl/scenarios``), start noise scaled by the curriculum's N,
     an optional altitude offset (Experiment 4), seeded through ``reset(seed=...)``.
+Scenario
+    The mission's scenario (a distribution: ranges and choices drawn per episode from
+    the episode's seed), or ``scenario=`` (name, path or ``sitl.Scenario``) to fly the
+    mission over another one; a chain's scenario is ``COMBINED_SCENARIOS``' entry.
+Sensing
+    ``sensor=SensorModel(...)``: the observation is built from delayed, noisy telemetry
+    (``training.sensing``); rewards and mission ends use the true state.
+After success
+    ``after_success_s > 0`` (evaluation only): the flight goes on that long after the last
+    mission's success, with the same module, to measure how well the condition holds
+    (``info["hold_share"]``, ``closest_after_success_m``); the episode still ends as a
+    success even if it fails in that window (``info["after_reason"]`` says so).
 Reference point of x, y
     ``reference="flight"``: the flight's start throughout (one network flies every mission:
     Experiment 3-2, and training); ``"mission"``: each mission's start, moved to the UAV's
@@ -25,9 +37,13 @@ Episode end
     the mission's ``timeout_steps``); a non-finite flight-model state counts as a crash.
     ``info`` at the end: ``reason``, ``success`` (the condition), ``score``,
     ``score_success`` (score >= R_s), ``phase``, ``steps``, ``D_km``, ``AA_deg``,
-    ``HCA_deg``, ``zone_km``, ``noise_scale``.
+    ``HCA_deg``, ``dz_m``, ``zone_km``, ``noise_scale``, ``time_to_success_s``,
+    ``stick_rate_per_s`` (mean |d s_x| + |d s_y| per second), ``fuel_used_kg`` (to the
+    mission's end), ``drawn`` (what the scenario drew), and with ``after_success_s``:
+    ``hold_share``, ``closest_after_success_m``, ``after_reason``.
 
-Version history: v1 (this), observation layout 1, action mapping 1.
+Version history: v2 (this): mission judges (hold timers, near miss), scenario distributions,
+sensing, the after-success window; v1: the paper's missions. Observation layout 1, action mapping 1.
 """
 from __future__ import annotations
 
@@ -41,13 +57,26 @@ from companion.action import ACTION_HIGH, ACTION_LOW, action_to_stick
 from companion.geometry import ned_offset_m, relative_geometry
 from companion.missions import CRASH, SUCCESS, TIMEOUT, Mission, load_mission
 from companion.observation import CLIP, OBSERVATION_SIZE, ObservationStack, state_vector
-from sitl import Controls, NonFiniteStateError, World, load_scenario
+from sitl import Controls, NonFiniteStateError, Scenario, World, load_scenario
 from sitl.state import FT_TO_M
 
 from .curriculum import Algorithm2
-from .rewards import episode_reward, step_reward
+from .rewards import episode_reward, score_step
+from .sensing import Sensor, SensorModel
 
-COMBINED_SCENARIOS = {("approach", "track"): "approach+track"}
+# A chain of missions flies one scenario: keyed by mission names, then by kinds.
+COMBINED_SCENARIOS = {("approach-hold", "track-hold"): "approach+track-any",
+                      ("approach", "track"): "approach+track"}
+LB_TO_KG = 0.45359237
+FUEL_PROPERTY = "propulsion/total-fuel-lbs"
+
+
+def combined_scenario(missions: Sequence[Mission]) -> str | None:
+    """The scenario a sequence of missions flies (one mission: its own)."""
+    if len(missions) == 1:
+        return missions[0].scenario
+    names, kinds = tuple(m.name for m in missions), tuple(m.kind for m in missions)
+    return COMBINED_SCENARIOS.get(names) or COMBINED_SCENARIOS.get(kinds)
 
 
 class MissionEnv(gym.Env):
@@ -56,7 +85,8 @@ class MissionEnv(gym.Env):
     def __init__(self, aircraft: str = "uav_type1", missions: Sequence[str | Mission] = ("track",),
                  reward: str = "finish", gamma: float = 0.99, curriculum: Algorithm2 | None = None,
                  noise_scale: float = 0.0, alt_offset_ft: float = 0.0, record: bool = False,
-                 reference: str = "flight"):
+                 reference: str = "flight", scenario: str | Scenario | None = None,
+                 sensor: SensorModel | None = None, after_success_s: float = 0.0):
         super().__init__()
         if isinstance(missions, (str, Mission)):
             missions = [missions]
@@ -64,13 +94,14 @@ class MissionEnv(gym.Env):
         steps = {m.agent_step_s for m in self.missions}
         if len(steps) != 1:
             raise ValueError(f"missions in sequence must share one agent step, got {sorted(steps)}")
-        names = tuple(m.name for m in self.missions)
-        kinds = tuple(m.kind for m in self.missions)  # a mission variant (track-handover) combines as its kind
-        scenario = self.missions[0].scenario if len(names) == 1 else COMBINED_SCENARIOS.get(kinds)
         if scenario is None:
-            raise ValueError(f"no scenario combines missions {names} (kinds {kinds}); known: "
-                             f"{list(COMBINED_SCENARIOS)}")
-        self.world = World(aircraft, load_scenario(scenario), control_period_s=steps.pop())
+            scenario = combined_scenario(self.missions)
+            if scenario is None:
+                raise ValueError(f"no scenario combines missions {[m.name for m in self.missions]}; known: "
+                                 f"{list(COMBINED_SCENARIOS)} (or pass scenario=)")
+        if not isinstance(scenario, Scenario):
+            scenario = load_scenario(scenario)
+        self.world = World(aircraft, scenario, control_period_s=steps.pop())
         self.aircraft = aircraft
         self.reward_variant = reward
         self.gamma = gamma
@@ -81,6 +112,10 @@ class MissionEnv(gym.Env):
             raise ValueError(f"reference={reference!r}: expected 'flight' (x, y from the flight's start: one "
                              "network for all missions) or 'mission' (from each mission's start: a module chain)")
         self.reference = reference
+        self.sensor_model = sensor or SensorModel()
+        if after_success_s < 0:
+            raise ValueError(f"after_success_s={after_success_s!r}: expected >= 0")
+        self.after_success_steps = round(after_success_s / self.world.control_period_s)
         self.record = record
         self.observation_space = gym.spaces.Box(-CLIP, CLIP, (OBSERVATION_SIZE,), np.float32)
         self.action_space = gym.spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
@@ -97,6 +132,10 @@ class MissionEnv(gym.Env):
     def mission(self) -> Mission:
         return self.missions[self.phase]
 
+    @property
+    def last_phase(self) -> bool:
+        return self.phase == len(self.missions) - 1
+
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -107,7 +146,7 @@ class MissionEnv(gym.Env):
             zone_m, noise = None, self.noise_scale
         self.zone_m = options.get("zone_m", zone_m)
         noise = options.get("noise_scale", noise)
-        # The world draws its start noise from the env's seeded generator.
+        # The world draws its scenario and start noise from the env's seeded generator.
         world_seed = int(self.np_random.integers(2**63 - 1))
         state = self.world.reset(seed=world_seed, noise_scale=noise,
                                  alt_offset_m=options.get("alt_offset_m", self.alt_offset_m))
@@ -116,62 +155,107 @@ class MissionEnv(gym.Env):
         self.phase_steps = 0
         self.steps = 0
         self.score = 0.0
-        ref = self.world.scenario.own_ship
-        self._ref = (ref.lat_deg, ref.lon_deg)
+        self._judge = self.mission.judge(self.zone_m if self.last_phase else None)
+        self._sensor = Sensor(self.sensor_model, np.random.default_rng(world_seed ^ 0x5EED))
+        own, target = self._sensor.reset(state.own, state.target)
+        self._ref = (own.lat_deg, own.lon_deg)  # x = y = 0 where the flight starts (the vehicle's home)
         self._geometry = relative_geometry(state.own, state.target)
+        self._fuel_start_lbs = self.world.fdm[FUEL_PROPERTY]
+        self._stats = {"stick_change": 0.0, "fuel_used_kg": math.nan, "time_to_success_s": math.nan}
+        self._previous_stick = None
+        self._after: dict | None = None  # the after-success window, once it is open
         self.trajectory = []
         self._record(state, None)
-        obs = self._stack.reset(state_vector(state.own, self._geometry, *self._ref))
+        obs = self._stack.reset(state_vector(own, relative_geometry(own, target), *self._ref))
         return obs, {"phase": 0}
 
     def step(self, action):
         stick = action_to_stick(action)
         previous = self._geometry
         try:
-            state = self.world.step(Controls(*stick))
+            state = self.world.step(Controls(**stick._asdict()))
         except NonFiniteStateError:
-            return self._finish(CRASH, previous, self._stack.vector(), stick, nonfinite=True)
+            return self._finish(CRASH, previous, self._stack.vector(), nonfinite=True)
         self.steps += 1
         self.phase_steps += 1
+        if self._previous_stick is not None:
+            self._stats["stick_change"] += (abs(stick.aileron_norm - self._previous_stick.aileron_norm)
+                                            + abs(stick.elevator_norm - self._previous_stick.elevator_norm))
+        self._previous_stick = stick
         g = relative_geometry(state.own, state.target)
         self._geometry = g
-        mission = self.mission
-        reward = step_reward(mission, g, previous.distance_m, state.own.theta_rad, state.own.psi_rad,
-                             self._weights[self.phase])
-        self.score += reward
+        own, target = self._sensor.observe(state.own, state.target)
+        obs = self._stack.push(state_vector(own, relative_geometry(own, target), *self._ref))
         self._record(state, stick)
-        obs = self._stack.push(state_vector(state.own, g, *self._ref))
-        last_phase = self.phase == len(self.missions) - 1
-        reason = mission.termination(g, state.own.alt_m, state.own.theta_rad, state.own.psi_rad,
-                                     self.phase_steps, self.zone_m if last_phase else None)
-        if reason == SUCCESS and not last_phase:  # hand over to the next mission
+        if self._after is not None:
+            return self._after_step(g, state, obs)
+        mission = self.mission
+        reward = score_step(mission, self.reward_variant, g, previous, state.own.theta_rad, state.own.psi_rad,
+                            self._weights[self.phase])
+        self.score += reward
+        reason = self._judge.update(g, state.own.alt_m, state.own.theta_rad, state.own.psi_rad, self.phase_steps)
+        if reason == SUCCESS and not self.last_phase:  # hand over to the next mission
             self.phase += 1
             self.phase_steps = 0
+            self._judge = self.mission.judge(self.zone_m if self.last_phase else None)
             self.world.handover()
             if self.reference == "mission":  # the next module's x, y begin here (companion.observation)
-                north, east, _ = ned_offset_m(*self._ref, state.own.alt_m, state.own.lat_deg, state.own.lon_deg,
-                                              state.own.alt_m)
+                north, east, _ = ned_offset_m(*self._ref, own.alt_m, own.lat_deg, own.lon_deg, own.alt_m)
                 obs = self._stack.move_reference(north, east)
-                self._ref = (state.own.lat_deg, state.own.lon_deg)
+                self._ref = (own.lat_deg, own.lon_deg)
             return obs, reward, False, False, {"phase": self.phase, "handover": True}
         if reason is None:
             return obs, reward, False, False, {"phase": self.phase}
-        return self._finish(reason, g, obs, stick, reward=reward)
+        self._stats["fuel_used_kg"] = (self._fuel_start_lbs - self.world.fdm[FUEL_PROPERTY]) * LB_TO_KG
+        if reason == SUCCESS:
+            self._stats["time_to_success_s"] = self.world.time_s
+            if self.after_success_steps:  # evaluation: keep flying, measure how the condition holds
+                end = episode_reward(mission, reason, self.reward_variant, self.gamma)
+                self.score += end
+                self._after = {"steps": 0, "held": 0, "closest_m": g.distance_m, "reason": None}
+                return obs, reward + end, False, False, {"phase": self.phase, "success": True}
+        return self._finish(reason, g, obs, reward=reward)
 
-    def _finish(self, reason, g, obs, stick, reward: float = 0.0, nonfinite: bool = False):
-        end = episode_reward(self.mission, reason, self.reward_variant, self.gamma)
-        reward += end
-        self.score += end
+    def _after_step(self, g, state, obs):
+        """One step of the after-success window: the condition's share, the closest pass, failures."""
+        a = self._after
+        a["steps"] += 1
+        a["closest_m"] = min(a["closest_m"], g.distance_m)
+        failure = self.mission.failure(g, state.own.alt_m)
+        a["held"] += self.mission.is_success(g, state.own.theta_rad, state.own.psi_rad)
+        if failure is not None or a["steps"] >= self.after_success_steps:
+            a["reason"] = failure
+            return self._finish(SUCCESS, g, obs, scored=True)
+        return obs, 0.0, False, False, {"phase": self.phase}
+
+    def _finish(self, reason, g, obs, reward: float = 0.0, nonfinite: bool = False, scored: bool = False):
+        if not scored:
+            steps_left = self.mission.timeout_steps - self.phase_steps
+            end = episode_reward(self.mission, reason, self.reward_variant, self.gamma, steps_left=steps_left)
+            reward += end
+            self.score += end
+        if math.isnan(self._stats["fuel_used_kg"]):
+            self._stats["fuel_used_kg"] = (self._fuel_start_lbs - self.world.fdm[FUEL_PROPERTY]) * LB_TO_KG
         if self.curriculum is not None:
             self.curriculum.episode_end(self.score, reason == SUCCESS)
+        dt = self.world.control_period_s
         info = {
             "phase": self.phase, "reason": reason, "success": reason == SUCCESS,
             "score": self.score, "score_success": self.score >= self.success_score,
             "steps": self.steps, "D_km": g.distance_m / 1000.0,
             "AA_deg": math.degrees(g.aspect_angle_rad), "HCA_deg": math.degrees(g.heading_cross_angle_rad),
+            "dz_m": g.dz_m,
             "zone_km": (self.zone_m if self.zone_m is not None else self.mission.curriculum.goal_m) / 1000.0,
             "noise_scale": self.noise_used, "nonfinite": nonfinite,
+            "time_to_success_s": self._stats["time_to_success_s"],
+            "stick_rate_per_s": self._stats["stick_change"] / max(1, self.steps - 1) / dt,
+            "fuel_used_kg": self._stats["fuel_used_kg"],
+            "drawn": dict(getattr(self.world, "drawn", {}) or {}),
         }
+        if self._after is not None:
+            a = self._after
+            info.update(hold_share=a["held"] / max(1, a["steps"]), closest_after_success_m=a["closest_m"],
+                        after_reason=a["reason"], after_steps=a["steps"])
         return obs, reward, reason != TIMEOUT, reason == TIMEOUT, info
 
     def _record(self, state, stick) -> None:

@@ -1,12 +1,20 @@
-"""Evaluate a module, or a chain of modules, deterministically on K seeded noisy starts.
+"""Evaluate a pilot -- a module, a chain of modules, a baseline -- deterministically on seeded flights.
 
 A chain of single-mission modules (Module #1 -> Module #2) flies the missions in order:
 the active module is the one of the current phase, and the handover happens at the
 first mission's success condition, as in the companion. A module trained on a combined
 mission (the single network of Experiment 3-2) flies every phase itself.
 
+Anything flies on anything: ``scenario=`` flies the pilot over another scenario (a
+family, a suite condition), ``missions=`` judges it by other missions (default: the ones
+its modules were trained on; a sustained variant such as ``track-hold`` judges a module
+trained on ``track``), ``aircraft=`` flies it on another UAV, ``sensor=`` gives it noisy,
+delayed telemetry, ``after_success_s`` keeps it flying after the success to see whether
+the condition holds.
+
 Every episode runs in a fresh environment with seed ``seed + i``, so each result depends
-on its own seed only (bit-for-bit reproducible, whatever was evaluated before).
+on its own seed only (bit-for-bit reproducible, whatever was evaluated before, in
+whatever process).
 """
 from __future__ import annotations
 
@@ -14,16 +22,23 @@ import math
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
-from companion.missions import REASONS
-from companion.policy import Policy
+from companion.contract import Contract
+from companion.missions import REASONS, Mission, load_mission
+from companion.policy import load_pilot
+from sitl import Scenario
 
 from .env import MissionEnv
 from .modules import ModuleError
+from .rewards import REWARD_VARIANTS
+from .sensing import SensorModel
 
 DEFAULT_NOISE_SCALE = 10.0  # the start noise of Table 4 x 10 (e.g. u +-20 ft/s, altitude +-50 ft)
+ROW_METRICS = ("time_to_success_s", "stick_rate_per_s", "fuel_used_kg", "dz_m", "hold_share",
+               "closest_after_success_m", "after_reason")
 
 
 @dataclass
@@ -43,64 +58,128 @@ class EvalReport:
     reasons: dict[str, int]
     handover_rate: float
     mean_final_distance_km: float
+    scenario: str = ""
     rows: list[dict] = field(default_factory=list)
     trajectories: list[list[dict]] = field(default_factory=list, repr=False)
 
     def to_dict(self, with_rows: bool = True) -> dict:
         d = asdict(self)
         d.pop("trajectories")
-        if isinstance(d["handover_rate"], float) and math.isnan(d["handover_rate"]):
-            d["handover_rate"] = None  # JSON has no NaN: no handover in a one-mission evaluation
+        d = json_safe(d)
         if not with_rows:
             d.pop("rows")
         return d
 
 
-def evaluate(modules: list[str | Path], episodes: int = 100, seed: int = 0,
-             noise_scale: float = DEFAULT_NOISE_SCALE, alt_offset_ft: float = 0.0,
-             record: bool = False, reward: str | None = None, on_episode=None) -> EvalReport:
-    """``on_episode(row)`` is called after each episode (progress display)."""
+def json_safe(value):
+    """NaN (no success, no handover in a one-mission flight) becomes null: JSON has no NaN."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [json_safe(v) for v in value]
+    return value
+
+
+def pilot_kinds(contract: Contract) -> list[str]:
+    """The mission kinds a pilot was made for, in order (``approach``, ``track``)."""
+    return [load_mission(m).kind for m in contract.missions]
+
+
+def phase_pilots(pilots: Sequence, missions: Sequence[Mission]) -> list:
+    """Which pilot flies each mission: one per mission, or one pilot for all of them."""
+    if len(pilots) == len(missions):
+        return list(pilots)
+    if len(pilots) == 1:
+        return [pilots[0]] * len(missions)
+    raise ModuleError(f"{len(pilots)} modules cannot fly {len(missions)} missions "
+                      f"({[m.name for m in missions]}): give one module per mission, or one for all")
+
+
+def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
+    """One deterministic flight of ``pilots`` (one per mission phase) in ``env``: its result row."""
+    obs, info = env.reset(seed=seed)
+    trim = env.world.trim.throttle_norm if env.world.trim else None
+    pilots[0].reset(trim_throttle=trim)
+    handed_over = False
+    action = None
+    while True:
+        pilot = pilots[env.phase]
+        action = pilot.act(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        if info.get("handover"):
+            handed_over = True
+            # bumpless: the next pilot starts from the throttle the last one held
+            pilots[env.phase].reset(trim_throttle=float(np.clip(action[2], 0.0, 1.0)))
+        if terminated or truncated:
+            break
+    row = {"seed": seed, "score": info["score"], "reason": info["reason"],
+           "success": info["success"], "score_success": info["score_success"],
+           "phase": info["phase"], "handover": handed_over or info["phase"] > 0,
+           "steps": info["steps"], "D_km": info["D_km"], "AA_deg": info["AA_deg"],
+           "HCA_deg": info["HCA_deg"]}
+    row.update({k: info.get(k) for k in ROW_METRICS})
+    row["drawn"] = info.get("drawn", {})
+    return row
+
+
+def load_pilots(modules: Sequence[str | Path], aircraft: str | None = None) -> list:
+    """Module folders (SAC or guidance) as pilots; ``aircraft`` flies them on another UAV."""
     if not modules:
         raise ModuleError("evaluate needs at least one module folder")
+    pilots = [load_pilot(m) for m in modules]
+    made_for = {p.contract.aircraft for p in pilots} - {"any"}
+    if len(made_for) > 1:
+        raise ModuleError(f"modules of a chain must fly one aircraft, got {sorted(made_for)}")
+    return pilots
+
+
+def default_aircraft(pilots: Sequence) -> str:
+    made_for = {p.contract.aircraft for p in pilots} - {"any"}
+    return made_for.pop() if made_for else "uav_type1"
+
+
+def evaluate(modules: Sequence[str | Path], episodes: int = 100, seed: int = 0,
+             noise_scale: float = DEFAULT_NOISE_SCALE, alt_offset_ft: float = 0.0,
+             record: bool = False, reward: str | None = None, on_episode=None, *,
+             pilots: Sequence | None = None, missions: Sequence[str | Mission] | None = None,
+             scenario: str | Scenario | None = None, aircraft: str | None = None,
+             sensor: SensorModel | None = None, after_success_s: float = 0.0) -> EvalReport:
+    """Fly ``modules`` (or ready ``pilots``) on ``episodes`` seeded flights and report.
+
+    ``on_episode(row)`` is called after each episode (progress display).
+    """
     if episodes <= 0:
         raise ValueError(f"episodes={episodes!r}: expected a positive count")
-    # The companion's Policy: SB3's actor called directly, the same actions as
-    # ``predict(deterministic=True)`` (tested) at a fraction of its per-call overhead.
-    loaded = [(policy, policy.contract) for policy in (Policy(m) for m in modules)]
-    aircraft = {c.aircraft for _, c in loaded}
-    if len(aircraft) != 1:
-        raise ModuleError(f"modules of a chain must fly one aircraft, got {sorted(aircraft)}")
-    missions = [m for _, c in loaded for m in c.missions]
-    # Policy of each phase: a chain gives one module per phase; one module may fly them all.
-    phase_policy = [model for model, c in loaded for _ in c.missions]
-    reward = reward or loaded[-1][1].reward
+    pilots = list(pilots) if pilots is not None else load_pilots(modules, aircraft)
+    names = [str(m) for m in modules] if modules else [p.name for p in pilots]
+    if missions is None:
+        missions = [m for p in _distinct(pilots) for m in p.contract.missions]
+    missions = [m if isinstance(m, Mission) else load_mission(m) for m in missions]
+    per_phase = phase_pilots(pilots, missions)
+    aircraft = aircraft or default_aircraft(pilots)
+    # the score uses the reward the last trained module learned with (a guidance law has none)
+    reward = reward or next((p.contract.reward for p in reversed(pilots) if p.contract.reward in REWARD_VARIANTS),
+                            "finish")
     rows, trajectories = [], []
     for i in range(episodes):
-        env = MissionEnv(loaded[0][1].aircraft, missions, reward=reward,
-                         noise_scale=noise_scale, alt_offset_ft=alt_offset_ft, record=record,
-                         reference="mission" if len(loaded) > 1 else "flight")  # a chain: as the companion
-        obs, info = env.reset(seed=seed + i)
-        handed_over = False
-        while True:
-            action = phase_policy[env.phase].act(obs)
-            obs, _, terminated, truncated, info = env.step(action)
-            handed_over |= bool(info.get("handover"))
-            if terminated or truncated:
-                break
-        rows.append({"episode": i, "seed": seed + i, "score": info["score"], "reason": info["reason"],
-                     "success": info["success"], "score_success": info["score_success"],
-                     "phase": info["phase"], "handover": handed_over or info["phase"] > 0,
-                     "steps": info["steps"], "D_km": info["D_km"], "AA_deg": info["AA_deg"],
-                     "HCA_deg": info["HCA_deg"]})
+        env = MissionEnv(aircraft, missions, reward=reward, noise_scale=noise_scale,
+                         alt_offset_ft=alt_offset_ft, record=record, scenario=scenario, sensor=sensor,
+                         after_success_s=after_success_s,
+                         reference="mission" if len(_distinct(pilots)) > 1 else "flight")  # a chain: as the companion
+        row = {"episode": i, **fly_episode(env, per_phase, seed + i)}
+        rows.append(row)
         if record:
             trajectories.append(env.trajectory)
+        scenario_name = env.world.scenario.name
         env.close()
         if on_episode is not None:
-            on_episode(rows[-1])
+            on_episode(row)
     scores = np.array([r["score"] for r in rows])
     reasons = Counter(r["reason"] for r in rows)
     return EvalReport(
-        modules=[str(m) for m in modules], aircraft=loaded[0][1].aircraft, missions=missions,
+        modules=names, aircraft=aircraft, missions=[m.name for m in missions],
         episodes=episodes, seed=seed, noise_scale=noise_scale, alt_offset_ft=alt_offset_ft,
         min_score=float(scores.min()), max_score=float(scores.max()), mean_score=float(scores.mean()),
         success_rate=sum(r["success"] for r in rows) / episodes,
@@ -108,5 +187,14 @@ def evaluate(modules: list[str | Path], episodes: int = 100, seed: int = 0,
         reasons={k: reasons.get(k, 0) for k in REASONS},
         handover_rate=sum(r["handover"] for r in rows) / episodes if len(missions) > 1 else math.nan,
         mean_final_distance_km=float(np.mean([r["D_km"] for r in rows])),
-        rows=rows, trajectories=trajectories,
+        scenario=scenario_name, rows=rows, trajectories=trajectories,
     )
+
+
+def _distinct(pilots: Sequence) -> list:
+    seen, out = set(), []
+    for p in pilots:
+        if id(p) not in seen:
+            seen.add(id(p))
+            out.append(p)
+    return out

@@ -22,20 +22,119 @@ Variants (``REWARD_VARIANTS``):
   30 m/s (tracking) 0.03 beside 0.6: our first training runs learned to point at the
   target while falling behind it (final D growing to 75-117 km on the approach and
   13-30 km in tracking) and out-scored any run that closed.
+* ``task``: for the sustained missions (``approach-hold``, ``track-hold``) flown over
+  the scenario families. The paper's LOS (Eq. 9 / 15) and zone (Eq. 17) scores stay; the
+  close score becomes *potential-based* (Ng et al. 1999: a difference of one function of
+  the state, so its sum over a flight telescopes and cannot be farmed), and terms the
+  families need are added (weights in the mission file's ``[task_rewards]``):
+
+  - approach: ``close_weight_per_km x (A_{t-1} - A_t)``, A the distance to an *aim
+    point* ``aim_distance_m`` behind the target (law of cosines from D and AA, Eq. (T1)):
+    from beside or ahead of the target the way to it leads around the target, and a
+    close score on D alone would pay for flying at the target's nose;
+    ``alignment_weight x exp(-0.5 (HCA / alignment_sigma)^2)`` inside
+    ``alignment_distance_m``: arriving with the target's heading (the hold variant's
+    HCA < 20 deg).
+  - track: ``range_weight_per_km x (|D_{t-1} - D*| - |D_t - D*|)``, D* =
+    ``desired_range_m``: closing pays only down to D*, so closing on until the 500 m
+    near miss never does; ``altitude_weight x exp(-0.5 (d^z / altitude_sigma_m)^2)``: the
+    paper's Mission 2 has no altitude term, and the chained UAV ended 1.2 km below the
+    target (SPEC section 4).
+
+  The failure penalty is *bounded by what flying on could still earn* (Eq. (T2)): a
+  failure with k = timeout - t agent steps left costs ``P + r_min (1 - gamma^k) / (1 -
+  gamma)``, where ``P`` is the file's episode reward (-10) and ``r_min`` bounds one step's
+  score from below (only the potential terms can be negative: ``-w x 300 m/s x dt``).
+  Flying on for the k steps at the worst, then timing out, returns at least ``r_min (1 -
+  gamma^k) / (1 - gamma) + gamma^k P`` >= the failure's, in the discounted objective the
+  learner maximises: crashing, overtaking or a near miss never pay more than flying on,
+  even while the target pulls away and every step's reward is negative. The paper's -10
+  is the cost of 200 m of closing at 50/km, so a dive into the ground was a cheap exit.
+  Success pays ``5 + r_max / (1 - gamma)`` as in ``finish``.
 """
 from __future__ import annotations
 
 import math
 
 from companion.geometry import Geometry, wrap_pi
-from companion.missions import SUCCESS, Mission
+from companion.missions import SUCCESS, TIMEOUT, Mission
 
-REWARD_VARIANTS = ("paper", "finish")
+REWARD_VARIANTS = ("paper", "finish", "task")
 CLOSING_SPEED_BOUND_MPS = 300.0  # bounds |D_{t-1} - D_t| / dt for r_max
 
 
 def _gauss(x: float, sigma: float) -> float:
     return math.exp(-0.5 * (x / sigma) ** 2)
+
+
+# Defaults of the task variant's parameters ([task_rewards] in a mission file overrides them).
+TASK_DEFAULTS = {
+    "approach": {"close_weight_per_km": 50.0, "aim_distance_m": 5000.0, "alignment_weight": 0.5,
+                 "alignment_sigma_rad": math.radians(30.0), "alignment_distance_m": 20_000.0},
+    "track": {"range_weight_per_km": 10.0, "desired_range_m": 1200.0, "altitude_weight": 0.3,
+              "altitude_sigma_m": 150.0},
+}
+
+
+def task_weights(mission: Mission) -> dict[str, float]:
+    return {**TASK_DEFAULTS[mission.kind], **mission.task_rewards}
+
+
+def aim_distance_m(g: Geometry, behind_m: float) -> float:
+    """Eq. (T1): distance from the UAV to the point ``behind_m`` behind the target.
+
+    The UAV is D from the target at angle AA from its tail, the aim point ``behind_m``
+    along the tail: the law of cosines gives the third side.
+    """
+    d = g.distance_m
+    return math.sqrt(max(0.0, d * d + behind_m * behind_m - 2.0 * d * behind_m * math.cos(g.aspect_angle_rad)))
+
+
+def _task_step(mission: Mission, g: Geometry, previous: Geometry, own_theta_rad: float,
+               own_psi_rad: float) -> float:
+    t = task_weights(mission)
+    paper = step_reward(mission, g, g.distance_m, own_theta_rad, own_psi_rad)  # LOS (+ zone), no close score
+    if mission.kind == "approach":
+        behind = t["aim_distance_m"]
+        close = t["close_weight_per_km"] * (aim_distance_m(previous, behind) - aim_distance_m(g, behind)) / 1000.0
+        align = 0.0
+        if g.distance_m < t["alignment_distance_m"]:
+            align = t["alignment_weight"] * _gauss(g.heading_cross_angle_rad, t["alignment_sigma_rad"])
+        return paper + close + align
+    star = t["desired_range_m"]
+    close = t["range_weight_per_km"] * (abs(previous.distance_m - star) - abs(g.distance_m - star)) / 1000.0
+    altitude = t["altitude_weight"] * _gauss(g.dz_m, t["altitude_sigma_m"])
+    return paper + close + altitude
+
+
+def task_step_bounds(mission: Mission) -> tuple[float, float]:
+    """(r_min, r_max) of one step's task score: the potential term moves at most 300 m/s x dt."""
+    t = task_weights(mission)
+    moved_km = CLOSING_SPEED_BOUND_MPS * mission.agent_step_s / 1000.0
+    w = mission.step_rewards
+    if mission.kind == "approach":
+        potential = t["close_weight_per_km"] * moved_km
+        positive = w["los_altitude_weight"] + w["los_heading_weight"] + t["alignment_weight"]
+    else:
+        potential = t["range_weight_per_km"] * moved_km
+        positive = (w["los_pitch_weight"] + w["los_heading_weight"] + t["altitude_weight"]
+                    + w["zone_aa_offset_rad"] / w["zone_aa_scale_rad"])
+    return -potential, positive + potential
+
+
+def failure_penalty(mission: Mission, reason: str, steps_left: int, gamma: float) -> float:
+    """Eq. (T2): the task variant's penalty for failing with ``steps_left`` agent steps to go."""
+    r_min, _ = task_step_bounds(mission)
+    k = max(0, steps_left)
+    return mission.episode_rewards[reason] + r_min * (1.0 - gamma ** k) / (1.0 - gamma)
+
+
+def score_step(mission: Mission, variant: str, g: Geometry, previous: Geometry, own_theta_rad: float,
+               own_psi_rad: float, weights: dict[str, float] | None = None) -> float:
+    """One step's score under reward ``variant`` (the env's one entry point)."""
+    if variant == "task":
+        return _task_step(mission, g, previous, own_theta_rad, own_psi_rad)
+    return step_reward(mission, g, previous.distance_m, own_theta_rad, own_psi_rad, weights)
 
 
 def step_reward(mission: Mission, g: Geometry, previous_distance_m: float,
@@ -67,6 +166,8 @@ def step_reward(mission: Mission, g: Geometry, previous_distance_m: float,
 
 def max_step_reward(mission: Mission, variant: str = "paper") -> float:
     """An upper bound on one step's score under ``variant``'s weights."""
+    if variant == "task":
+        return task_step_bounds(mission)[1]
     w = mission.step_weights(variant)
     close = w["close_weight_per_km"] * CLOSING_SPEED_BOUND_MPS * mission.agent_step_s / 1000.0
     if mission.kind == "approach":
@@ -75,11 +176,17 @@ def max_step_reward(mission: Mission, variant: str = "paper") -> float:
     return w["los_pitch_weight"] + w["los_heading_weight"] + close + zone
 
 
-def episode_reward(mission: Mission, reason: str, variant: str = "paper", gamma: float = 0.99) -> float:
-    """The one-off reward when an episode ends for ``reason`` (Eq. 5-8, 11-14)."""
+def episode_reward(mission: Mission, reason: str, variant: str = "paper", gamma: float = 0.99,
+                   steps_left: int = 0) -> float:
+    """The one-off reward when an episode ends for ``reason`` (Eq. 5-8, 11-14).
+
+    ``steps_left``: agent steps to the mission's timeout (the task variant's Eq. T2).
+    """
     if variant not in REWARD_VARIANTS:
         raise ValueError(f"reward variant {variant!r}: expected one of {REWARD_VARIANTS}")
     base = mission.episode_rewards[reason]
-    if variant == "finish" and reason == SUCCESS:
+    if variant in ("finish", "task") and reason == SUCCESS:
         return base + max_step_reward(mission, variant) / (1.0 - gamma)
+    if variant == "task" and reason != TIMEOUT:
+        return failure_penalty(mission, reason, steps_left, gamma)
     return base

@@ -3,7 +3,7 @@ import math
 import pytest
 
 from companion.geometry import Geometry
-from companion.missions import CRASH, OVERTAKE, SUCCESS, TIMEOUT, MissionError, load_mission
+from companion.missions import CRASH, NEAR_MISS, OVERTAKE, SUCCESS, TIMEOUT, MissionError, load_mission
 
 
 def geom(D_km=5.0, dz_m=0.0, AA_deg=10.0, bearing_deg=0.0, HCA_deg=0.0):
@@ -77,3 +77,65 @@ def test_bad_mission_files_name_file_and_field(tmp_path):
     # A user's copy with a changed threshold works without touching code.
     bad.write_text(text.replace("distance_km = 2.4", "distance_km = 3.0"))
     assert load_mission(bad).success["distance_m"] == 3000.0
+
+
+# --------------------------------------------------------------------------- sustained variants
+def _judge_run(judge, geometries, alt=7620.0, theta=0.0, psi=0.0):
+    reasons = []
+    for step, g in enumerate(geometries, start=1):
+        reasons.append(judge.update(g, alt, theta, psi, step))
+    return reasons
+
+
+def test_track_hold_needs_the_condition_for_30_s_without_a_break():
+    m = load_mission("track-hold")
+    assert m.hold_s == 30.0 and m.hold_steps == 151  # 30 s of 0.2 s steps, both ends included
+    ok = geom(D_km=2.0, AA_deg=20, bearing_deg=2)
+    reasons = _judge_run(m.judge(), [ok] * 151)
+    assert reasons[:150] == [None] * 150 and reasons[150] == SUCCESS
+    # one step out of the condition (heading error 6 deg) restarts the clock
+    broken = [ok] * 100 + [geom(D_km=2.0, AA_deg=20, bearing_deg=6)] + [ok] * 151
+    reasons = _judge_run(m.judge(), broken)
+    assert SUCCESS not in reasons[:251] and reasons[251] == SUCCESS
+    with pytest.raises(ValueError, match="judge"):
+        m.termination(ok, 7620, 0.0, 0.0, 1)
+
+
+def test_track_hold_asks_for_the_altitude_and_fails_a_near_miss():
+    m = load_mission("track-hold")
+    judge = m.judge()
+    assert judge.update(geom(D_km=2.0, AA_deg=20, dz_m=350), 7620, 0, 0, 1) is None
+    assert judge.condition is False  # 350 m above: Eq. 11 holds, the altitude does not
+    assert judge.update(geom(D_km=2.0, AA_deg=20, dz_m=250), 7620, 0, 0, 2) is None and judge.condition
+    assert m.judge().update(geom(D_km=0.45, AA_deg=20), 7620, 0, 0, 1) == NEAR_MISS
+    assert load_mission("track").termination(geom(D_km=0.45, AA_deg=20), 7620, 0, 0, 1) == SUCCESS  # the paper's
+
+
+def test_approach_hold_overtake_counts_only_when_passing_close():
+    m = load_mission("approach-hold")
+    # a start ahead of the target (AA 170 deg) 60 km away is no overtake ...
+    assert m.judge().update(geom(D_km=60, AA_deg=170), 7620, 0, 0, 1) is None
+    # ... passing it within 5 km is
+    assert m.judge().update(geom(D_km=4, AA_deg=120), 7620, 0, 0, 1) == OVERTAKE
+    # the paper's approach fails the distant start at once
+    assert load_mission("approach").termination(geom(D_km=60, AA_deg=170), 7620, 0, 0, 1) == OVERTAKE
+
+
+def test_approach_hold_wants_the_targets_heading_for_10_s():
+    m = load_mission("approach-hold")
+    assert m.hold_steps == 51
+    head_on = geom(D_km=7.0, AA_deg=60, HCA_deg=170, bearing_deg=5)  # Eq. 5 holds, pointing at its nose
+    assert _judge_run(m.judge(), [head_on] * 60) == [None] * 60
+    behind = geom(D_km=7.0, AA_deg=10, HCA_deg=5, bearing_deg=5)
+    assert _judge_run(m.judge(), [behind] * 51)[-1] == SUCCESS
+
+
+def test_optional_fields_are_checked(tmp_path):
+    text = open(load_mission("track-hold").source).read()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("hold_s = 30.0", "hold_s = -1.0"))
+    with pytest.raises(MissionError, match="hold_s"):
+        load_mission(bad)
+    bad.write_text(text.replace("separation_min_m = 500.0", "separation_min_m = 500.0\nseparation_max_m = 9.0"))
+    with pytest.raises(MissionError, match="separation_max_m.*optionally"):
+        load_mission(bad)

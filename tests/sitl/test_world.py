@@ -105,7 +105,7 @@ def test_scenario_errors_name_the_file_and_field(tmp_path):
     with pytest.raises(ScenarioError, match=r"bad.toml.*target.speed"):
         load_scenario(bad)
     bad.write_text(text.replace("alt_ft = 25000.0", 'alt_ft = "high"'))
-    with pytest.raises(ScenarioError, match=r"own_ship.alt_ft.*expected float"):
+    with pytest.raises(ScenarioError, match=r"own_ship.alt_ft.*expected a number"):
         load_scenario(bad)
     bad.write_text(text.replace("u_fps = [-0.1, 2.0]", "u_fps = [2.0, -0.1]"))
     with pytest.raises(ScenarioError, match="noise.u_fps"):

@@ -88,3 +88,36 @@ def test_a_chain_sees_x_y_from_where_its_mission_began(tmp_path):
     assert np.allclose(np.diff(after["flight"][:, x]), np.diff(after["mission"][:, x]))
     with pytest.raises(ValueError, match="expected 'flight'"):
         MissionEnv("uav_type1", ["track"], reference="home")
+
+
+def test_the_after_success_window_measures_how_the_condition_holds(tmp_path):
+    # a track mission whose zone covers the 8 km start: success at the first step, then 2 s more
+    text = open(load_mission("track").source).read().replace("distance_km = 2.4", "distance_km = 9.0")
+    easy = tmp_path / "easy.toml"
+    easy.write_text(text)
+    env = MissionEnv("uav_type1", [str(easy)], after_success_s=2.0)
+    env.reset(seed=0)
+    infos = []
+    for _ in range(20):
+        _, _, terminated, truncated, info = env.step(hands_off(env))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    assert len(infos) == 11 and terminated  # the success step, then 10 steps of 0.2 s
+    end = infos[-1]
+    assert end["reason"] == "success" and end["after_steps"] == 10 and end["after_reason"] is None
+    assert end["hold_share"] == 1.0  # hands-off behind a straight target: still 7.9 km behind, pointing at it
+    assert 7_000 < end["closest_after_success_m"] < 8_000
+    assert end["time_to_success_s"] == pytest.approx(0.2)
+    assert end["fuel_used_kg"] > 0 and end["stick_rate_per_s"] == 0.0
+
+
+def test_task_reward_failure_costs_more_early_than_late():
+    env = MissionEnv("uav_type1", ["track-hold"], scenario="track", reward="task", alt_offset_ft=-24_000)
+    env.reset(seed=0)
+    dive = np.array([0.0, 0.5, 1.0, 0.0], dtype=np.float32)
+    for _ in range(400):
+        _, reward, terminated, truncated, info = env.step(dive)
+        if terminated or truncated:
+            break
+    assert info["reason"] == "crash" and reward < -50.0  # Eq. (T2): ~3000 steps were left

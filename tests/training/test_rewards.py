@@ -56,3 +56,55 @@ def test_a_variant_can_override_step_weights_from_the_mission_file():
     track = load_mission("track")
     assert track.step_weights("finish") == {**track.step_rewards, "close_weight_per_km": 50.0}
     assert track.step_weights("paper") == track.step_rewards
+
+
+# --------------------------------------------------------------------------- the task variant
+from companion.missions import FAILURES, NEAR_MISS, OVERTAKE  # noqa: E402
+from training.rewards import aim_distance_m, failure_penalty, score_step, task_step_bounds  # noqa: E402
+
+
+@pytest.mark.parametrize("name", ["track-hold", "approach-hold"])
+@pytest.mark.parametrize("gamma", [0.99, 0.995])
+def test_failing_never_pays_more_than_flying_on_at_the_worst(name, gamma):
+    """Eq. (T2): with k steps left, crashing now scores no more than k steps at r_min, then a timeout."""
+    m = load_mission(name)
+    r_min, r_max = task_step_bounds(m)
+    assert r_min < 0 < r_max
+    timeout = episode_reward(m, TIMEOUT, "task", gamma)
+    for k in [1, 2, 10, 100, 1000, m.timeout_steps - 1, m.timeout_steps]:
+        fly_on = sum(r_min * gamma ** i for i in range(k)) + gamma ** k * timeout
+        for reason in (CRASH, OVERTAKE, NEAR_MISS):
+            assert episode_reward(m, reason, "task", gamma, steps_left=k) <= fly_on + 1e-9
+    # at the timeout itself a failure costs what the timeout costs: no cliff at the end
+    assert failure_penalty(m, CRASH, 0, gamma) == timeout == -10.0
+    # and an early crash costs far more than the paper's -10
+    assert failure_penalty(m, CRASH, m.timeout_steps, gamma) < -50.0
+    assert set(FAILURES) == {CRASH, OVERTAKE, NEAR_MISS, TIMEOUT}
+
+
+@pytest.mark.parametrize("name", ["track-hold", "approach-hold"])
+def test_task_steps_stay_within_their_bounds(name):
+    m = load_mission(name)
+    r_min, r_max = task_step_bounds(m)
+    rng = __import__("numpy").random.default_rng(0)
+    moved = 300.0 * m.agent_step_s
+    for _ in range(2000):
+        d = rng.uniform(600, 90_000)
+        g0 = geom(D_m=d, dz_m=rng.uniform(-2000, 2000), AA_deg=rng.uniform(0, 180), HCA_deg=rng.uniform(0, 180),
+                  bearing_deg=rng.uniform(-30, 30), elevation_deg=rng.uniform(-10, 10))
+        g1 = g0._replace(distance_m=d + rng.uniform(-moved, moved))
+        r = score_step(m, "task", g1, g0, 0.0, 0.0)
+        assert r_min - 1e-9 <= r <= r_max + 1e-9
+
+
+def test_task_close_terms_are_potentials_that_telescope():
+    track = load_mission("track-hold")
+    # from 8 km to 1.2 km (D*) and out to 3 km: the range term sums to 10/km x (6.8 - 1.8) = 50
+    path = [8000 - 100 * i for i in range(69)] + [1200 + 100 * i for i in range(1, 19)]
+    total = sum(score_step(track, "task", geom(D_m=b, AA_deg=90, HCA_deg=90, bearing_deg=90, dz_m=5000, elevation_deg=45),
+                           geom(D_m=a, AA_deg=90, HCA_deg=90, bearing_deg=90, dz_m=5000, elevation_deg=45), 0.0, 0.0)
+                for a, b in zip(path, path[1:]))
+    assert total == pytest.approx(10.0 * (6.8 - 1.8), abs=0.05)  # LOS, zone, altitude ~0 off the line
+    # the approach's aim point 5 km behind the target: directly behind at 5 km is distance 0
+    assert aim_distance_m(geom(D_m=5000, AA_deg=0), 5000) == pytest.approx(0.0, abs=1e-6)
+    assert aim_distance_m(geom(D_m=5000, AA_deg=180), 5000) == pytest.approx(10_000)

@@ -1,0 +1,218 @@
+"""``modpilot eval`` and ``modpilot suite``: judge a pilot on seeded flights. (Registered by ``modpilot.cli``.)"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+
+def add_parsers(sub) -> None:
+    e = sub.add_parser(
+        "eval", help="evaluate a module or a chain of modules on seeded flights",
+        description="Fly MODULE (or a chain MODULE MODULE ...: one per mission, handed over at each "
+        "mission's success) deterministically on seeded flights and report success, failures and scores. "
+        "By default each module flies the scenario and missions it was trained on; --scenario, --mission "
+        "and --aircraft fly it on anything else.")
+    e.add_argument("modules", nargs="+", metavar="MODULE",
+                   help="module folder(s): written by modpilot train / ship-module, or a guidance module "
+                   "(modules/baseline/pursuit-track)")
+    e.add_argument("--episodes", type=int, default=100, help="flights (default: %(default)s)")
+    e.add_argument("--seed", type=int, default=10_000, help="episode i uses seed SEED + i (default: %(default)s)")
+    e.add_argument("--noise", type=float, default=10.0, help="start-noise scale N of Table 4 (default: %(default)s)")
+    e.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
+    e.add_argument("--scenario", metavar="NAME|FILE",
+                   help="fly this scenario (e.g. track-any, approach-any) instead of the missions' own")
+    e.add_argument("--mission", nargs="+", metavar="NAME|FILE",
+                   help="judge by these missions, one per module or one for all (e.g. track-hold); "
+                   "default: the missions the modules were trained on")
+    e.add_argument("--aircraft", help="fly the modules on this UAV (e.g. uav_type2 for a type 1 module)")
+    e.add_argument("--after-success-s", type=float, default=0.0, metavar="S",
+                   help="keep flying S seconds after the success and report how long the condition held")
+    e.add_argument("--json", action="store_true", help="print the report as JSON")
+    e.add_argument("--csv", metavar="FILE", help="also write one row per episode to FILE")
+    e.add_argument("--save-trajectories", metavar="DIR",
+                   help="write one flight record per episode (for modpilot plot / export-acmi)")
+
+    s = sub.add_parser(
+        "suite", help="fly a pilot on a battery of named conditions (generalist, paper) and tabulate",
+        description="Fly a pilot -- module folders (a module, or a chain and its modules), a graph's modules, "
+        "or a baseline -- on every condition of a suite (a scenario, missions and an episode count each) and "
+        "print one row per condition: success, crash / overtake / near miss / timeout, median time to "
+        "success, share of the window after the first success in which the condition held, closest approach "
+        "after it, final D, AA and altitude difference, control effort and fuel. A module flies the "
+        "conditions of its mission kind; a chain also flies the combined ones. Shipped suites: "
+        "generalist, paper (training/suites/*.toml).")
+    src = s.add_mutually_exclusive_group(required=True)
+    src.add_argument("modules", nargs="*", default=[], metavar="MODULE", help="module folder(s), chain order")
+    src.add_argument("--graph", metavar="FILE", help="fly the modules of a module graph (e.g. modules/type1.toml)")
+    src.add_argument("--baseline", choices=("pursuit", "hands-off"),
+                     help="a baseline: the classical guidance modules (modules/baseline) or neutral stick at "
+                     "trim throttle")
+    s.add_argument("--suite", default="generalist", metavar="NAME|FILE",
+                   help="suite name or .toml path (default: %(default)s)")
+    s.add_argument("--episodes", type=int, metavar="K", help="episodes per condition (default: the suite's)")
+    s.add_argument("--seed", type=int, default=50_000,
+                   help="condition c, episode i uses seed SEED + 1000 c + i (default: %(default)s, disjoint "
+                   "from the training seeds)")
+    s.add_argument("--aircraft", help="fly on this UAV (default: the modules' own; baselines: uav_type1)")
+    s.add_argument("--only", nargs="+", metavar="NAME", help="fly only these conditions (by name)")
+    s.add_argument("--workers", type=int, default=2, help="worker processes (default: %(default)s)")
+    s.add_argument("--json", action="store_true", help="print the table as JSON on stdout")
+    s.add_argument("--out", metavar="DIR", help="write DIR/suite.json (with every episode), suite.md and suite.png")
+
+
+    c = sub.add_parser("suite-compare", help="several suite results side by side: a Markdown table and a picture",
+                       description="Read the suite.json that `modpilot suite --out DIR` wrote, for several pilots, "
+                       "and print one row per condition with each pilot's success (and the share of the window "
+                       "after success in which the condition held).")
+    c.add_argument("dirs", nargs="+", metavar="DIR", help="folders written by modpilot suite --out")
+    c.add_argument("--png", metavar="FILE", help="also draw the outcomes side by side into FILE")
+    c.add_argument("--title", default="", help="the picture's title")
+
+
+def _reference_check(args) -> None:
+    if args.episodes is not None and args.episodes <= 0:
+        raise ValueError(f"--episodes {args.episodes}: expected a positive count")
+
+
+def cmd_eval(args: argparse.Namespace, console: Console) -> int:
+    from training.evaluate import evaluate
+    from training.sensing import SensorModel  # noqa: F401  (the suite's; eval flies perfect telemetry)
+
+    from .progress import episode_progress
+
+    _reference_check(args)
+    with episode_progress(args.episodes, "evaluating") as on_episode:
+        report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
+                          alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories),
+                          on_episode=on_episode, missions=args.mission, scenario=args.scenario,
+                          aircraft=args.aircraft, after_success_s=args.after_success_s)
+    if args.save_trajectories:
+        from companion.contract import module_name
+
+        from .records import save_flight
+
+        names = [module_name(m) for m in args.modules]
+        for row, samples in zip(report.rows, report.trajectories):
+            save_flight(Path(args.save_trajectories) / f"episode-{row['seed']}.json", samples, names,
+                        label=f"{' -> '.join(names)}, seed {row['seed']}: {row['reason']}")
+    if args.csv:
+        with open(args.csv, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=[k for k in report.rows[0] if k != "drawn"], extrasaction="ignore")
+            w.writeheader()
+            w.writerows(report.rows)
+    if args.json:
+        print(json.dumps(report.to_dict(with_rows=False), indent=2))
+        return 0
+    table = Table(title=escape(
+        f"{' -> '.join(args.modules)} · {report.aircraft} · {' + '.join(report.missions)} · scenario "
+        f"{report.scenario} · {report.episodes} episodes, seeds {report.seed}..{report.seed + report.episodes - 1}, "
+        f"noise N={report.noise_scale:g}, altitude offset {report.alt_offset_ft:g} ft"))
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    table.add_row("score min / max / mean",
+                  f"{report.min_score:.1f} / {report.max_score:.1f} / {report.mean_score:.1f}")
+    table.add_row("success (condition)", f"{report.success_rate:.0%}")
+    table.add_row("success (score >= R_s)", f"{report.score_success_rate:.0%}")
+    for reason, count in report.reasons.items():
+        table.add_row(f"ended by {reason.replace('_', ' ')}", str(count))
+    if not math.isnan(report.handover_rate):
+        table.add_row("handed over", f"{report.handover_rate:.0%}")
+    table.add_row("mean final D (km)", f"{report.mean_final_distance_km:.2f}")
+    held = [r["hold_share"] for r in report.rows if r.get("hold_share") is not None]
+    if held:
+        table.add_row(f"condition held after success ({args.after_success_s:g} s)", f"{sum(held) / len(held):.0%}")
+    console.print(table)
+    return 0
+
+
+def cmd_suite(args: argparse.Namespace, console: Console) -> int:
+    from dataclasses import replace
+
+    from companion.modules import load_graph
+    from training.suite import load_suite, markdown_table, table_columns, format_cell
+    from training.suite_runner import PilotSet, as_json, run_suite
+
+    from .progress import episode_progress
+
+    _reference_check(args)
+    suite = load_suite(args.suite, episodes=args.episodes)
+    if args.only:
+        known = [c.name for c in suite.conditions]
+        missing = [n for n in args.only if n not in known]
+        if missing:
+            raise ValueError(f"--only {missing}: no such condition in suite {suite.name!r}; expected among {known}")
+        suite = replace(suite, conditions=tuple(c for c in suite.conditions if c.name in args.only))
+    if args.graph:
+        modules = tuple(str(spec.path) for spec in load_graph(args.graph))
+    else:
+        modules = tuple(args.modules)
+    pilot_set = PilotSet(modules=modules, baseline=args.baseline, aircraft=args.aircraft)
+    total = sum(c.episodes for c in suite.conditions)
+    with episode_progress(total, f"suite {suite.name}: {pilot_set.label}") as on_episode:
+        result = run_suite(suite, pilot_set, seed=args.seed, workers=args.workers,
+                           on_progress=lambda name, row: on_episode(row))
+    if args.out:
+        from training.suite_plots import suite_chart
+
+        out = Path(args.out).expanduser()
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "suite.json").write_text(json.dumps(as_json(result, with_episodes=True), indent=1))
+        (out / "suite.md").write_text(_markdown(result, markdown_table))
+        suite_chart([as_json(result)], out / "suite.png")
+    if args.json:
+        print(json.dumps(as_json(result), indent=2))
+        return 0
+    if not console.is_terminal:  # redirected: a table as wide as its columns, not wrapped at 80
+        console = Console(width=250)
+    o = result["overall"]
+    table = Table(title=escape(f"suite {result['suite']} · {result['pilot']} · {result['aircraft']} · "
+                               f"seed {result['seed']} · overall success {format_cell(o['success'], '%')} "
+                               f"of {o['episodes']} flights"))
+    cols = table_columns()
+    for _, header, fmt in cols:
+        table.add_column(header, justify="left" if fmt == "s" else "right")
+    for row in result["rows"]:
+        table.add_row(*(escape(format_cell(row.get(k), f)) for k, _, f in cols))
+    console.print(table)
+    if result["skipped"]:
+        console.print(escape(f"skipped (no given module flies their missions): {', '.join(result['skipped'])}"),
+                      highlight=False)
+    if args.out:
+        console.print(f"written: {args.out}/suite.json, suite.md, suite.png", highlight=False)
+    return 0
+
+
+def _markdown(result: dict, markdown_table) -> str:
+    o = result["overall"]
+    head = (f"# suite {result['suite']}: {result['pilot']} on {result['aircraft']}\n\n"
+            f"seed {result['seed']}, {o['episodes']} flights, overall success {o['success']:.1%}, "
+            f"condition held after success measured over {result['after_success_s']:g} s\n\n")
+    skipped = f"\n\nskipped: {', '.join(result['skipped'])}\n" if result["skipped"] else "\n"
+    return head + markdown_table(result["rows"]) + skipped
+
+
+def cmd_suite_compare(args: argparse.Namespace, console: Console) -> int:
+    from training.suite import compare_markdown
+
+    results = []
+    for d in args.dirs:
+        path = Path(d).expanduser() / "suite.json"
+        if not path.is_file():
+            raise ValueError(f"{d}: no suite.json (expected a folder written by `modpilot suite --out`)")
+        results.append(json.loads(path.read_text()))
+    print(compare_markdown(results))
+    if args.png:
+        from training.suite_plots import suite_chart
+
+        suite_chart(results, args.png, title=args.title)
+    return 0
+
+
+COMMANDS = {"eval": cmd_eval, "suite": cmd_suite, "suite-compare": cmd_suite_compare}

@@ -1,0 +1,225 @@
+"""The classical guidance module kind: loading by contract kind, signs, and real JSBSim flights
+(each well under a second: JSBSim flies these aircraft ~4000 agent steps per second)."""
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion.contract import ModuleError
+from companion.estimation import TargetTrack
+from companion.guidance import (
+    DEFAULT_GAINS,
+    GuidanceGains,
+    GuidancePilot,
+    HandsOff,
+    load_guidance,
+)
+from companion.modules import load_graph
+from companion.observation import HISTORY, INDEX, SCALES, STATE_SIZE, ObservationStack
+from companion.policy import Policy, load_pilot
+
+ROOT = Path(__file__).resolve().parents[2]
+BASELINE = ROOT / "modules" / "baseline"
+TRACK, APPROACH = BASELINE / "pursuit-track", BASELINE / "pursuit-approach"
+
+
+def guidance_folder(tmp_path: Path, toml: str, **contract) -> Path:
+    folder = tmp_path / "g"
+    shutil.copytree(TRACK, folder)
+    (folder / "guidance.toml").write_text(toml)
+    data = json.loads((folder / "module.json").read_text())
+    (folder / "module.json").write_text(json.dumps({**data, **contract}))
+    return folder
+
+
+# ---------------------------------------------------------------------------- loading
+def test_load_pilot_dispatches_on_the_contract_kind():
+    sac = load_pilot(ROOT / "modules" / "module2", aircraft="uav_type1", mission="track")
+    assert isinstance(sac, Policy) and sac.contract.kind == "sac"  # a module.json without "kind"
+    sac.reset(trim_throttle=0.69)  # a network keeps nothing: a no-op
+    track = load_pilot(TRACK, aircraft="uav_type2", mission="track")
+    assert isinstance(track, GuidancePilot) and track.mode == "track" and track.name == "pursuit-track"
+    assert track.contract.kind == "guidance" and track.contract.aircraft == "any"
+    approach = load_pilot(APPROACH, aircraft="uav_type1", mission="approach")
+    assert approach.mode == "approach" and approach.gains == DEFAULT_GAINS["approach"]
+
+
+def test_a_bad_kind_is_refused_with_the_kinds_there_are(tmp_path):
+    folder = guidance_folder(tmp_path, 'mode = "track"\n', kind="guidence")
+    with pytest.raises(ModuleError, match=r"kind = 'guidence'.*Did you mean 'guidance'.*\('sac', 'guidance'\)"):
+        load_pilot(folder)
+
+
+def test_guidance_flies_any_aircraft_and_any_mission_of_its_kind():
+    assert load_pilot(TRACK, aircraft="f16", mission="track-hold").mode == "track"
+    with pytest.raises(ModuleError, match="mode 'track', requested mission 'approach' of kind 'approach'"):
+        load_pilot(TRACK, mission="approach")
+    with pytest.raises(ModuleError, match="aircraft: module 'uav_type1', requested 'uav_type2'"):
+        load_pilot(ROOT / "modules" / "module2", aircraft="uav_type2")  # a SAC module keeps its check
+
+
+def test_guidance_files_are_checked(tmp_path):
+    with pytest.raises(ModuleError, match="unknown gain 'bank_maxdeg'. Did you mean 'bank_max_deg'"):
+        load_guidance(guidance_folder(tmp_path / "a", 'mode = "track"\n[gains]\nbank_maxdeg = 40\n'))
+    with pytest.raises(ModuleError, match="mode = 'chase'"):
+        load_guidance(guidance_folder(tmp_path / "b", 'mode = "chase"\n'))
+    with pytest.raises(ModuleError, match="gain bank_max_deg = 'x': expected a finite number"):
+        load_guidance(guidance_folder(tmp_path / "c", 'mode = "track"\n[gains]\nbank_max_deg = "x"\n'))
+    with pytest.raises(ModuleError, match="not a trained actor"):
+        Policy(TRACK)
+    overridden = load_guidance(guidance_folder(tmp_path / "d", 'mode = "track"\n[gains]\nbank_max_deg = 25\n'))
+    assert overridden.gains.bank_max_deg == 25.0 and overridden.gains.standoff_m == GuidanceGains().standoff_m
+    assert isinstance(load_guidance(guidance_folder(tmp_path / "e", 'mode = "hands-off"\n')), HandsOff)
+
+
+def test_the_shipped_modules_hold_the_default_gains_and_chain():
+    for folder, mode in ((TRACK, "track"), (APPROACH, "approach")):
+        assert load_guidance(folder).gains == DEFAULT_GAINS[mode], f"{folder}/guidance.toml drifted"
+    specs = load_graph(BASELINE / "pursuit.toml")
+    assert [(s.name, s.mission.name) for s in specs] == [("pursuit-approach", "approach"), ("pursuit-track", "track")]
+    assert [load_pilot(s.path).mode for s in specs] == ["approach", "track"]
+
+
+# ---------------------------------------------------------------------------- signs
+def stacked(dx_m: float, dy_m: float, dz_m: float, own_mps: float = 150.0, target_mps: float = 100.0,
+            step_s: float = 0.2) -> np.ndarray:
+    """Five frames of a UAV flying north, level, and a target flying north at (dx, dy, dz) now."""
+    frames = []
+    for k in range(HISTORY):
+        ago = (HISTORY - 1 - k) * step_s
+        raw = np.zeros(STATE_SIZE)
+        raw[INDEX["x"]] = -own_mps * ago
+        raw[INDEX["z"]] = 7620.0
+        raw[INDEX["u"]] = own_mps
+        raw[INDEX["dx"]] = dx_m + (own_mps - target_mps) * ago  # the target gained on us
+        raw[INDEX["dy"]], raw[INDEX["dz"]] = dy_m, dz_m
+        raw[INDEX["D"]] = math.sqrt(raw[INDEX["dx"]] ** 2 + dy_m ** 2 + dz_m ** 2)
+        raw[INDEX["ht_minus_psi"]] = math.atan2(dy_m, raw[INDEX["dx"]])
+        frames.append(raw / SCALES)
+    return np.concatenate(frames).astype(np.float32)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_target_to_the_right_means_stick_right(side):
+    pilot = GuidancePilot("track")
+    s_x, _, _, rho = pilot.act(stacked(5000.0, side * 2000.0, 0.0))
+    assert np.sign(s_x) == side and abs(s_x) > 0.05
+    assert abs(rho) < 0.05  # no sideslip, no yaw rate: the damper stays quiet
+
+
+def test_a_target_above_means_stick_back_and_a_slower_target_close_means_idle():
+    pilot = GuidancePilot("track")
+    _, s_y, _, _ = pilot.act(stacked(5000.0, 0.0, 300.0))
+    assert s_y < -0.02  # stick back: nose up
+    pilot.reset(trim_throttle=0.7)
+    _, _, tau, _ = pilot.act(stacked(1500.0, 0.0, 0.0))  # 50 m/s faster at 1.5 km
+    assert tau == 0.0
+
+
+def test_reset_clears_what_the_pilot_carried():
+    obs = stacked(5000.0, 2000.0, 300.0)
+    fresh, used = GuidancePilot("track"), GuidancePilot("track")
+    for _ in range(20):
+        used.act(obs)
+    used.reset(trim_throttle=0.7)
+    assert np.array_equal(used.act(obs), fresh.act(obs))
+
+
+def test_the_target_track_fits_a_turn_and_survives_a_handover_shift():
+    """A target turning right at 3 deg/s, 100 m/s, seen from a UAV flying north: the fit gives
+    its velocity and turn rate, and a moved reference point (a handover) does not restart it."""
+    rate, speed, step = math.radians(3.0), 100.0, 0.2
+    stack, track = ObservationStack(), TargetTrack(window_s=6.0, step_s=step)
+
+    def frame(k: int) -> np.ndarray:
+        t, heading = k * step, 0.3 + rate * k * step
+        tn = 5000.0 + speed / rate * (math.sin(heading) - math.sin(0.3))
+        te = speed / rate * (math.cos(0.3) - math.cos(heading))
+        raw = np.zeros(STATE_SIZE)
+        raw[INDEX["x"]], raw[INDEX["u"]], raw[INDEX["z"]] = 150.0 * t, 150.0, 7620.0
+        raw[INDEX["dx"]], raw[INDEX["dy"]] = tn - 150.0 * t, te
+        return raw / SCALES
+
+    def update(obs: np.ndarray) -> None:
+        track.update(obs.astype(np.float64).reshape(HISTORY, STATE_SIZE) * SCALES)
+
+    update(stack.reset(frame(0)))
+    assert len(track.points) == 1 and track.motion()[0].tolist() == [0.0, 0.0]  # no history yet
+    for k in range(1, 40):
+        update(stack.push(frame(k)))
+    heading = 0.3 + rate * 39 * step
+    vel, fitted_rate, climb = track.motion()
+    # a quadratic over 6 s of an 18 deg arc: ~1 % speed bias, the price of a fit that rejects noise
+    assert np.allclose(vel, speed * np.array([math.cos(heading), math.sin(heading)]), atol=1.5)
+    assert fitted_rate == pytest.approx(rate, rel=0.05) and climb == pytest.approx(0.0, abs=1e-3)
+    stack.push(frame(40))  # the handover step: a new frame, then x, y re-expressed (companion.modules)
+    update(stack.move_reference(12_000.0, -3_000.0))
+    assert len(track.points) == 31  # the full window kept, not restarted from the stack
+    assert track.motion()[1] == pytest.approx(rate, rel=0.05)
+
+
+# ---------------------------------------------------------------------------- flights
+SCENARIO = """name = "test"
+[own_ship]
+lon_deg = 3.5
+lat_deg = 4.5
+alt_ft = 25000.0
+u_fps = 500.0
+heading_deg = 0.0
+[target]
+range_km = {range_km}
+bearing_deg = {bearing_deg}
+alt_offset_ft = 0.0
+heading_deg = 0.0
+speed_fps = 300.0
+[target.manoeuvre]
+{manoeuvre}
+"""
+
+
+def fly(tmp_path, pilot, mission: str, aircraft: str = "uav_type1", **scenario) -> tuple[dict, object]:
+    from training.env import MissionEnv
+
+    path = tmp_path / "scenario.toml"
+    path.write_text(SCENARIO.format(**scenario))
+    env = MissionEnv(aircraft, [mission], scenario=str(path))
+    obs, _ = env.reset(seed=0)
+    pilot.reset(trim_throttle=env.world.trim.throttle_norm)
+    while True:
+        obs, _, terminated, truncated, info = env.step(pilot.act(obs))
+        if terminated or truncated:
+            return info, env
+
+
+@pytest.mark.parametrize("manoeuvre, aircraft", [
+    ('kind = "straight"', "uav_type1"),
+    ('kind = "turn"\nstart_s = 20.0\nrate_deg_s = -3.0\nturn_deg = 120.0', "uav_type2"),
+])
+def test_guidance_tracks_a_target_and_holds_it(tmp_path, manoeuvre, aircraft):
+    """track-hold: Eq. 11 and |d^z| < 300 m for 30 s on end, never closer than 500 m."""
+    info, _ = fly(tmp_path, load_pilot(TRACK), "track-hold", aircraft, range_km=8.0, bearing_deg=20.0,
+                  manoeuvre=manoeuvre)
+    assert info["reason"] == "success", info
+
+
+def test_hands_off_flies_straight_and_level(tmp_path):
+    from training.env import MissionEnv
+
+    path = tmp_path / "scenario.toml"
+    path.write_text(SCENARIO.format(range_km=30.0, bearing_deg=0.0, manoeuvre='kind = "straight"'))
+    env = MissionEnv("uav_type1", ["track"], scenario=str(path))
+    obs, _ = env.reset(seed=0)
+    start = env.world.state.own
+    pilot = HandsOff()
+    pilot.reset(trim_throttle=env.world.trim.throttle_norm)
+    for _ in range(300):  # 60 s of neutral stick and pedal at the trim throttle
+        action = pilot.act(obs)
+        obs, _, terminated, truncated, _ = env.step(action)
+        assert not (terminated or truncated)
+    assert action.tolist() == [0.0, 0.0, np.float32(env.world.trim.throttle_norm), 0.0]
+    own = env.world.state.own
+    assert abs(own.alt_m - start.alt_m) < 10.0 and abs(math.degrees(own.phi_rad)) < 0.5
+    assert abs(math.degrees(own.psi_rad - start.psi_rad)) < 0.5

@@ -1,0 +1,131 @@
+"""Deterministic evaluation during training: the measure of a learner, the best policy kept.
+
+Training success of a stochastic policy is not the measure (SPEC section 3: 94 % training
+success, 0 of 50 deterministic test starts). Every ``every_steps`` env steps,
+:class:`EvalCallback` flies the current policy deterministically on ``episodes`` fixed
+seeds of the run's missions and scenario (a family: the seeds draw the scenarios), with
+no curriculum and no start noise beyond the scenario's own draw, and:
+
+* logs ``eval/success``, ``eval/crash``, ... to TensorBoard and a row to
+  ``RUN/evaluations.csv`` (env steps, wall and CPU minutes = wall x processes, success,
+  failures, median time to success);
+* keeps the best evaluated policy in ``RUN/best/`` (model.zip, actor.pt, module.json with
+  its evaluation), so a run that later degrades still ships its best;
+* stops training once success reaches ``stop_at`` (``modpilot train --stop-at 0.95``).
+
+The evaluation seeds (``EVAL_SEED`` + i) are disjoint from the training stream (seeded
+from ``--seed``) and from ``modpilot suite``'s (50,000 + ...): the seeds that select or
+stop a run never judge it.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from pathlib import Path
+from statistics import median
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from companion.actor import ACTOR_FILE, export_actor
+from companion.contract import MODEL_FILE, Contract, write_contract
+
+from .env import MissionEnv
+from .evaluate import fly_episode
+
+EVAL_SEED = 900_000
+EVAL_FIELDS = ("evaluation", "env_steps", "wall_s", "cpu_minutes", "episodes", "success", "crash", "overtake",
+               "near_miss", "timeout", "time_to_success_s", "best")
+
+
+class ModelPilot:
+    """The SB3 model being trained, flown deterministically (the actor's mean action)."""
+
+    def __init__(self, model):
+        self.model = model
+        self.name = "training"
+
+    def reset(self, trim_throttle: float | None = None) -> None:
+        pass
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.model.predict(observation, deterministic=True)[0]
+
+
+class EvalCallback(BaseCallback):
+    def __init__(self, run: Path, aircraft: str, missions: list[str], reward: str, *, every_steps: int,
+                 episodes: int, stop_at: float | None, wall_s, processes: int = 1, contract: dict | None = None,
+                 scenario: str | None = None):
+        super().__init__()
+        self.run, self.aircraft, self.missions, self.reward = run, aircraft, missions, reward
+        self.every, self.episodes, self.stop_at, self.wall_s = every_steps, episodes, stop_at, wall_s
+        self.processes, self.contract, self.scenario = processes, contract or {}, scenario
+        self.path = run / "evaluations.csv"
+        self.best_path = run / "best"
+        self.history = _read(self.path)
+        self.best = max((float(r["success"]) for r in self.history), default=-1.0)
+        self.last = int(self.history[-1]["env_steps"]) if self.history else 0
+        self.reached = False
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self.last >= self.every:
+            self.evaluate()
+        return not self.reached
+
+    def evaluate(self) -> dict:
+        self.last = self.num_timesteps
+        started = time.perf_counter()
+        pilot = ModelPilot(self.model)
+        rows = []
+        for i in range(self.episodes):
+            env = MissionEnv(self.aircraft, self.missions, reward=self.reward, scenario=self.scenario,
+                             reference="flight")
+            rows.append(fly_episode(env, [pilot] * len(self.missions), EVAL_SEED + i))
+            env.close()
+        success = sum(r["success"] for r in rows) / len(rows)
+        times = [r["time_to_success_s"] for r in rows if r["success"]]
+        wall = self.wall_s()
+        row = {"evaluation": len(self.history) + 1, "env_steps": self.num_timesteps, "wall_s": round(wall, 1),
+               "cpu_minutes": round(wall * self.processes / 60.0, 2), "episodes": len(rows),
+               "success": round(success, 4),
+               **{k: sum(r["reason"] == k for r in rows) for k in ("crash", "overtake", "near_miss", "timeout")},
+               "time_to_success_s": round(median(times), 1) if times else math.nan,
+               "best": success > self.best}
+        for key in ("success", "crash", "overtake", "near_miss", "timeout"):
+            self.logger.record(f"eval/{key}", row[key] / (1 if key == "success" else len(rows)))
+        self.logger.record("eval/seconds", time.perf_counter() - started)
+        if success > self.best:
+            self.best = success
+            self._save_best(row)
+        self.history.append(row)
+        _append(self.path, row)
+        if self.stop_at is not None and success >= self.stop_at:
+            self.reached = True
+        return row
+
+    def _save_best(self, row: dict) -> None:
+        self.best_path.mkdir(parents=True, exist_ok=True)
+        self.model.save(self.best_path / MODEL_FILE)
+        export_actor(self.model, self.best_path / ACTOR_FILE)
+        write_contract(self.best_path, Contract(**{**self.contract, "env_steps": row["env_steps"],
+                                                   "wall_time_s": row["wall_s"]}))
+        (self.best_path / "evaluation.json").write_text(json.dumps(
+            {**row, "seeds": [EVAL_SEED, EVAL_SEED + self.episodes - 1], "missions": self.missions}, indent=2))
+
+
+def _read(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _append(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=EVAL_FIELDS)
+        if new:
+            writer.writeheader()
+        writer.writerow(row)

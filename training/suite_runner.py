@@ -1,0 +1,152 @@
+"""Fly a suite (``training.suite``) with one pilot set, in one or more worker processes.
+
+A pilot set is what ``modpilot suite`` was given: module folders (a module, or a chain
+and its modules), a graph's modules, or a baseline by name (``pursuit``: the classical
+guidance modules of ``modules/baseline``; ``hands-off``: neutral stick at trim
+throttle). Work is split by episode; each episode builds its own env from its seed, so
+the table is the same for any number of workers.
+"""
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from companion.policy import load_pilot
+
+from .env import MissionEnv
+from .evaluate import default_aircraft, fly_episode, json_safe, pilot_kinds
+from .modules import ModuleError
+from .suite import Condition, Progress, Suite, condition_aircraft, overall, seeds_of, summarise
+
+BASELINE_DIR = Path(__file__).resolve().parent.parent / "modules" / "baseline"
+BASELINES = ("pursuit", "hands-off")
+
+
+@dataclass(frozen=True)
+class PilotSet:
+    """What flies: module folders in chain order, or a baseline by name."""
+
+    modules: tuple[str, ...] = ()
+    baseline: str | None = None
+    aircraft: str | None = None  # fly on this UAV (default: the modules' own; baselines: uav_type1)
+
+    def __post_init__(self) -> None:
+        if bool(self.modules) == bool(self.baseline):
+            raise ModuleError("a suite flies module folders or one baseline, not both and not neither")
+        if self.baseline is not None and self.baseline not in BASELINES:
+            raise ModuleError(f"unknown baseline {self.baseline!r}: expected one of {BASELINES}")
+
+    @property
+    def label(self) -> str:
+        if self.baseline:
+            return self.baseline
+        return " -> ".join(Path(m).name if Path(m).name != "module" else Path(m).parent.name for m in self.modules)
+
+
+_CACHE: dict = {}
+
+
+def _module_pilots(pilot_set: PilotSet) -> list:
+    key = ("modules", pilot_set.modules)
+    if key not in _CACHE:
+        _CACHE[key] = [load_pilot(m) for m in pilot_set.modules]
+    return _CACHE[key]
+
+
+def pilots_for(pilot_set: PilotSet, condition: Condition) -> list | None:
+    """The pilots (one per mission, or one for all) that fly ``condition``, or None if none can."""
+    kinds = list(condition.kinds)
+    if pilot_set.baseline == "pursuit":
+        return [load_pilot(BASELINE_DIR / f"pursuit-{k}") for k in kinds]
+    if pilot_set.baseline == "hands-off":
+        from companion.guidance import HandsOff
+
+        return [HandsOff() for _ in kinds]
+    pilots = _module_pilots(pilot_set)
+    if [k for p in pilots for k in pilot_kinds(p.contract)] == kinds:
+        return pilots
+    if len(kinds) == 1:
+        for p in pilots:
+            if pilot_kinds(p.contract) == kinds:
+                return [p]
+    return None
+
+
+def pilot_aircraft(pilot_set: PilotSet) -> str:
+    if pilot_set.aircraft:
+        return pilot_set.aircraft
+    if pilot_set.baseline:
+        return "uav_type1"
+    return default_aircraft(_module_pilots(pilot_set))
+
+
+def _fly(pilot_set: PilotSet, suite: Suite, index: int, episode: int, seed: int) -> tuple[int, dict]:
+    condition = suite.conditions[index]
+    pilots = pilots_for(pilot_set, condition)
+    key = ("scenario", suite.source, index)
+    if key not in _CACHE:
+        _CACHE[key] = condition.build_scenario(f"{suite.source}: {condition.name}")
+    env = MissionEnv(condition_aircraft(condition, pilot_aircraft(pilot_set)), list(condition.missions),
+                     reward="task", scenario=_CACHE[key], sensor=condition.sensor, noise_scale=condition.noise,
+                     alt_offset_ft=condition.alt_offset_ft, after_success_s=suite.after_success_s,
+                     reference="mission" if len({id(p) for p in pilots}) > 1 else "flight")
+    per_phase = pilots if len(pilots) == len(condition.missions) else pilots * len(condition.missions)
+    row = {"condition": condition.name, "episode": episode, **fly_episode(env, per_phase, seed)}
+    env.close()
+    return index, row
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_suite(suite: Suite, pilot_set: PilotSet, seed: int = 0, workers: int = 1,
+              on_progress: Progress | None = None) -> dict:
+    """Fly every condition the pilot set can fly; the table rows, overall figures and episodes."""
+    own = pilot_aircraft(pilot_set)
+    runnable, skipped = [], []
+    for i, condition in enumerate(suite.conditions):
+        (runnable if pilots_for(pilot_set, condition) is not None else skipped).append(i)
+    items = [(i, e, seeds_of(i, seed) + e) for i in runnable for e in range(suite.conditions[i].episodes)]
+    episodes: dict[int, list[dict]] = {i: [] for i in runnable}
+    if workers <= 1:
+        for i, e, s in items:
+            _, row = _fly(pilot_set, suite, i, e, s)
+            episodes[i].append(row)
+            if on_progress:
+                on_progress(suite.conditions[i].name, row)
+    else:
+        context = multiprocessing.get_context("spawn")  # fresh interpreters: no inherited torch/JSBSim state
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker) as pool:
+            futures = [pool.submit(_fly, pilot_set, suite, i, e, s) for i, e, s in items]
+            for future in as_completed(futures):
+                i, row = future.result()
+                episodes[i].append(row)
+                if on_progress:
+                    on_progress(suite.conditions[i].name, row)
+    rows = []
+    for i in runnable:
+        condition = suite.conditions[i]
+        flown = sorted(episodes[i], key=lambda r: r["episode"])
+        episodes[i] = flown
+        rows.append(summarise(condition, flown, pilot_set.label, condition_aircraft(condition, own)))
+    return {
+        "suite": suite.name, "source": suite.source, "pilot": pilot_set.label, "aircraft": own, "seed": seed,
+        "after_success_s": suite.after_success_s, "rows": rows, "overall": overall(rows),
+        "skipped": [suite.conditions[i].name for i in skipped],
+        "episodes": {suite.conditions[i].name: episodes[i] for i in runnable},
+    }
+
+
+def as_json(result: dict, with_episodes: bool = False) -> dict:
+    out = {k: v for k, v in result.items() if with_episodes or k != "episodes"}
+    return json_safe(out)
+
+
+def conditions_flown(result: dict) -> Sequence[str]:
+    return [r["condition"] for r in result["rows"]]
