@@ -91,12 +91,30 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--curriculum-counts", choices=("condition", "score"), default=d.curriculum_counts,
                    help="what grows the curriculum's success counter N (default: %(default)s)")
     t.add_argument("--init-from", metavar="MODULE", help="transfer the weights of this module folder")
-    t.add_argument("--net-arch", type=int, nargs="+", default=d.net_arch)
-    t.add_argument("--train-freq", type=int, default=d.train_freq)
-    t.add_argument("--gradient-steps", type=int, default=d.gradient_steps)
-    t.add_argument("--batch-size", type=int, default=d.batch_size)
-    t.add_argument("--learning-starts", type=int, default=d.learning_starts)
-    t.add_argument("--buffer-size", type=int, default=d.buffer_size)
+    t.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
+                   "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
+    t.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
+                   help="--imitate: the teacher's flights (default: %(default)s)")
+    t.add_argument("--eval-every", type=int, default=d.eval_every, metavar="STEPS",
+                   help="evaluate deterministically every STEPS env steps on fixed seeds; keeps RUN/best/ "
+                   "(default: %(default)s = never)")
+    t.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help="flights per evaluation "
+                   "(default: %(default)s)")
+    t.add_argument("--stop-at", type=float, metavar="SHARE", help="stop once an evaluation's success reaches "
+                   "SHARE, e.g. 0.95 (needs --eval-every)")
+    t.add_argument("--ent-coef", default=d.ent_coef, help="SAC's entropy coefficient: auto, auto_0.05 (auto from "
+                   "0.05: for --imitate) or a number (default: %(default)s)")
+    t.add_argument("--net-arch", type=int, nargs="+", default=d.net_arch,
+                   help="hidden layer widths of actor and critics (default: %(default)s)")
+    t.add_argument("--train-freq", type=int, default=d.train_freq,
+                   help="env steps between SAC updates (default: %(default)s)")
+    t.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
+                   help="gradient steps per update (default: %(default)s)")
+    t.add_argument("--batch-size", type=int, default=d.batch_size, help="minibatch size (default: %(default)s)")
+    t.add_argument("--learning-starts", type=int, default=d.learning_starts,
+                   help="env steps of random actions before learning (default: %(default)s)")
+    t.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
+                   "(default: %(default)s)")
     t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="env steps")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs)")
 
@@ -295,7 +313,8 @@ def _cmd_train(args: argparse.Namespace, console: Console) -> int:
         curriculum_counts=args.curriculum_counts, init_from=args.init_from, net_arch=args.net_arch,
         train_freq=args.train_freq, gradient_steps=args.gradient_steps, batch_size=args.batch_size,
         learning_starts=args.learning_starts, buffer_size=args.buffer_size,
-        checkpoint_every=args.checkpoint_every)
+        checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+        stop_at=args.stop_at, imitate=args.imitate, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)
     module = train(cfg, command="modpilot " + " ".join(sys.argv[1:]), progress_bar=not args.no_progress)
     console.print(f"module written to {module}")
     return 0

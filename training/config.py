@@ -34,6 +34,13 @@ class TrainConfig:
     tau: float = 0.005
     checkpoint_every: int = 20_000  # env steps
     torch_threads: int = 1
+    eval_every: int = 0  # env steps between deterministic evaluations (training.eval_callback); 0 = none
+    eval_episodes: int = 50  # fixed seeds of the run's scenario family per evaluation
+    stop_at: float | None = None  # stop once an evaluation's success reaches this share
+    imitate: str | None = None  # a (guidance) module to learn from first (training.imitation)
+    demo_episodes: int = 40  # flights of the imitated module: behaviour cloning and the replay buffer
+    critic_warmup_steps: int = 5000  # gradient steps on the teacher's flights with the actor held still
+    ent_coef: str = "auto"  # SAC's entropy coefficient ("auto", "auto_0.05", or a number)
 
     def validate(self) -> None:
         if self.reward not in REWARD_VARIANTS:
@@ -44,3 +51,12 @@ class TrainConfig:
             raise ValueError("give a budget: env_steps or episodes")
         for m in self.missions:
             load_mission(m)  # unknown mission names fail here, before anything is written
+        if self.eval_every < 0 or self.eval_episodes <= 0:
+            raise ValueError(f"eval_every={self.eval_every!r}, eval_episodes={self.eval_episodes!r}: expected "
+                             ">= 0 and > 0")
+        if self.stop_at is not None and not (0.0 < self.stop_at <= 1.0):
+            raise ValueError(f"stop_at={self.stop_at!r}: expected a success share in (0, 1]")
+        if self.stop_at is not None and not self.eval_every:
+            raise ValueError("stop_at needs evaluations: give eval_every (env steps) too")
+        if self.imitate and self.init_from:
+            raise ValueError("imitate and init_from both set the first weights: choose one")

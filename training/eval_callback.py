@@ -69,6 +69,10 @@ class EvalCallback(BaseCallback):
         self.last = int(self.history[-1]["env_steps"]) if self.history else 0
         self.reached = False
 
+    def _on_training_start(self) -> None:
+        if not self.history:  # where the run starts (after imitation, the cloned actor)
+            self.evaluate()
+
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last >= self.every:
             self.evaluate()

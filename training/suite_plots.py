@@ -16,12 +16,50 @@ OUTCOMES = (("success", "#2a9d8f"), ("crash", "#d62828"), ("overtake", "#f4a261"
 
 
 def suite_chart(results: list[dict], out: str | Path, title: str = "") -> Path:
-    """Stacked bars of outcomes per condition, one bar per pilot; a dot for the held share."""
-    conditions = []
+    """One pilot: stacked bars of outcomes per condition. Several: a success grid (conditions x pilots)."""
+    if len(results) > 1:
+        return success_grid(results, out, title)
+    return outcome_bars(results, out, title)
+
+
+def success_grid(results: list[dict], out: str | Path, title: str = "") -> Path:
+    """Success per condition (rows) and pilot (columns), the held share beneath each figure."""
+    conditions = _conditions(results)
+    grid = np.full((len(conditions), len(results)), np.nan)
+    held = np.full_like(grid, np.nan)
+    for j, result in enumerate(results):
+        for row in result["rows"]:
+            i = conditions.index(row["condition"])
+            grid[i, j] = row["success"]
+            held[i, j] = np.nan if row["hold_share"] is None else row["hold_share"]
+    fig, ax = plt.subplots(figsize=(2.0 + 1.6 * len(results), 0.32 * len(conditions) + 1.6))
+    ax.imshow(grid, cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+    for i in range(len(conditions)):
+        for j in range(len(results)):
+            if np.isnan(grid[i, j]):
+                continue
+            text = f"{grid[i, j]:.0%}" + ("" if np.isnan(held[i, j]) else f" ({held[i, j]:.0%})")
+            ax.text(j, i, text, ha="center", va="center", fontsize=7)
+    ax.set_yticks(range(len(conditions)), conditions, fontsize=7)
+    ax.set_xticks(range(len(results)), [f"{r['pilot']}\n{r['aircraft']}" for r in results], fontsize=7)
+    ax.xaxis.tick_top()
+    ax.set_title(title or f"suite {results[0]['suite']}: success (share of the 60 s after it held)", fontsize=9,
+                 pad=28)
+    return _save(fig, out)
+
+
+def _conditions(results: list[dict]) -> list[str]:
+    conditions: list[str] = []
     for result in results:
         for row in result["rows"]:
             if row["condition"] not in conditions:
                 conditions.append(row["condition"])
+    return conditions
+
+
+def outcome_bars(results: list[dict], out: str | Path, title: str = "") -> Path:
+    """Stacked bars of outcomes per condition, one bar per pilot; a tick for the held share."""
+    conditions = _conditions(results)
     n_pilots = max(1, len(results))
     height = 0.8 / n_pilots
     fig, ax = plt.subplots(figsize=(10, 0.45 * len(conditions) * max(1, n_pilots * 0.6) + 1.5))

@@ -6,6 +6,8 @@ A run folder holds::
     episodes.csv         one row per finished training episode
     tb/                  TensorBoard logs (SB3 logger: rollout/, train/, curriculum/)
     checkpoint/          model.zip, replay_buffer.pkl, curriculum.json, progress.json
+    evaluations.csv      deterministic evaluations on fixed seeds (--eval-every; training.eval_callback)
+    best/                the best evaluated policy: model.zip + actor.pt + module.json + evaluation.json
     module/              the trained module at the end: model.zip + module.json (contract)
 
 Ctrl-C (SIGINT) or SIGTERM stops a run cleanly: a last checkpoint and the module are
@@ -38,6 +40,7 @@ from companion.missions import load_mission
 from .curriculum import Algorithm2, CurriculumCallback
 from .env import MissionEnv
 from .config import TrainConfig
+from .eval_callback import EvalCallback
 from .modules import MODEL_FILE, Contract, ModuleError, load_model, write_contract
 
 EPISODE_FIELDS = ("episode", "env_steps", "steps", "score", "reason", "success", "score_success",
@@ -204,18 +207,37 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
         print(f"resuming {run} from its checkpoint: {progress['env_steps']} env steps, "
               f"{progress['episodes']} episodes", file=sys.stderr, flush=True)
     else:
+        ent_coef = cfg.ent_coef if cfg.ent_coef.startswith("auto") else float(cfg.ent_coef)
         model = SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
                     learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
                     gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-                    policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed, device="cpu",
-                    tensorboard_log=str(run / "tb"), verbose=0)
+                    ent_coef=ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed,
+                    device="cpu", tensorboard_log=str(run / "tb"), verbose=0)
         if cfg.init_from:  # the paper's weight transfer: actor and critics from the source module
             source, _ = load_model(cfg.init_from)
             model.set_parameters(source.get_parameters(), exact_match=True, device="cpu")
+        if cfg.imitate:  # learn from a teacher first (training.imitation)
+            from .imitation import imitate
+
+            done = imitate(model, cfg.imitate, lambda: MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward,
+                                                                   gamma=cfg.gamma),
+                           cfg.demo_episodes, seed=cfg.seed * 1000 + 700_000, critic_steps=cfg.critic_warmup_steps)
+            (run / "imitation.json").write_text(json.dumps(done, indent=2))
+            progress["wall_s"] += done["seconds"]  # the teacher's flights and the cloning count as training time
+            model.learning_starts = 0  # the buffer holds the teacher's flights: learn from the first step
     log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
                      None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0)
+    contract = dict(aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
+                    command=command or shlex.join(sys.argv), seed=cfg.seed, init_from=cfg.init_from or cfg.imitate,
+                    hyperparameters=_hyperparameters(cfg))
+    evaluator = None
+    if cfg.eval_every:
+        evaluator = EvalCallback(run, cfg.aircraft, list(cfg.missions), cfg.reward, every_steps=cfg.eval_every,
+                                 episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=log.wall_s,
+                                 contract=contract)
     callbacks = CallbackList([StopOnSignal(), log, Checkpoint(ckpt, cfg.checkpoint_every, log, algorithm)]
-                             + ([CurriculumCallback(algorithm)] if algorithm else []))
+                             + ([CurriculumCallback(algorithm)] if algorithm else [])
+                             + ([evaluator] if evaluator else []))
     budget = cfg.env_steps if cfg.episodes is None else 10**12  # episodes: the log stops it
     remaining = max(0, budget - progress["env_steps"]) if cfg.episodes is None else budget
     if remaining and (cfg.episodes is None or progress["episodes"] < cfg.episodes):
@@ -226,16 +248,17 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     module.mkdir(exist_ok=True)
     model.save(module / MODEL_FILE)
     export_actor(model, module / ACTOR_FILE)
-    write_contract(module, Contract(
-        aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
-        command=command or shlex.join(sys.argv), seed=cfg.seed, env_steps=final["env_steps"],
-        episodes=final["episodes"], wall_time_s=round(final["wall_s"], 1), init_from=cfg.init_from,
-        hyperparameters={k: v for k, v in asdict(cfg).items()
-                         if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps",
-                                  "gamma", "tau", "learning_starts", "curriculum", "curriculum_counts")},
-    ))
+    write_contract(module, Contract(**contract, env_steps=final["env_steps"], episodes=final["episodes"],
+                                    wall_time_s=round(final["wall_s"], 1)))
     env.close()
     return module
+
+
+def _hyperparameters(cfg: TrainConfig) -> dict:
+    return {k: v for k, v in asdict(cfg).items()
+            if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps", "gamma", "tau",
+                     "learning_starts", "curriculum", "curriculum_counts", "ent_coef", "imitate", "demo_episodes", "critic_warmup_steps", "eval_every",
+                     "eval_episodes", "stop_at")}
 
 
 __all__ = ["TrainConfig", "train", "ModuleError", "EPISODE_FIELDS"]
