@@ -1,70 +1,155 @@
-"""Learning per wall-clock minute on Mission 2 for a few SAC settings (docs/training.md).
+"""Learning per CPU-minute: candidate learners side by side on the tracking family (docs/training.md).
 
-    python bench/learning_speed.py --minutes 8 --out ~/modpilot-runs/speed
+    python bench/learning_speed.py --candidates sac sac-128 imitate --seeds 0 1 2 --cap-minutes 60 \
+        --out ~/modpilot-runs/learning-speed
 
-Runs each setting for the same wall-clock budget, two at a time (one torch thread each,
-the two cores of this machine), then prints, per setting: env steps/s, episodes, and the
-condition-based success rate and mean score of the last 20 training episodes.
+Each candidate is a ``modpilot train`` configuration (the ``CANDIDATES`` table: SAC settings,
+learning from the guidance baseline first, ...). Every (candidate, seed) trains on the
+sustained-tracking mission (``track-hold`` over ``track-any``, reward ``task``) with a
+deterministic evaluation on 50 fixed seeds every ``--eval-every`` env steps
+(``training.eval_callback``), stops at 90 % success or at the cap, and is run as its own
+process, ``--parallel`` at a time (one torch thread each: the two cores of this machine).
+
+Printed per candidate, from the runs' ``evaluations.csv``: **CPU-minutes (wall x processes)
+until the evaluation first reaches 90 %** -- median and range over the seeds, "> cap" for a
+run that never did --, the best evaluation, env steps/s and peak memory, and the ratio of
+the median CPU-minutes against the baseline candidate (``sac``: SB3 SAC as shipped) measured
+in the same invocation. A learning-curve plot over CPU-minutes goes to ``OUT/curves.png``.
+Runs that finished are reused (their folder holds ``done.json``): rerun with more seeds or
+candidates and only the missing runs train.
 """
 from __future__ import annotations
 
 import argparse
 import csv
-import multiprocessing as mp
+import json
+import os
+import subprocess
 import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from statistics import median
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-SETTINGS = {
-    "256x256 tf1": dict(net_arch=[256, 256], train_freq=1, gradient_steps=1),
-    "256x256 tf4": dict(net_arch=[256, 256], train_freq=4, gradient_steps=1),
-    "128x128 tf1": dict(net_arch=[128, 128], train_freq=1, gradient_steps=1),
-    "256x256 tf8 gs2": dict(net_arch=[256, 256], train_freq=8, gradient_steps=2),
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_SUCCESS = 0.9
+BASE = ["--mission", "track-hold", "--reward", "task", "--no-progress"]
+# candidate -> extra `modpilot train` flags (SB3 SAC 256x256, train_freq 4 is the shipped default)
+CANDIDATES = {
+    "sac": [],
+    "sac-128": ["--net-arch", "128", "128"],
+    "sac-64": ["--net-arch", "64", "64"],
+    "sac-tf1": ["--train-freq", "1"],
+    "sac-tf8-gs2": ["--train-freq", "8", "--gradient-steps", "2"],
+    "sac-batch512": ["--batch-size", "512"],
+    "imitate": ["--imitate", "modules/baseline/pursuit-track", "--ent-coef", "auto_0.05"],
+    "tqc": ["--algo", "tqc"],
+    "crossq": ["--algo", "crossq", "--learning-rate", "0.001", "--train-freq", "1"],
 }
+# Named in issue 14 and not yet runnable here: SBX SAC / CrossQ (JAX),
+# a longer decision period (action repeat), 2 env processes (SubprocVecEnv), a family curriculum,
+# a residual module over the guidance law.
 
 
-def _run(args):
-    name, overrides, minutes, out, seed = args
-    from training.train import TrainConfig, train
+def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: int, eval_episodes: int) -> dict:
+    run = out / f"{candidate}-s{seed}"
+    done = run / "done.json"
+    if done.exists():
+        return json.loads(done.read_text())
+    cmd = [sys.executable, "-m", "modpilot.cli", "train", *BASE, *CANDIDATES[candidate], "--seed", str(seed),
+           "--run-dir", str(run), "--env-steps", "100000000", "--wall-minutes", str(cap_minutes),
+           "--eval-every", str(eval_every), "--eval-episodes", str(eval_episodes), "--stop-at", str(TARGET_SUCCESS)]
+    started = time.perf_counter()
+    with open(out / f"{candidate}-s{seed}.log", "w") as log:
+        process = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                   env={**os.environ, "OMP_NUM_THREADS": "1"})
+        _, status, usage = os.wait4(process.pid, 0)
+    result = {"candidate": candidate, "seed": seed, "exit": os.waitstatus_to_exitcode(status),
+              "wall_s": round(time.perf_counter() - started, 1), "peak_rss_mb": round(usage.ru_maxrss / 1024, 1),
+              **_summary(run)}
+    done.write_text(json.dumps(result, indent=2))
+    return result
 
-    folder = Path(out) / name.replace(" ", "_")
-    cfg = TrainConfig(aircraft="uav_type1", missions=["track"], run_dir=str(folder), seed=seed,
-                      env_steps=10**9, wall_minutes=minutes, checkpoint_every=10**9, **overrides)
-    train(cfg, command=f"bench/learning_speed.py {name}", progress_bar=False)
-    return name, folder
+
+def _summary(run: Path) -> dict:
+    evaluations = list(csv.DictReader((run / "evaluations.csv").open())) if (run / "evaluations.csv").exists() else []
+    reached = next((float(r["cpu_minutes"]) for r in evaluations if float(r["success"]) >= TARGET_SUCCESS), None)
+    progress = json.loads((run / "checkpoint" / "progress.json").read_text()) \
+        if (run / "checkpoint" / "progress.json").exists() else {"env_steps": 0, "wall_s": 1.0}
+    return {"cpu_minutes_to_target": reached,
+            "best_success": max((float(r["success"]) for r in evaluations), default=None),
+            "env_steps": progress["env_steps"], "env_steps_per_s": round(progress["env_steps"] / progress["wall_s"], 1),
+            "curve": [(float(r["cpu_minutes"]), float(r["success"])) for r in evaluations]}
 
 
-def summarise(folder: Path) -> dict:
-    rows = list(csv.DictReader((folder / "episodes.csv").open()))
-    last = rows[-20:]
-    steps = int(rows[-1]["env_steps"]) if rows else 0
-    wall = float(rows[-1]["wall_s"]) if rows else 1.0
-    return {"episodes": len(rows), "env_steps": steps, "steps_per_s": steps / wall,
-            "success_last20": sum(r["success"] == "True" for r in last) / max(1, len(last)),
-            "score_last20": sum(float(r["score"]) for r in last) / max(1, len(last))}
+def _table(results: list[dict], cap: float) -> str:
+    by = {}
+    for r in results:
+        by.setdefault(r["candidate"], []).append(r)
+    base = _median_minutes(by.get("sac", []), cap)
+    lines = ["| candidate | seeds | CPU-min to 90 % (median, range) | vs sac | best eval | env steps/s | peak MB |",
+             "|---|---|---|---|---|---|---|"]
+    for name, runs in by.items():
+        minutes = [r["cpu_minutes_to_target"] for r in runs]
+        shown = ", ".join(f"{m:.1f}" if m is not None else f"> {cap:g}" for m in minutes)
+        med = _median_minutes(runs, cap)
+        ratio = f"{base / med:.2f}x" if base and med and all(m is not None for m in minutes) else "–"
+        best = max((r["best_success"] or 0.0) for r in runs)
+        lines.append(f"| {name} | {len(runs)} | {med:.1f} ({shown}) | {ratio} | {best:.0%} | "
+                     f"{median(r['env_steps_per_s'] for r in runs):.0f} | {max(r['peak_rss_mb'] for r in runs):.0f} |")
+    return "\n".join(lines)
+
+
+def _median_minutes(runs: list[dict], cap: float) -> float | None:
+    if not runs:
+        return None
+    return median(r["cpu_minutes_to_target"] if r["cpu_minutes_to_target"] is not None else cap for r in runs)
+
+
+def _plot(results: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    colours = {}
+    for r in results:
+        colour = colours.setdefault(r["candidate"], f"C{len(colours)}")
+        if r["curve"]:
+            x, y = zip(*r["curve"])
+            ax.plot(x, y, color=colour, alpha=0.8, label=r["candidate"] if r["seed"] == min(
+                q["seed"] for q in results if q["candidate"] == r["candidate"]) else None)
+    ax.axhline(TARGET_SUCCESS, color="k", linestyle=":", linewidth=1)
+    ax.set_xlabel("CPU-minutes (wall x processes)")
+    ax.set_ylabel("success, 50 fixed evaluation seeds (track-hold)")
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--minutes", type=float, default=8.0)
-    p.add_argument("--out", default="~/modpilot-runs/speed")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--only", nargs="*", help="a subset of the settings")
-    a = p.parse_args()
-    out = Path(a.out).expanduser()
-    names = a.only or list(SETTINGS)
-    with mp.get_context("spawn").Pool(2) as pool:
-        results = pool.map(_run, [(n, SETTINGS[n], a.minutes, out, a.seed) for n in names])
-    print(f"Mission 2, uav_type1, {a.minutes} min wall clock each, two runs at a time")
-    print("| setting | env steps/s | episodes | success (last 20) | mean score (last 20) |")
-    print("|---|---|---|---|---|")
-    for name, folder in results:
-        s = summarise(folder)
-        print(f"| {name} | {s['steps_per_s']:.0f} | {s['episodes']} | {s['success_last20']:.0%} | "
-              f"{s['score_last20']:.0f} |")
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--candidates", nargs="+", default=["sac", "imitate"], choices=sorted(CANDIDATES))
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--cap-minutes", type=float, default=60.0, help="wall-clock cap per run (default: %(default)s)")
+    p.add_argument("--eval-every", type=int, default=20_000, help="env steps (default: %(default)s)")
+    p.add_argument("--eval-episodes", type=int, default=50)
+    p.add_argument("--parallel", type=int, default=2, help="runs at a time (default: %(default)s, the cores)")
+    p.add_argument("--out", default="~/modpilot-runs/learning-speed")
+    args = p.parse_args()
+    out = Path(args.out).expanduser()
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(c, s) for c in args.candidates for s in args.seeds]
+    with ThreadPoolExecutor(max_workers=args.parallel) as pool:
+        results = list(pool.map(lambda job: _run(job[0], job[1], out, args.cap_minutes, args.eval_every,
+                                                 args.eval_episodes), jobs))
+    print(_table(results, args.cap_minutes))
+    _plot(results, out / "curves.png")
+    (out / "results.json").write_text(json.dumps(results, indent=2))
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

@@ -47,6 +47,7 @@ class Contract:
     init_from: str | None = None
     hyperparameters: dict = field(default_factory=dict)
     kind: str = "sac"
+    algo: str = "sac"  # the learner that made a "sac"-kind module: sac, tqc, crossq (training.algorithms)
 
 
 def code_version() -> str:

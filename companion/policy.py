@@ -35,6 +35,23 @@ def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | N
     return Policy(folder, aircraft=aircraft, mission=mission)
 
 
+def _sb3_class(algo: str):
+    """The SB3-style class that saved a module's model.zip (sb3-contrib for tqc / crossq)."""
+    if algo == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC
+    try:
+        import sb3_contrib
+    except ImportError as exc:
+        raise ModuleError(f"a {algo!r} module without actor.pt flies from model.zip through sb3-contrib: "
+                          "pip install sb3-contrib") from exc
+    classes = {"tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}
+    if algo not in classes:
+        raise ModuleError(f"module learner {algo!r}: expected one of ['sac', 'tqc', 'crossq']")
+    return classes[algo]
+
+
 class Policy:
     def __init__(self, folder: str | Path, aircraft: str | None = None, mission: str | None = None):
         import torch
@@ -55,9 +72,7 @@ class Policy:
             if (self.folder / ACTOR_FILE).is_file():
                 self._actor = Actor(self.folder / ACTOR_FILE)
             elif (self.folder / MODEL_FILE).is_file():
-                from stable_baselines3 import SAC
-
-                self._sb3 = SAC.load(self.folder / MODEL_FILE, device="cpu")
+                self._sb3 = _sb3_class(self.contract.algo).load(self.folder / MODEL_FILE, device="cpu")
                 self._sb3.actor.eval()
             else:
                 raise ModuleError(f"module {self.folder} has neither {ACTOR_FILE} nor {MODEL_FILE}")

@@ -91,6 +91,9 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--curriculum-counts", choices=("condition", "score"), default=d.curriculum_counts,
                    help="what grows the curriculum's success counter N (default: %(default)s)")
     t.add_argument("--init-from", metavar="MODULE", help="transfer the weights of this module folder")
+    t.add_argument("--algo", choices=("sac", "tqc", "crossq"), default=d.algo,
+                   help="the learner: SB3 SAC, or sb3-contrib's TQC / CrossQ (training.algorithms; default: "
+                   "%(default)s)")
     t.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
                    "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
     t.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
@@ -111,6 +114,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
                    help="gradient steps per update (default: %(default)s)")
     t.add_argument("--batch-size", type=int, default=d.batch_size, help="minibatch size (default: %(default)s)")
+    t.add_argument("--learning-rate", type=float, default=d.learning_rate,
+                   help="Adam step size of actor and critics (default: %(default)s)")
     t.add_argument("--learning-starts", type=int, default=d.learning_starts,
                    help="env steps of random actions before learning (default: %(default)s)")
     t.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
@@ -307,11 +312,12 @@ def _cmd_train(args: argparse.Namespace, console: Console) -> int:
     from training.train import train
 
     cfg = TrainConfig(
-        aircraft=args.aircraft, missions=list(args.mission), run_dir=args.run_dir, seed=args.seed,
+        algo=args.algo, aircraft=args.aircraft, missions=list(args.mission), run_dir=args.run_dir, seed=args.seed,
         env_steps=None if args.episodes else args.env_steps, episodes=args.episodes,
         wall_minutes=args.wall_minutes, reward=args.reward, curriculum=not args.no_curriculum,
         curriculum_counts=args.curriculum_counts, init_from=args.init_from, net_arch=args.net_arch,
         train_freq=args.train_freq, gradient_steps=args.gradient_steps, batch_size=args.batch_size,
+        learning_rate=args.learning_rate,
         learning_starts=args.learning_starts, buffer_size=args.buffer_size,
         checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         stop_at=args.stop_at, imitate=args.imitate, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)

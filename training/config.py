@@ -12,6 +12,7 @@ from .rewards import REWARD_VARIANTS
 class TrainConfig:
     """Everything that defines a training run (saved as ``config.json``)."""
 
+    algo: str = "sac"  # the learner (training.algorithms): sac, tqc, crossq
     aircraft: str = "uav_type1"
     missions: list[str] = field(default_factory=lambda: ["track"])  # one, or a sequence
     run_dir: str = "~/modpilot-runs/module"
@@ -43,6 +44,10 @@ class TrainConfig:
     ent_coef: str = "auto"  # SAC's entropy coefficient ("auto", "auto_0.05", or a number)
 
     def validate(self) -> None:
+        from .algorithms import ALGOS
+
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS}")
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
         if self.curriculum_counts not in ("condition", "score"):

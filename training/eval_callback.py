@@ -32,6 +32,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from companion.actor import ACTOR_FILE, export_actor
 from companion.contract import MODEL_FILE, Contract, write_contract
 
+from .algorithms import PLAIN_ACTOR
 from .env import MissionEnv
 from .evaluate import fly_episode
 
@@ -112,7 +113,8 @@ class EvalCallback(BaseCallback):
     def _save_best(self, row: dict) -> None:
         self.best_path.mkdir(parents=True, exist_ok=True)
         self.model.save(self.best_path / MODEL_FILE)
-        export_actor(self.model, self.best_path / ACTOR_FILE)
+        if PLAIN_ACTOR.get(self.contract.get("algo", "sac"), True):
+            export_actor(self.model, self.best_path / ACTOR_FILE)
         write_contract(self.best_path, Contract(**{**self.contract, "env_steps": row["env_steps"],
                                                    "wall_time_s": row["wall_s"]}))
         (self.best_path / "evaluation.json").write_text(json.dumps(

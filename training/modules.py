@@ -21,13 +21,13 @@ from companion.contract import (  # noqa: F401  (re-exported: training's view of
 
 def load_model(folder: str | Path, env=None, **expect):
     """The SB3 SAC model of module ``folder``, after checking its contract."""
-    from stable_baselines3 import SAC
+    from .algorithms import algorithm_class
 
     folder = Path(folder)
     contract = read_contract(folder)
     check_contract(contract, where=str(folder), **expect)
     try:
-        model = SAC.load(folder / MODEL_FILE, env=env, device="cpu")
+        model = algorithm_class(contract.algo).load(folder / MODEL_FILE, env=env, device="cpu")
     except Exception as exc:  # zip/pickle errors of many kinds
         raise ModuleError(f"corrupt module model {folder / MODEL_FILE}: {exc}") from exc
     return model, contract

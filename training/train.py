@@ -30,7 +30,6 @@ from dataclasses import asdict
 from pathlib import Path
 
 import torch
-from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.monitor import Monitor
 
@@ -40,6 +39,7 @@ from companion.missions import load_mission
 from .curriculum import Algorithm2, CurriculumCallback
 from .env import MissionEnv
 from .config import TrainConfig
+from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
 from .eval_callback import EvalCallback
 from .modules import MODEL_FILE, Contract, ModuleError, load_model, write_contract
 
@@ -173,6 +173,8 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
             saved = json.loads((run / "config.json").read_text())
         except (OSError, ValueError) as exc:
             raise ModuleError(f"corrupt run config {run / 'config.json'}: {exc}") from exc
+        # a run saved before a field existed ran with that field's default
+        saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
         ignored = ("env_steps", "episodes", "wall_minutes", "missions_sha256")
         if {k: v for k, v in saved.items() if k not in ignored} != \
                 {k: v for k, v in asdict(cfg).items() if k not in ignored}:
@@ -197,7 +199,7 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     if resuming:
         try:
             progress = json.loads((ckpt / "progress.json").read_text())
-            model = SAC.load(ckpt / MODEL_FILE, env=env, device="cpu")
+            model = algorithm_class(cfg.algo).load(ckpt / MODEL_FILE, env=env, device="cpu")
             model.load_replay_buffer(ckpt / "replay_buffer.pkl")
         except Exception as exc:  # zip, pickle, json and shape errors of many kinds
             raise ModuleError(
@@ -208,11 +210,11 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
               f"{progress['episodes']} episodes", file=sys.stderr, flush=True)
     else:
         ent_coef = cfg.ent_coef if cfg.ent_coef.startswith("auto") else float(cfg.ent_coef)
-        model = SAC("MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
-                    learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
-                    gamma=cfg.gamma, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-                    ent_coef=ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=cfg.seed,
-                    device="cpu", tensorboard_log=str(run / "tb"), verbose=0)
+        model = algorithm_class(cfg.algo)("MlpPolicy", env, **constructor_kwargs(cfg.algo, dict(
+            learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
+            batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma, train_freq=cfg.train_freq,
+            gradient_steps=cfg.gradient_steps, ent_coef=ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch)},
+            seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)))
         if cfg.init_from:  # the paper's weight transfer: actor and critics from the source module
             source, _ = load_model(cfg.init_from)
             model.set_parameters(source.get_parameters(), exact_match=True, device="cpu")
@@ -227,7 +229,7 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
             model.learning_starts = 0  # the buffer holds the teacher's flights: learn from the first step
     log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
                      None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0)
-    contract = dict(aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
+    contract = dict(algo=cfg.algo, aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
                     command=command or shlex.join(sys.argv), seed=cfg.seed, init_from=cfg.init_from or cfg.imitate,
                     hyperparameters=_hyperparameters(cfg))
     evaluator = None
@@ -242,12 +244,13 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     remaining = max(0, budget - progress["env_steps"]) if cfg.episodes is None else budget
     if remaining and (cfg.episodes is None or progress["episodes"] < cfg.episodes):
         model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=progress_bar,
-                    reset_num_timesteps=not resuming, tb_log_name="sac")
+                    reset_num_timesteps=not resuming, tb_log_name=cfg.algo)
     final = json.loads((ckpt / "progress.json").read_text()) if (ckpt / "progress.json").exists() else progress
     module = run / "module"
     module.mkdir(exist_ok=True)
     model.save(module / MODEL_FILE)
-    export_actor(model, module / ACTOR_FILE)
+    if PLAIN_ACTOR[cfg.algo]:
+        export_actor(model, module / ACTOR_FILE)
     write_contract(module, Contract(**contract, env_steps=final["env_steps"], episodes=final["episodes"],
                                     wall_time_s=round(final["wall_s"], 1)))
     env.close()

@@ -115,18 +115,24 @@ def test_telemetry_loss_trips_the_watchdog_and_recovers(track_module, tmp_path):
         conf = make_config(inst, connect=default_endpoint(inst))
         conf.insert_json5("connect/exit_on_failure", "false")
         conf.insert_json5("connect/timeout_ms", "-1")
-        proc = companion(inst, "--module", str(track_module), "--max-decisions", "100", "--zenoh-wait", "10")
+        # the companion is ended by the test: enough decisions for a slow, busy machine
+        proc = companion(inst, "--module", str(track_module), "--max-decisions", "3000", "--zenoh-wait", "10")
+
+        def wait_for(event: str, seconds: float) -> None:  # events, not fixed sleeps: robust under load
+            deadline = time.time() + seconds
+            while event not in events and time.time() < deadline:
+                time.sleep(0.05)
+
         with zenoh.open(conf) as session:
             session.declare_subscriber(f"modpilot/uav{inst}/mission/events",
                                        lambda s: events.append(json.loads(s.payload.to_string())["event"]))
-            deadline = time.time() + 30
-            while "started" not in events and time.time() < deadline:
-                time.sleep(0.05)
+            wait_for("started", 30)
             time.sleep(1.0)
             sitl.proc.send_signal(signal.SIGSTOP)  # the vehicle's stream stops
-            time.sleep(1.5)
+            wait_for("link_lost", 20)  # the watchdog trips after 0.5 s of stale telemetry
+            time.sleep(0.5)
             sitl.proc.send_signal(signal.SIGCONT)
-            time.sleep(1.5)
+            wait_for("link_regained", 20)
             proc.terminate()
             proc.communicate(timeout=30)
     assert "link_lost" in events and "link_regained" in events

@@ -1,0 +1,34 @@
+"""The learners of --algo: each trains, saves its contract, and flies as the companion flies it."""
+import json
+
+import numpy as np
+import pytest
+
+from companion.policy import load_pilot
+from training.algorithms import algorithm_class
+from training.config import TrainConfig
+from training.env import MissionEnv
+from training.modules import load_model
+from training.train import train
+
+TINY = dict(aircraft="uav_type1", missions=["track"], net_arch=[32, 32], learning_starts=100, batch_size=64,
+            buffer_size=5_000, train_freq=4, checkpoint_every=500, env_steps=400)
+
+
+@pytest.mark.parametrize("algo, plain_actor", [("tqc", True), ("crossq", False)])
+def test_a_contrib_learner_trains_and_its_module_flies(tmp_path, algo, plain_actor):
+    module = train(TrainConfig(run_dir=str(tmp_path / algo), algo=algo, **TINY), command="test", progress_bar=False)
+    contract = json.loads((module / "module.json").read_text())
+    assert contract["algo"] == algo and contract["env_steps"] == 400
+    assert (module / "actor.pt").exists() is plain_actor  # CrossQ's batch renorm flies from model.zip
+    model, _ = load_model(module)
+    assert isinstance(model, algorithm_class(algo))
+    pilot = load_pilot(module)
+    obs, _ = MissionEnv("uav_type1", ["track"]).reset(seed=1)
+    expected, _ = model.predict(obs, deterministic=True)
+    assert np.allclose(pilot.act(obs), expected, atol=1e-5)
+
+
+def test_an_unknown_learner_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="algo"):
+        train(TrainConfig(run_dir=str(tmp_path / "x"), algo="ppo", **TINY), progress_bar=False)

@@ -1,0 +1,42 @@
+"""The learners ``modpilot train --algo`` can use: SB3's SAC and its maintained siblings.
+
+All are off-policy actor-critics with SAC's squashed-Gaussian actor and SB3's API, so the
+env, callbacks, checkpoints and transfer work alike:
+
+* ``sac``: Stable-Baselines3 SAC (the paper's learner, the default);
+* ``tqc``: sb3-contrib's Truncated Quantile Critics (SAC with distributional critics, the
+  top quantiles dropped against over-estimation);
+* ``crossq``: sb3-contrib's CrossQ (no target networks, batch-renormalised critics and
+  actor, learning rate 1e-3 in its paper): its actor has batch renormalisation, which
+  ``actor.pt`` does not hold, so a CrossQ module flies from ``model.zip`` (sb3-contrib on
+  board).
+
+Which is fastest per CPU-minute on the tracking family is what ``bench/learning_speed.py``
+measures (docs/training.md).
+"""
+from __future__ import annotations
+
+ALGOS = ("sac", "tqc", "crossq")
+PLAIN_ACTOR = {"sac": True, "tqc": True, "crossq": False}  # actor.pt can hold the actor
+
+
+def algorithm_class(name: str):
+    """The SB3-style class of learner ``name``."""
+    if name == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC
+    if name in ("tqc", "crossq"):
+        try:
+            import sb3_contrib
+        except ImportError as exc:
+            raise ValueError(f"--algo {name} needs sb3-contrib: pip install 'modpilot[learners]'") from exc
+        return sb3_contrib.TQC if name == "tqc" else sb3_contrib.CrossQ
+    raise ValueError(f"unknown learner {name!r}: expected one of {ALGOS}")
+
+
+def constructor_kwargs(name: str, kwargs: dict) -> dict:
+    """SAC's keyword arguments adapted to learner ``name`` (CrossQ has no target networks: no tau)."""
+    if name == "crossq":
+        return {k: v for k, v in kwargs.items() if k != "tau"}
+    return kwargs
