@@ -25,6 +25,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mavlink_defs import modpilot as mav  # noqa: E402
+from mavlink_defs.identity import ports  # noqa: E402
 
 from sitl import Controls, World  # noqa: E402
 
@@ -61,7 +62,7 @@ def in_process_steps_per_s(steps: int) -> float:
 
 def lockstep_steps_per_s(steps: int, tmp: Path) -> float:
     instance = BASE_INSTANCE
-    sock = peer(14540 + 10 * instance)
+    sock = peer(ports(instance).companion)
     proc = start_sitl(instance, "--lockstep", status=tmp / "lockstep.json")
     decoder = mav.MAVLink(None)
     encoder = mav.MAVLink(None, srcSystem=1, srcComponent=191)
@@ -118,7 +119,7 @@ def peak_rss_mib(pid: int) -> float:
 
 
 def realtime(seconds: float, speed: float, tmp: Path, instance: int) -> dict:
-    sock = peer(14550 + 10 * instance)
+    sock = peer(ports(instance).gcs)
     status = tmp / f"rt-{instance}.json"
     proc = start_sitl(instance, "--speed", str(speed), status=status)
     decoder = mav.MAVLink(None)

@@ -1,6 +1,6 @@
 """The companion's MAVLink link to the vehicle: telemetry in, HEARTBEAT and MANUAL_CONTROL out.
 
-Listens on the SITL's companion stream (udp 127.0.0.1:14540 + 10 x instance) and answers
+Listens on the SITL's companion stream (udp 127.0.0.1:14540 for instance 0, ``ports(N)``) and answers
 the address the telemetry comes from. It keeps the latest picture of the own-ship
 (sysid 1) and the target (sysid 2, the SITL's kinematic target) from GLOBAL_POSITION_INT
 and ATTITUDE, plus HOME_POSITION, and knows how old each part is. The companion identifies
@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 from mavlink_defs.framing import pack
+from mavlink_defs.identity import ports
 from mavlink_defs.manual_control import StickCommand, stick_to_manual_control
 
 OWN_SYSID, TARGET_SYSID = 1, 2
@@ -65,7 +66,7 @@ class VehicleLink:
     def __init__(self, dialect, instance: int = 0, port: int | None = None, host: str = "127.0.0.1",
                  signing_key: bytes | None = None):
         self.d = dialect
-        self.port = port if port is not None else 14540 + 10 * instance
+        self.port = port if port is not None else ports(instance).companion
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, self.port))
         self.sock.setblocking(False)

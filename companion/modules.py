@@ -56,8 +56,19 @@ def load_graph(path: str | Path) -> list[ModuleSpec]:
         if missing:
             raise ModuleError(f"{path}: modules[{i}] lacks {sorted(missing)}")
         folder = (path.parent / entry["path"]).resolve()
-        specs.append(ModuleSpec(entry["name"], folder, load_mission(entry["mission"])))
+        mission = load_mission(entry["mission"])
+        _check_fits(folder, mission, f"{path}: modules[{i}] ({entry['name']!r})")
+        specs.append(ModuleSpec(entry["name"], folder, mission))
     return specs
+
+
+def _check_fits(folder: Path, mission: Mission, where: str) -> None:
+    """A module flies missions of the kind it was made for: refuse a graph that pairs it with another."""
+    contract = read_contract(folder)
+    made_for = [load_mission(m).kind for m in contract.missions]
+    if made_for != [mission.kind]:
+        raise ModuleError(f"{where}: module {folder} was made for missions {contract.missions} (kind "
+                          f"{'+'.join(made_for)}); the graph asks it to fly {mission.name!r} (kind {mission.kind})")
 
 
 def graph_from_folders(folders: list[str | Path]) -> list[ModuleSpec]:

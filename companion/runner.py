@@ -36,7 +36,7 @@ PHASE_NAMES = {PHASE_WAITING: "waiting", PHASE_FLYING: "flying", PHASE_SUCCEEDED
 @dataclass
 class CompanionConfig:
     vehicle: str = "uav0"  # the name in the zenoh keys
-    instance: int = 0  # udp 14540 + 10 x instance, zenoh 7447 + 10 x instance
+    instance: int = 0  # mavlink_defs.identity.ports(instance): udp companion stream, zenoh listener
     lockstep: bool = False
     command_hz: float = 20.0
     status_hz: float = 2.0

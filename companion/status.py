@@ -3,7 +3,7 @@
 Keys (no leading slash): ``modpilot/<vehicle>/mission/status`` (JSON, periodic, and a
 queryable answering with the latest), ``modpilot/<vehicle>/mission/events`` (JSON, on
 change), liveliness ``modpilot/<vehicle>/companion``. The session defaults to peer mode,
-listening on ``tcp/127.0.0.1:7447`` + 10 x instance with multicast scouting off; a zenoh
+listening on ``tcp/127.0.0.1:7447`` (instance N: ``mavlink_defs.identity.ports(N).zenoh``) with multicast scouting off; a zenoh
 config file (``config_file``) replaces that, e.g. to join a router.
 
 zenoh is never allowed to stop the flying: a session that cannot be opened, or fails, is
@@ -14,6 +14,8 @@ from __future__ import annotations
 import json
 import threading
 import time
+
+from mavlink_defs.identity import ports
 
 RETRY_S = 3.0
 
@@ -31,7 +33,7 @@ def liveliness_key(vehicle: str) -> str:
 
 
 def default_endpoint(instance: int) -> str:
-    return f"tcp/127.0.0.1:{7447 + 10 * instance}"
+    return f"tcp/127.0.0.1:{ports(instance).zenoh}"
 
 
 def make_config(instance: int = 0, config_file: str | None = None, connect: str | None = None):

@@ -9,6 +9,11 @@
   <include>common.xml</include>
   <dialect>45</dialect>
   <enums>
+    <enum name="MODPILOT_CUSTOM_MODE">
+      <description>The own-ship autopilot's HEARTBEAT custom_mode: who flies the vehicle.</description>
+      <entry value="0" name="MODPILOT_CUSTOM_MODE_COMPANION"><description>The companion's MANUAL_CONTROL flies it.</description></entry>
+      <entry value="1" name="MODPILOT_CUSTOM_MODE_FAILSAFE"><description>No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level at trim throttle.</description></entry>
+    </enum>
     <enum name="MODPILOT_PHASE">
       <description>Where the companion's mission stands.</description>
       <entry value="0" name="MODPILOT_PHASE_WAITING"><description>Waiting for the vehicle's and the target's telemetry.</description></entry>

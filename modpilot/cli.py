@@ -142,7 +142,7 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("sitl", help="run the SITL vehicle: the simulated world over MAVLink",
                        description="Run the simulated world as a MAVLink vehicle: own-ship sysid 1, target "
                        "sysid 2 (also as ADSB traffic); ground-station stream to udp 127.0.0.1:14550, companion "
-                       "stream to 127.0.0.1:14540 (+10 per --instance); MANUAL_CONTROL in from sysid 1 "
+                       "stream to 127.0.0.1:14540 (instance N: ports + 20 N); MANUAL_CONTROL in from sysid 1 "
                        "compid 191. Ctrl-C stops it.")
     v.add_argument("--aircraft", default="uav_type1")
     v.add_argument("--scenario", default="approach", help="approach, track, approach+track or a .toml path")
@@ -153,7 +153,8 @@ def _parser() -> argparse.ArgumentParser:
     mode.add_argument("--speed", type=float, default=1.0, help="K x real time (default: 1)")
     mode.add_argument("--lockstep", action="store_true",
                       help="advance one control period (0.2 s) per MANUAL_CONTROL received")
-    v.add_argument("--instance", type=int, default=0, help="shift every port by 10 x N")
+    v.add_argument("--instance", type=int, default=0,
+                   help="instance 0..99: every port + 20 x N (mavlink_defs.identity.ports; default: %(default)s)")
     v.add_argument("--bind", default="127.0.0.1", help="address the SITL's sockets bind to")
     v.add_argument("--peer", default="127.0.0.1", help="address the streams are sent to")
     v.add_argument("--failsafe-timeout", type=float, default=0.5, help="sim seconds without MANUAL_CONTROL")
@@ -164,14 +165,15 @@ def _parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("companion", help="fly the SITL (or a vehicle) with modular policies over MAVLink",
                        description="The on-board companion: reads the vehicle's and the target's telemetry on "
-                       "udp 127.0.0.1:14540 (+10 per --instance), flies the modules in order (each hands over "
+                       "udp 127.0.0.1:14540 (instance N: ports + 20 N), flies the modules in order (each hands over "
                        "at its mission's success condition), sends MANUAL_CONTROL as sysid 1 compid 191, and "
-                       "reports mission status over zenoh (tcp/127.0.0.1:7447 +10 per instance). Exits 0 when "
+                       "reports mission status over zenoh (tcp/127.0.0.1:7447; instance N: ports + 20 N). Exits 0 when "
                        "the last module's mission succeeds, 1 when the mission fails.")
     src = m.add_mutually_exclusive_group(required=True)
     src.add_argument("--module", nargs="+", metavar="DIR", help="module folders, flown in this order")
     src.add_argument("--graph", metavar="FILE", help="a module graph TOML ([[modules]] name, path, mission)")
-    m.add_argument("--instance", type=int, default=0)
+    m.add_argument("--instance", type=int, default=0,
+                   help="the SITL instance to fly, 0..99: its ports + 20 x N (default: %(default)s)")
     m.add_argument("--vehicle", help="vehicle name in the zenoh keys (default: uav<instance>)")
     m.add_argument("--lockstep", action="store_true", help="the SITL runs --lockstep: one command per decision")
     m.add_argument("--signing-key", metavar="FILE", help="the SITL's 32-byte signing key")

@@ -16,8 +16,8 @@ def add_parsers(sub) -> None:
     mon = sub.add_parser(
         "monitor", help="live ground-station view of SITL + companion (MAVLink + zenoh)",
         description="Listen like a ground station: the vehicle's MAVLink ground-station stream (udp "
-        "127.0.0.1:14550 + 10 per instance) and the companions' zenoh status and events "
-        "(tcp/127.0.0.1:7447 + 10 per instance). Shows link health, both aircraft, the geometry (D, AA, "
+        "127.0.0.1:14550 + 20 per instance) and the companions' zenoh status and events "
+        "(tcp/127.0.0.1:7447 + 20 per instance). Shows link health, both aircraft, the geometry (D, AA, "
         "HCA), the active module, the mission phase and the events; keeps running when a source goes "
         "away. Only one program can listen on a UDP port: beside MAVProxy or QGroundControl, let "
         "MAVProxy fan the stream out (mavproxy.py --master udp:127.0.0.1:14550 --out udp:127.0.0.1:14551 "
@@ -25,7 +25,7 @@ def add_parsers(sub) -> None:
     mon.add_argument("--instance", type=int, nargs="+", default=[0], metavar="N",
                      help="vehicle instance(s) to watch (default: 0)")
     mon.add_argument("--listen", metavar="HOST:PORT",
-                     help="listen for MAVLink here instead of 127.0.0.1:14550+10N (one instance)")
+                     help="listen for MAVLink here instead of 127.0.0.1:14550 + 20 N (one instance)")
     mon.add_argument("--no-zenoh", action="store_true", help="MAVLink only")
     mon.add_argument("--zenoh-connect", nargs="+", default=[], metavar="ENDPOINT",
                      help="more zenoh endpoints to reach (a router, another host), e.g. tcp/10.0.0.5:7447; "
@@ -69,7 +69,8 @@ def add_parsers(sub) -> None:
     demo.add_argument("--speed", type=float, help="K x real time instead of lockstep (1 = real time)")
     demo.add_argument("--scenario", default="approach+track", help="SITL scenario (default: %(default)s)")
     demo.add_argument("--graph", help="module graph TOML (default: modules/type1.toml or type2.toml)")
-    demo.add_argument("--instance", type=int, default=0, help="ports +10 x N (default: %(default)s)")
+    demo.add_argument("--instance", type=int, default=0,
+                      help="instance 0..99: ports + 20 x N (default: %(default)s)")
     demo.add_argument("--out", help="output folder (default: ~/modpilot-runs/demo/<date-time>)")
     demo.add_argument("--timeout", type=float, help="wall-clock limit in seconds (default: 900 in lockstep; "
                       "the mission's sim-time limit / SPEED + 5 min with --speed)")

@@ -1,7 +1,7 @@
 """The ground-station monitor's model: what it hears, per vehicle, from MAVLink and zenoh.
 
 ``GroundStation`` listens like a ground station on each vehicle's ground-station stream
-(udp 127.0.0.1:14550 + 10 x instance: the SITL sends there) and subscribes to the
+(udp 127.0.0.1:14550 for instance 0, ``mavlink_defs.identity.ports(N).gcs``: the SITL sends there) and subscribes to the
 companions' zenoh status, events and liveliness (``modpilot/*/...``, connecting to
 ``tcp/127.0.0.1:7447`` + 10 x instance). ``poll()`` reads what arrived; ``snapshot()`` is
 the whole picture as plain data (the dashboard draws it, ``--json`` prints it).
@@ -23,7 +23,9 @@ from pathlib import Path
 
 from companion.geometry import relative_geometry
 from companion.status import default_endpoint
+from mavlink_defs import modpilot as default_dialect
 from mavlink_defs.framing import pack
+from mavlink_defs.identity import custom_modes, ports
 from sitl.tlog import TlogWriter
 
 GCS_SYSID, GCS_COMPID = 255, 190  # MAV_COMP_ID_MISSIONPLANNER: what a ground station calls itself
@@ -32,11 +34,11 @@ VEHICLE_SOURCES = ((OWN_SYSID, 1), (TARGET_SYSID, 1))  # whose sequence gaps cou
 LOST_AFTER_S = 3.0  # no packet for this long: the stream is lost
 RATE_WINDOW_S = 5.0
 EVENT_LOG = 50
-CUSTOM_MODE_FAILSAFE = 2  # sitl.vehicle: HEARTBEAT custom_mode while the failsafe flies
+CUSTOM_MODE_FAILSAFE = custom_modes(default_dialect)[1]  # MODPILOT_CUSTOM_MODE_FAILSAFE (sitl.vehicle sends it)
 
 
 def gcs_port(instance: int) -> int:
-    return 14550 + 10 * instance
+    return ports(instance).gcs
 
 
 @dataclass
@@ -338,7 +340,7 @@ class ZenohWatcher:
 class MonitorConfig:
     instances: list[int] = field(default_factory=lambda: [0])
     listen_host: str = "127.0.0.1"
-    listen_port: int | None = None  # replaces 14550 + 10 x instance (one instance only)
+    listen_port: int | None = None  # replaces ports(instance).gcs (one instance only)
     zenoh: bool = True
     zenoh_connect: list[str] = field(default_factory=list)  # more endpoints (a router, other hosts)
     zenoh_config: str | None = None

@@ -1,8 +1,8 @@
 """The SITL vehicle: ``sitl.world`` seen over MAVLink as a fixed-wing autopilot.
 
 Two UDP links (``sitl.udp``): the ground-station stream (to 127.0.0.1:14550) and the
-companion stream (to 127.0.0.1:14540), ports + 10 x instance. Both carry the same default
-streams, each link's rates settable on its own. The own-ship is sysid 1 compid 1; the
+companion stream (to 127.0.0.1:14540); instance N's at ``mavlink_defs.identity.ports(N)``.
+Both carry the same default streams, each link's rates settable on its own. The own-ship is sysid 1 compid 1; the
 target is sysid 2 with its own HEARTBEAT, GLOBAL_POSITION_INT and ATTITUDE, mirrored on the
 own-ship's stream as ADSB_VEHICLE.
 
@@ -34,7 +34,9 @@ from collections import deque
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from mavlink_defs import modpilot as default_dialect
 from mavlink_defs.framing import pack
+from mavlink_defs.identity import custom_modes, ports
 from mavlink_defs.manual_control import StickCommand, manual_control_to_stick
 
 from .fdm import Controls
@@ -45,7 +47,7 @@ from .udp import Endpoint, UdpLink
 from .world import World
 
 VERSION = (0, 1, 0)
-CUSTOM_MODE_COMPANION, CUSTOM_MODE_FAILSAFE = 0, 1
+CUSTOM_MODE_COMPANION, CUSTOM_MODE_FAILSAFE = custom_modes(default_dialect)  # MODPILOT_CUSTOM_MODE
 
 # Default stream rates in Hz (sim time), the same on both links.
 DEFAULT_RATES_HZ = {
@@ -74,11 +76,9 @@ class VehicleConfig:
     alt_offset_ft: float = 0.0
     speed: float = 1.0  # x real time
     lockstep: bool = False
-    instance: int = 0  # every port + 10 x instance
+    instance: int = 0  # mavlink_defs.identity.ports(instance)
     bind_host: str = "127.0.0.1"
     peer_host: str = "127.0.0.1"
-    gcs_port: int = 14550
-    companion_port: int = 14540
     tick_s: float = 1.0 / 40.0
     control_period_s: float = 0.2  # lockstep: sim time per MANUAL_CONTROL
     failsafe_timeout_s: float = 0.5
@@ -92,8 +92,7 @@ class VehicleConfig:
     def validate(self) -> None:
         if not self.speed > 0:
             raise ValueError(f"speed={self.speed!r}: expected a positive factor of real time")
-        if not 0 <= self.instance < 100:
-            raise ValueError(f"instance={self.instance!r}: expected 0..99")
+        ports(self.instance)  # InstanceError outside 0..99
         if not self.failsafe_timeout_s > 0:
             raise ValueError(f"failsafe_timeout_s={self.failsafe_timeout_s!r}: expected > 0")
 
@@ -120,11 +119,10 @@ class Vehicle:
         key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
         self.tlog = TlogWriter(cfg.tlog) if cfg.tlog else None
         self._tlog_encoders: dict[int, object] = {}
-        shift = 10 * cfg.instance
+        to = ports(cfg.instance)
         self.links = [
-            UdpLink("gcs", Endpoint(cfg.bind_host, 0, cfg.peer_host, cfg.gcs_port + shift), dialect, key, self.tlog),
-            UdpLink("companion", Endpoint(cfg.bind_host, 0, cfg.peer_host, cfg.companion_port + shift),
-                    dialect, key, self.tlog),
+            UdpLink("gcs", Endpoint(cfg.bind_host, 0, cfg.peer_host, to.gcs), dialect, key, self.tlog),
+            UdpLink("companion", Endpoint(cfg.bind_host, 0, cfg.peer_host, to.companion), dialect, key, self.tlog),
         ]
         # Stream schedules count whole ticks: no float drift, and in lockstep a message due
         # at the end of a control period is always sent before the vehicle waits again.
@@ -219,7 +217,7 @@ class Vehicle:
                 self.failsafe = True
                 self._broadcast_text(self.d.MAV_SEVERITY_CRITICAL,
                                      f"Failsafe: no MANUAL_CONTROL for {self.params['FS_TIMEOUT']:g} s, wings level")
-        controls = self._failsafe_controls() if self.failsafe else Controls(*self.stick)
+        controls = self._failsafe_controls() if self.failsafe else Controls(**self.stick._asdict())
         self.state = self.world.step(controls)
         self.ticks += 1
         self._emit_due()

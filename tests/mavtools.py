@@ -17,12 +17,13 @@ from pathlib import Path
 
 from mavlink_defs import modpilot as mavlink2  # our dialect (common.xml + modpilot messages)
 from mavlink_defs.framing import pack
+from mavlink_defs.identity import ports
 
 _next_instance = [int(os.environ.get("MODPILOT_TEST_INSTANCE_BASE", "20"))]
 
 
 def fresh_instance() -> int:
-    """A SITL instance number no other test in this run uses (ports +10 per instance)."""
+    """A SITL instance number no other test in this run uses (mavlink_defs.identity.ports)."""
     _next_instance[0] += 1
     return _next_instance[0]
 
@@ -37,11 +38,11 @@ class SitlProcess:
 
     @property
     def gcs_port(self) -> int:
-        return 14550 + 10 * self.instance
+        return ports(self.instance).gcs
 
     @property
     def companion_port(self) -> int:
-        return 14540 + 10 * self.instance
+        return ports(self.instance).companion
 
     def status(self) -> dict:
         deadline = time.time() + 5

@@ -223,3 +223,13 @@ def test_hands_off_flies_straight_and_level(tmp_path):
     own = env.world.state.own
     assert abs(own.alt_m - start.alt_m) < 10.0 and abs(math.degrees(own.phi_rad)) < 0.5
     assert abs(math.degrees(own.psi_rad - start.psi_rad)) < 0.5
+
+
+def test_a_graph_pairing_a_module_with_a_mission_of_another_kind_is_refused(tmp_path):
+    graph = tmp_path / "bad.toml"
+    baseline = Path(__file__).resolve().parents[2] / "modules" / "baseline"
+    graph.write_text(f'[[modules]]\nname = "a"\npath = "{baseline / "pursuit-approach"}"\nmission = "track"\n')
+    with pytest.raises(ModuleError, match="made for missions.*approach.*'track'"):
+        load_graph(graph)
+    graph.write_text(f'[[modules]]\nname = "t"\npath = "{baseline / "pursuit-track"}"\nmission = "track-hold"\n')
+    assert load_graph(graph)[0].mission.name == "track-hold"  # a sustained variant of its kind flies

@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from mavlink_defs.identity import ports
+
 import matplotlib.image
 import pytest
 
@@ -39,8 +41,8 @@ def _processes_of(instance: int) -> list[str]:
 
 
 def _ports_free(instance: int) -> bool:
-    for kind, port in ((socket.SOCK_DGRAM, 14540 + 10 * instance), (socket.SOCK_DGRAM, 14550 + 10 * instance),
-                       (socket.SOCK_STREAM, 7447 + 10 * instance)):
+    p = ports(instance)
+    for kind, port in ((socket.SOCK_DGRAM, p.companion), (socket.SOCK_DGRAM, p.gcs), (socket.SOCK_STREAM, p.zenoh)):
         with socket.socket(socket.AF_INET, kind) as s:
             if kind == socket.SOCK_STREAM:  # closed connections may linger in TIME_WAIT: not a bound port
                 s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

@@ -146,3 +146,15 @@ def test_a_recorded_flight_plots_and_exports_from_its_own_data(track_module, tmp
     assert abs(lon - last["own_lon_deg"]) < 1e-6 and abs(lat - last["own_lat_deg"]) < 1e-6
     assert abs(alt - last["own_alt_m"]) < 0.1 and abs(yaw - last["own_heading_deg"]) < 0.1
     assert math.isfinite(roll) and math.isfinite(pitch)
+
+
+def test_the_failsafe_is_seen_by_the_monitor_from_another_process(tmp_path):
+    """No companion: after FS_TIMEOUT the SITL's failsafe flies and its HEARTBEAT custom_mode
+    (MODPILOT_CUSTOM_MODE_FAILSAFE, one definition in the dialect) shows it in the monitor."""
+    with SitlProcess(tmp_path, "--scenario", "track", "--speed", "2") as sitl:
+        once = modpilot("monitor", "--instance", str(sitl.instance), "--once", "--json", "--wait", "4",
+                        "--no-zenoh")
+        out, err = once.communicate(timeout=60)
+    assert once.returncode == 0, err
+    vehicle = json.loads(out)["vehicles"][0]
+    assert vehicle["mavlink"]["failsafe"] is True, json.dumps(vehicle)[:800]
