@@ -43,12 +43,12 @@ CANDIDATES = {
     "sac-tf8-gs2": ["--train-freq", "8", "--gradient-steps", "2"],
     "sac-batch512": ["--batch-size", "512"],
     "imitate": ["--imitate", "modules/baseline/pursuit-track", "--ent-coef", "auto_0.05"],
+    "residual": ["--residual-over", "modules/baseline/pursuit-track"],
     "tqc": ["--algo", "tqc"],
     "crossq": ["--algo", "crossq", "--learning-rate", "0.001", "--train-freq", "1"],
 }
 # Named in issue 14 and not yet runnable here: SBX SAC / CrossQ (JAX),
-# a longer decision period (action repeat), 2 env processes (SubprocVecEnv), a family curriculum,
-# a residual module over the guidance law.
+# a longer decision period (action repeat), 2 env processes (SubprocVecEnv), a family curriculum.
 
 
 def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: int, eval_episodes: int) -> dict:

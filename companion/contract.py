@@ -21,7 +21,7 @@ CONTRACT_FILE = "module.json"
 MODEL_FILE = "model.zip"
 # What flies a module: a trained SAC actor ("sac", the default of module.json files older than
 # this field) or a classical guidance law with its gains (``companion.guidance``).
-MODULE_KINDS = ("sac", "guidance")
+MODULE_KINDS = ("sac", "guidance", "residual")
 ANY_AIRCRAFT = "any"  # a guidance module's aircraft: the law reads no airframe-specific input
 
 
@@ -92,7 +92,8 @@ def read_contract(folder: Path) -> Contract:
         close = difflib.get_close_matches(str(contract.kind), MODULE_KINDS, n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
         raise ModuleError(f"{path}: kind = {contract.kind!r} is not a module kind.{hint} Expected one of "
-                          f"{MODULE_KINDS} ('sac': a trained actor, 'guidance': a guidance law)")
+                          f"{MODULE_KINDS} ('sac': a trained actor, 'guidance': a guidance law, 'residual': a trained "
+                          "correction over a base module)")
     return contract
 
 

@@ -32,6 +32,10 @@ def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | N
         from .guidance import load_guidance
 
         return load_guidance(folder, aircraft=aircraft, mission=mission)
+    if contract.kind == "residual":
+        from .residual import load_residual
+
+        return load_residual(folder, aircraft=aircraft, mission=mission)
     return Policy(folder, aircraft=aircraft, mission=mission)
 
 

@@ -94,6 +94,10 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--algo", choices=("sac", "tqc", "crossq"), default=d.algo,
                    help="the learner: SB3 SAC, or sb3-contrib's TQC / CrossQ (training.algorithms; default: "
                    "%(default)s)")
+    t.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a correction "
+                   "added to this module's command (e.g. modules/baseline/pursuit-track; companion.residual)")
+    t.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale, metavar=("SX", "SY", "TAU", "RHO"),
+                   help="--residual-over: the correction's authority per axis (default: %(default)s)")
     t.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
                    "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
     t.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
@@ -322,7 +326,8 @@ def _cmd_train(args: argparse.Namespace, console: Console) -> int:
         learning_rate=args.learning_rate,
         learning_starts=args.learning_starts, buffer_size=args.buffer_size,
         checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-        stop_at=args.stop_at, imitate=args.imitate, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)
+        stop_at=args.stop_at, imitate=args.imitate, residual_over=args.residual_over,
+        residual_scale=list(args.residual_scale), demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)
     module = train(cfg, command="modpilot " + " ".join(sys.argv[1:]), progress_bar=not args.no_progress)
     console.print(f"module written to {module}")
     return 0

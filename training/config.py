@@ -42,6 +42,8 @@ class TrainConfig:
     demo_episodes: int = 40  # flights of the imitated module: behaviour cloning and the replay buffer
     critic_warmup_steps: int = 5000  # gradient steps on the teacher's flights with the actor held still
     ent_coef: str = "auto"  # SAC's entropy coefficient ("auto", "auto_0.05", or a number)
+    residual_over: str | None = None  # a base module: learn a correction to its command (companion.residual)
+    residual_scale: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.2, 0.2])  # s_x, s_y, tau, rho
 
     def validate(self) -> None:
         from .algorithms import ALGOS
@@ -63,5 +65,7 @@ class TrainConfig:
             raise ValueError(f"stop_at={self.stop_at!r}: expected a success share in (0, 1]")
         if self.stop_at is not None and not self.eval_every:
             raise ValueError("stop_at needs evaluations: give eval_every (env steps) too")
+        if self.residual_over and self.imitate:
+            raise ValueError("residual_over and imitate: a residual starts from its base already; choose one")
         if self.imitate and self.init_from:
             raise ValueError("imitate and init_from both set the first weights: choose one")

@@ -58,11 +58,13 @@ class ModelPilot:
 class EvalCallback(BaseCallback):
     def __init__(self, run: Path, aircraft: str, missions: list[str], reward: str, *, every_steps: int,
                  episodes: int, stop_at: float | None, wall_s, processes: int = 1, contract: dict | None = None,
-                 scenario: str | None = None):
+                 scenario: str | None = None, pilot_of=None, finish_module=None):
         super().__init__()
         self.run, self.aircraft, self.missions, self.reward = run, aircraft, missions, reward
         self.every, self.episodes, self.stop_at, self.wall_s = every_steps, episodes, stop_at, wall_s
         self.processes, self.contract, self.scenario = processes, contract or {}, scenario
+        self.pilot_of = pilot_of or ModelPilot  # model -> the pilot its module will be (a residual: base + it)
+        self.finish_module = finish_module  # called on best/ after the actor is written
         self.path = run / "evaluations.csv"
         self.best_path = run / "best"
         self.history = _read(self.path)
@@ -82,7 +84,7 @@ class EvalCallback(BaseCallback):
     def evaluate(self) -> dict:
         self.last = self.num_timesteps
         started = time.perf_counter()
-        pilot = ModelPilot(self.model)
+        pilot = self.pilot_of(self.model)
         rows = []
         for i in range(self.episodes):
             env = MissionEnv(self.aircraft, self.missions, reward=self.reward, scenario=self.scenario,
@@ -117,6 +119,8 @@ class EvalCallback(BaseCallback):
             export_actor(self.model, self.best_path / ACTOR_FILE)
         write_contract(self.best_path, Contract(**{**self.contract, "env_steps": row["env_steps"],
                                                    "wall_time_s": row["wall_s"]}))
+        if self.finish_module is not None:
+            self.finish_module(self.best_path)
         (self.best_path / "evaluation.json").write_text(json.dumps(
             {**row, "seeds": [EVAL_SEED, EVAL_SEED + self.episodes - 1], "missions": self.missions}, indent=2))
 

@@ -41,6 +41,7 @@ from .env import MissionEnv
 from .config import TrainConfig
 from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
 from .eval_callback import EvalCallback
+from .residual_env import ResidualEnv, finish_residual_module, residual_pilot
 from .modules import MODEL_FILE, Contract, ModuleError, load_model, write_contract
 
 EPISODE_FIELDS = ("episode", "env_steps", "steps", "score", "reason", "success", "score_success",
@@ -193,8 +194,10 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     if cfg.curriculum:
         state = Algorithm2.load_state(ckpt / "curriculum.json") if resuming else None
         algorithm = Algorithm2(mission_last.curriculum, state, counts=cfg.curriculum_counts)
-    env = Monitor(MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward, gamma=cfg.gamma,
-                            curriculum=algorithm))
+    env = MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward, gamma=cfg.gamma, curriculum=algorithm)
+    if cfg.residual_over:  # SAC chooses a correction to the base module's command (companion.residual)
+        env = ResidualEnv(env, cfg.residual_over, cfg.residual_scale)
+    env = Monitor(env)
     env.reset(seed=cfg.seed)
     if resuming:
         try:
@@ -229,14 +232,19 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
             model.learning_starts = 0  # the buffer holds the teacher's flights: learn from the first step
     log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
                      None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0)
-    contract = dict(algo=cfg.algo, aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
+    contract = dict(kind="residual" if cfg.residual_over else "sac", algo=cfg.algo, aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
                     command=command or shlex.join(sys.argv), seed=cfg.seed, init_from=cfg.init_from or cfg.imitate,
                     hyperparameters=_hyperparameters(cfg))
+    residual_hooks = {}
+    if cfg.residual_over:
+        residual_hooks = dict(pilot_of=lambda model: residual_pilot(model, cfg.residual_over, cfg.residual_scale),
+                              finish_module=lambda folder: finish_residual_module(folder, cfg.residual_over,
+                                                                                  cfg.residual_scale))
     evaluator = None
     if cfg.eval_every:
         evaluator = EvalCallback(run, cfg.aircraft, list(cfg.missions), cfg.reward, every_steps=cfg.eval_every,
                                  episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=log.wall_s,
-                                 contract=contract)
+                                 contract=contract, **residual_hooks)
     callbacks = CallbackList([StopOnSignal(), log, Checkpoint(ckpt, cfg.checkpoint_every, log, algorithm)]
                              + ([CurriculumCallback(algorithm)] if algorithm else [])
                              + ([evaluator] if evaluator else []))
@@ -253,6 +261,8 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
         export_actor(model, module / ACTOR_FILE)
     write_contract(module, Contract(**contract, env_steps=final["env_steps"], episodes=final["episodes"],
                                     wall_time_s=round(final["wall_s"], 1)))
+    if cfg.residual_over:
+        finish_residual_module(module, cfg.residual_over, cfg.residual_scale)
     env.close()
     return module
 
@@ -260,7 +270,7 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
 def _hyperparameters(cfg: TrainConfig) -> dict:
     return {k: v for k, v in asdict(cfg).items()
             if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps", "gamma", "tau",
-                     "learning_starts", "curriculum", "curriculum_counts", "ent_coef", "imitate", "demo_episodes", "critic_warmup_steps", "eval_every",
+                     "learning_starts", "curriculum", "curriculum_counts", "ent_coef", "imitate", "demo_episodes", "critic_warmup_steps", "residual_over", "residual_scale", "eval_every",
                      "eval_episodes", "stop_at")}
 
 

@@ -1,0 +1,51 @@
+"""Residual modules: a trained correction over a base pilot, trained, saved, loaded and flown."""
+import json
+
+import numpy as np
+import pytest
+
+from companion.policy import load_pilot
+from companion.residual import ResidualPilot
+from training.config import TrainConfig
+from training.env import MissionEnv
+from training.evaluate import evaluate
+from training.train import train
+
+BASE = "modules/baseline/pursuit-track"
+
+
+def test_a_zero_correction_flies_exactly_the_base_and_the_scale_bounds_the_authority():
+    env = MissionEnv("uav_type1", ["track"])
+    obs, _ = env.reset(seed=2)
+    base, twin = load_pilot(BASE), load_pilot(BASE)
+    zero = ResidualPilot(twin, lambda o: np.zeros(4), scale=[0.3, 0.3, 0.2, 0.2])
+    base.reset(trim_throttle=0.7)
+    zero.reset(trim_throttle=0.7)
+    for _ in range(20):
+        a, b = base.act(obs), zero.act(obs)
+        assert np.array_equal(a, b)
+        obs, *_ = env.step(a)
+    full = ResidualPilot(load_pilot(BASE), lambda o: np.full(4, 5.0), scale=[0.3, 0.3, 0.2, 0.2])
+    full.reset(trim_throttle=0.7)
+    plain = load_pilot(BASE)
+    plain.reset(trim_throttle=0.7)
+    moved = full.act(obs) - plain.act(obs)
+    assert np.all(moved <= np.array([0.3, 0.3, 0.2, 0.2]) + 1e-6)  # clipped to [-1, 1], then scaled
+    with pytest.raises(ValueError, match="scale"):
+        ResidualPilot(plain, lambda o: np.zeros(4), scale=[0.1, -0.1, 0.0, 0.0])
+
+
+@pytest.mark.slow
+def test_a_residual_module_trains_ships_self_contained_and_flies(tmp_path):
+    cfg = TrainConfig(run_dir=str(tmp_path / "run"), missions=["track-hold"], reward="task", env_steps=400,
+                      residual_over=BASE, net_arch=[32, 32], learning_starts=100, batch_size=64, buffer_size=5_000,
+                      eval_every=200, eval_episodes=1, checkpoint_every=500)
+    module = train(cfg, command="test", progress_bar=False)
+    contract = json.loads((module / "module.json").read_text())
+    assert contract["kind"] == "residual"
+    assert (module / "residual.toml").is_file() and (module / "base" / "guidance.toml").is_file()
+    assert (tmp_path / "run" / "best" / "base" / "module.json").is_file()
+    pilot = load_pilot(module)
+    assert isinstance(pilot, ResidualPilot)
+    report = evaluate([module], episodes=1, seed=3, noise_scale=0.0, missions=["track-hold"], scenario="track")
+    assert report.rows[0]["reason"] in ("success", "crash", "overtake", "near_miss", "timeout")
