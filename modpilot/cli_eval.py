@@ -76,18 +76,17 @@ def add_parsers(sub) -> None:
     c.add_argument("--title", default="", help="the picture's title")
 
 
-def _reference_check(args) -> None:
+def _check_episodes(args) -> None:
     if args.episodes is not None and args.episodes <= 0:
         raise ValueError(f"--episodes {args.episodes}: expected a positive count")
 
 
 def cmd_eval(args: argparse.Namespace, console: Console) -> int:
     from training.evaluate import evaluate
-    from training.sensing import SensorModel  # noqa: F401  (the suite's; eval flies perfect telemetry)
 
     from .progress import episode_progress
 
-    _reference_check(args)
+    _check_episodes(args)
     with episode_progress(args.episodes, "evaluating") as on_episode:
         report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
                           alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories),
@@ -141,7 +140,7 @@ def cmd_suite(args: argparse.Namespace, console: Console) -> int:
 
     from .progress import episode_progress
 
-    _reference_check(args)
+    _check_episodes(args)
     suite = load_suite(args.suite, episodes=args.episodes)
     if args.only:
         known = [c.name for c in suite.conditions]

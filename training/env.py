@@ -185,7 +185,8 @@ class MissionEnv(gym.Env):
         g = relative_geometry(state.own, state.target)
         self._geometry = g
         own, target = self._sensor.observe(state.own, state.target)
-        obs = self._stack.push(state_vector(own, relative_geometry(own, target), *self._ref))
+        seen = g if own is state.own and target is state.target else relative_geometry(own, target)  # perfect: reuse
+        obs = self._stack.push(state_vector(own, seen, *self._ref))
         self._record(state, stick)
         if self._after is not None:
             return self._after_step(g, state, obs)

@@ -17,7 +17,7 @@ from typing import Sequence
 from companion.policy import load_pilot
 
 from .env import MissionEnv
-from .evaluate import default_aircraft, fly_episode, json_safe, pilot_kinds
+from .evaluate import default_aircraft, fly_episode, json_safe, phase_pilots, pilot_kinds
 from .modules import ModuleError
 from .suite import Condition, Progress, Suite, condition_aircraft, overall, seeds_of, summarise
 
@@ -93,7 +93,7 @@ def _fly(pilot_set: PilotSet, suite: Suite, index: int, episode: int, seed: int)
                      reward="task", scenario=_CACHE[key], sensor=condition.sensor, noise_scale=condition.noise,
                      alt_offset_ft=condition.alt_offset_ft, after_success_s=suite.after_success_s,
                      reference="mission" if len({id(p) for p in pilots}) > 1 else "flight")
-    per_phase = pilots if len(pilots) == len(condition.missions) else pilots * len(condition.missions)
+    per_phase = phase_pilots(pilots, env.missions)
     row = {"condition": condition.name, "episode": episode, **fly_episode(env, per_phase, seed)}
     env.close()
     return index, row
