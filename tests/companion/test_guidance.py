@@ -49,7 +49,7 @@ def test_load_pilot_dispatches_on_the_contract_kind():
 
 def test_a_bad_kind_is_refused_with_the_kinds_there_are(tmp_path):
     folder = guidance_folder(tmp_path, 'mode = "track"\n', kind="guidence")
-    with pytest.raises(ModuleError, match=r"kind = 'guidence'.*Did you mean 'guidance'.*\('sac', 'guidance'\)"):
+    with pytest.raises(ModuleError, match=r"kind = 'guidence'.*Did you mean 'guidance'.*\('sac', 'guidance', 'residual'\)"):
         load_pilot(folder)
 
 
