@@ -1,7 +1,7 @@
 """One decision's inference: a shipped module's ``actor.pt`` (plain torch, what the companion
 flies) against SB3's SAC actor carrying the same weights, in the same process (docs/performance.md).
 
-    python bench/policy_inference.py [--module modules/module1] [--calls 3000]
+    python bench/policy_inference.py [--module modules/paper/module1] [--calls 3000]
 
 Both run on one torch thread on the same observations; the script checks that their actions
 are identical and prints the median time per call of each, and their ratio.
@@ -32,7 +32,7 @@ def timed(act, observations, calls: int) -> float:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--module", default="modules/module1")
+    p.add_argument("--module", default="modules/paper/module1")
     p.add_argument("--calls", type=int, default=3000)
     a = p.parse_args()
     import torch

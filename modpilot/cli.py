@@ -136,7 +136,7 @@ def _parser() -> argparse.ArgumentParser:
                         "(the actor alone), episodes.csv, training_curve.png, eval.json (modpilot eval on seeded "
                         "noisy starts) and MODEL_CARD.md. Replay buffers and checkpoints stay in RUN_DIR.")
     sh.add_argument("run_dir", metavar="RUN_DIR")
-    sh.add_argument("out", metavar="OUT", help="e.g. modules/module1")
+    sh.add_argument("out", metavar="OUT", help="e.g. modules/paper/module1")
     sh.add_argument("--title", default="", help="one line for the card, e.g. 'type 1, approach'")
     sh.add_argument("--episodes", type=int, default=100, help="evaluation episodes (default: %(default)s)")
     sh.add_argument("--seed", type=int, default=10_000, help="first evaluation seed (default: %(default)s)")

@@ -37,7 +37,7 @@ def guidance_folder(tmp_path: Path, toml: str, **contract) -> Path:
 
 # ---------------------------------------------------------------------------- loading
 def test_load_pilot_dispatches_on_the_contract_kind():
-    sac = load_pilot(ROOT / "modules" / "module2", aircraft="uav_type1", mission="track")
+    sac = load_pilot(ROOT / "modules" / "paper" / "module2", aircraft="uav_type1", mission="track")
     assert isinstance(sac, Policy) and sac.contract.kind == "sac"  # a module.json without "kind"
     sac.reset(trim_throttle=0.69)  # a network keeps nothing: a no-op
     track = load_pilot(TRACK, aircraft="uav_type2", mission="track")
@@ -58,7 +58,7 @@ def test_guidance_flies_any_aircraft_and_any_mission_of_its_kind():
     with pytest.raises(ModuleError, match="mode 'track', requested mission 'approach' of kind 'approach'"):
         load_pilot(TRACK, mission="approach")
     with pytest.raises(ModuleError, match="aircraft: module 'uav_type1', requested 'uav_type2'"):
-        load_pilot(ROOT / "modules" / "module2", aircraft="uav_type2")  # a SAC module keeps its check
+        load_pilot(ROOT / "modules" / "paper" / "module2", aircraft="uav_type2")  # a SAC module keeps its check
 
 
 def test_guidance_files_are_checked(tmp_path):

@@ -6,7 +6,7 @@ from modpilot.cli import main
 
 @pytest.mark.parametrize("argv", [
     ["monitor", "--instance", "4000", "--once", "--no-zenoh"],
-    ["companion", "--instance", "4000", "--module", "modules/module2", "--no-zenoh", "--connect-timeout", "1"],
+    ["companion", "--instance", "4000", "--module", "modules/paper/module2", "--no-zenoh", "--connect-timeout", "1"],
     ["demo", "--instance", "-1"],
     ["sitl", "--instance", "100"],
 ])

@@ -43,7 +43,7 @@ def test_evaluations_are_logged_the_best_is_kept_and_stop_at_stops(tmp_path):
     (dict(stop_at=0.9), "needs evaluations"),
     (dict(stop_at=1.5, eval_every=100), "success share"),
     (dict(eval_every=-1), "eval_every"),
-    (dict(imitate="modules/baseline/pursuit-track", init_from="modules/module2"), "choose one"),
+    (dict(imitate="modules/baseline/pursuit-track", init_from="modules/paper/module2"), "choose one"),
 ])
 def test_bad_evaluation_settings_are_refused_before_anything_is_written(tmp_path, bad, message):
     cfg = TrainConfig(run_dir=str(tmp_path / "run"), missions=["track-hold"], **bad)
