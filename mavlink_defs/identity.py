@@ -52,3 +52,33 @@ def ports(instance: int) -> Ports:
 def custom_modes(dialect) -> tuple[int, int]:
     """(companion in control, failsafe): the HEARTBEAT custom_mode values of our dialect."""
     return dialect.MODPILOT_CUSTOM_MODE_COMPANION, dialect.MODPILOT_CUSTOM_MODE_FAILSAFE
+
+
+# ---------------------------------------------------------------- what the vehicle says about itself
+# Read-only parameters of the SITL (PARAM_VALUE, MAV_PARAM_TYPE_REAL32), so that any ground
+# station or companion can ask with the standard parameter protocol:
+#   MP_AIRCRAFT  which aircraft the vehicle flies (AIRCRAFT_CODES; 0 = one we have no code for)
+#   MP_RUN_ID    the run id the vehicle was started with (0 = none): a launcher such as
+#                `modpilot demo` starts the SITL and the companion with the same id and the
+#                companion refuses a vehicle that reports another one (a stray SITL).
+AIRCRAFT_PARAM = "MP_AIRCRAFT"
+RUN_ID_PARAM = "MP_RUN_ID"
+AIRCRAFT_CODES = {"uav_type1": 1.0, "uav_type2": 2.0}
+RUN_ID_MAX = 2**24 - 1  # every whole number up to here is exact in a REAL32 parameter
+
+
+def aircraft_code(name: str) -> float:
+    """The MP_AIRCRAFT value of aircraft ``name`` (0.0 for an aircraft without a code)."""
+    return AIRCRAFT_CODES.get(name, 0.0)
+
+
+def aircraft_from_code(code: float) -> str | None:
+    """The aircraft a vehicle's MP_AIRCRAFT names, or None when it names none we know."""
+    return next((name for name, c in AIRCRAFT_CODES.items() if c == code), None)
+
+
+def check_run_id(run_id: int) -> int:
+    """A run id as the SITL and companion take it: a whole number 1..RUN_ID_MAX."""
+    if isinstance(run_id, bool) or not isinstance(run_id, int) or not 1 <= run_id <= RUN_ID_MAX:
+        raise ValueError(f"run id {run_id!r}: expected a whole number 1..{RUN_ID_MAX} (exact in a REAL32 parameter)")
+    return run_id
