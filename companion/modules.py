@@ -12,11 +12,11 @@ tracking; any number of modules, the paper's future work)::
 The 5-step observation history carries over the handover, re-expressed from the point
 where the next module's mission begins (``companion.observation``: x, y reference). Mission end -- success of the
 last module, crash, overtake, timeout -- is detected with ``companion.missions``, the same
-conditions training used (at the final goal G: no curriculum on board).
+conditions training used (at the final goal G: no curriculum on board), by the same
+``companion.sequence.MissionSequence`` the training env flies.
 """
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,9 +27,10 @@ from mavlink_defs.manual_control import StickCommand
 
 from .action import action_to_stick
 from .contract import ModuleError, module_name, read_contract  # noqa: F401  (module_name: re-exported)
-from .geometry import Geometry, ned_offset_m, relative_geometry
+from .geometry import Geometry, relative_geometry
 from .missions import CRASH, NEAR_MISS, OVERTAKE, SUCCESS, TIMEOUT, Mission, load_mission
 from .observation import STATE_SIZE, ObservationStack, state_vector
+from .sequence import MissionSequence
 
 TERMINATION_CODES = {None: 0, SUCCESS: 1, CRASH: 2, OVERTAKE: 3, TIMEOUT: 4, NEAR_MISS: 5}  # MODPILOT_TERMINATION
 
@@ -84,31 +85,59 @@ def graph_from_folders(folders: list[str | Path]) -> list[ModuleSpec]:
 
 
 class ModularPilot:
-    """Decides one action per agent step from the telemetry picture, handing over between modules."""
+    """Decides one action per agent step from the telemetry picture, handing over between modules.
 
-    def __init__(self, specs: list[ModuleSpec], policies: list):
+    The missions, the handover and the end are :class:`~companion.sequence.MissionSequence`'s,
+    the same object the training env flies. The first picture begins the flight (x = y = 0
+    at ``ref``); every later one is the picture after one flown step and is judged.
+    ``fly_on_after_success``: after the last mission's success the last module keeps flying
+    (the evaluation's after-success window; the vehicle then flies on too) instead of
+    returning None.
+    """
+
+    def __init__(self, specs: list[ModuleSpec], policies: list, fly_on_after_success: bool = False,
+                 trim_throttle: float | None = None):
         if len(specs) != len(policies) or not specs:
             raise ValueError("one policy per module spec, at least one")
         steps = {s.mission.agent_step_s for s in specs}
         if len(steps) != 1:
             raise ModuleError(f"modules must share one agent step, got {sorted(steps)}")
         self.specs, self.policies = specs, policies
-        self.agent_step_s = steps.pop()
-        self.active = 0
-        self.handovers = 0
-        self.phase_steps = 0
+        self.sequence = MissionSequence([s.mission for s in specs], [s.name for s in specs])
+        self.agent_step_s = self.sequence.agent_step_s
+        self.fly_on_after_success = fly_on_after_success
+        self.trim_throttle = trim_throttle  # the first module starts from it (None: the module's own default)
+        self._throttle: float | None = None  # the last command's throttle: where the next module starts
         self.decisions = 0
-        self.termination: str | None = None
-        self.judge = specs[0].mission.judge()  # the active mission's hold timer and failures
         self.geometry: Geometry | None = None
         self._stack = ObservationStack()
-        self.reference: tuple[float, float] | None = None  # (lat, lon) of x = y = 0: the active mission's start
         self._started = False
         self.last_state = np.zeros(0)
 
+    # what the runner reports: the sequence's state
+    @property
+    def active(self) -> int:
+        return self.sequence.phase
+
+    @property
+    def handovers(self) -> int:
+        return self.sequence.handovers
+
+    @property
+    def phase_steps(self) -> int:
+        return self.sequence.phase_steps
+
+    @property
+    def termination(self) -> str | None:
+        return self.sequence.termination
+
+    @property
+    def reference(self) -> tuple[float, float] | None:
+        return self.sequence.reference if self._started else None
+
     @property
     def done(self) -> bool:
-        return self.termination is not None
+        return self.sequence.done
 
     @property
     def spec(self) -> ModuleSpec:
@@ -117,42 +146,34 @@ class ModularPilot:
     def decide(self, own, target, ref_lat_deg: float, ref_lon_deg: float) -> tuple[StickCommand | None, list[dict]]:
         """The stick command for this step (None once the mission has ended) and the events it caused."""
         events: list[dict] = []
-        if self.done:
+        flying_on = self.done and self.fly_on_after_success and self.termination == SUCCESS
+        if self.done and not flying_on:
             return None, events
         g = relative_geometry(own, target)
         self.geometry = g
-        if self.reference is None:  # the first module's mission begins here
-            self.reference = (ref_lat_deg, ref_lon_deg)
-        state = state_vector(own, g, *self.reference)
-        obs = self._stack.push(state) if self._started else self._stack.reset(state)
-        self._started = True
-        while True:  # a handover can be followed by the next module's immediate end
-            reason = self.judge.update(g, own.alt_m, own.theta_rad, own.psi_rad, self.phase_steps)
-            if reason == SUCCESS and self.active < len(self.specs) - 1:
-                events.append({"event": "handover", "from": self.spec.name,
-                               "to": self.specs[self.active + 1].name, "D_m": g.distance_m,
-                               "AA_deg": math.degrees(g.aspect_angle_rad), "steps": self.phase_steps})
-                self.active += 1
-                self.handovers += 1
-                self.phase_steps = 0
-                self.judge = self.spec.mission.judge()
-                # the next module's mission begins here: x, y from this point (companion.observation)
-                north, east, _ = ned_offset_m(*self.reference, own.alt_m, own.lat_deg, own.lon_deg, own.alt_m)
-                obs = self._stack.move_reference(north, east)
-                self.reference = (own.lat_deg, own.lon_deg)
-                continue
-            break
+        if not self._started:  # the first module's mission begins here
+            self.sequence.begin(ref_lat_deg, ref_lon_deg)
+            self.policies[0].reset(trim_throttle=self.trim_throttle)
+            self._stack.reset(state_vector(own, g, *self.sequence.reference))
+            self._started = True
+            obs = self._stack.vector()
+        else:
+            obs = self._stack.push(state_vector(own, g, *self.sequence.reference))
+            if not flying_on:
+                verdict = self.sequence.judge(g, own.alt_m, own.theta_rad, own.psi_rad, own.lat_deg, own.lon_deg)
+                events.extend(verdict.events)
+                if verdict.moved_m is not None:
+                    obs = self._stack.move_reference(*verdict.moved_m)
+                if verdict.handover:  # bumpless: the next module starts from the throttle the last one held
+                    self.policies[self.active].reset(trim_throttle=self._throttle)
+                if verdict.reason is not None and not (verdict.reason == SUCCESS and self.fly_on_after_success):
+                    self.last_state = obs[-STATE_SIZE:]
+                    return None, events
         self.last_state = obs[-STATE_SIZE:]
-        if reason is not None:
-            self.termination = reason
-            events.append({"event": "success" if reason == SUCCESS else "failure", "reason": reason,
-                           "module": self.spec.name, "D_m": g.distance_m,
-                           "AA_deg": math.degrees(g.aspect_angle_rad), "steps": self.phase_steps})
-            return None, events
         action = self.policies[self.active].act(obs)
         if not np.all(np.isfinite(action)):
             events.append({"event": "nonfinite_action", "module": self.spec.name})
             action = np.array([0.0, 0.0, 0.7, 0.0], dtype=np.float32)  # neutral stick, cruise throttle
-        self.phase_steps += 1
         self.decisions += 1
+        self._throttle = float(np.clip(action[2], 0.0, 1.0))
         return action_to_stick(action), events

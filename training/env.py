@@ -54,9 +54,11 @@ import gymnasium as gym
 import numpy as np
 
 from companion.action import ACTION_HIGH, ACTION_LOW, action_to_stick
-from companion.geometry import ned_offset_m, relative_geometry
+from companion.geometry import relative_geometry
 from companion.missions import CRASH, SUCCESS, TIMEOUT, Mission, load_mission
 from companion.observation import CLIP, OBSERVATION_SIZE, ObservationStack, state_vector
+from companion.sequence import MissionSequence
+from mavlink_defs.manual_control import StickCommand
 from sitl import Controls, NonFiniteStateError, Scenario, World, load_scenario
 from sitl.state import FT_TO_M
 
@@ -130,11 +132,24 @@ class MissionEnv(gym.Env):
 
     @property
     def mission(self) -> Mission:
-        return self.missions[self.phase]
+        return self._sequence.mission
+
+    @property
+    def phase(self) -> int:
+        return self._sequence.phase
+
+    @property
+    def phase_steps(self) -> int:
+        return self._sequence.phase_steps
+
+    @property
+    def flight_reference(self) -> tuple[float, float]:
+        """(lat, lon) where the flight began, as the pilot saw it: a companion's x = y = 0."""
+        return self._flight_reference
 
     @property
     def last_phase(self) -> bool:
-        return self.phase == len(self.missions) - 1
+        return self._sequence.last_phase
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -151,14 +166,17 @@ class MissionEnv(gym.Env):
         state = self.world.reset(seed=world_seed, noise_scale=noise,
                                  alt_offset_m=options.get("alt_offset_m", self.alt_offset_m))
         self.noise_used = noise
-        self.phase = 0
-        self.phase_steps = 0
         self.steps = 0
         self.score = 0.0
-        self._judge = self.mission.judge(self.zone_m if self.last_phase else None)
         self._sensor = Sensor(self.sensor_model, np.random.default_rng(world_seed ^ 0x5EED))
         own, target = self._sensor.reset(state.own, state.target)
-        self._ref = (own.lat_deg, own.lon_deg)  # x = y = 0 where the flight starts (the vehicle's home)
+        self.seen = (own, target)  # what the pilot sees (the sensor's telemetry), for a pilot that builds its own
+        # the missions, the handover, the end: companion.sequence, as the companion flies them;
+        # x = y = 0 where the flight starts (the vehicle's home)
+        self._sequence = MissionSequence(self.missions, move_reference=self.reference == "mission",
+                                         final_zone_m=self.zone_m)
+        self._sequence.begin(own.lat_deg, own.lon_deg)
+        self._flight_reference = (own.lat_deg, own.lon_deg)
         self._geometry = relative_geometry(state.own, state.target)
         self._fuel_start_lbs = self.world.fdm[FUEL_PROPERTY]
         self._stats = {"stick_change": 0.0, "fuel_used_kg": math.nan, "time_to_success_s": math.nan}
@@ -166,18 +184,18 @@ class MissionEnv(gym.Env):
         self._after: dict | None = None  # the after-success window, once it is open
         self.trajectory = []
         self._record(state, None)
-        obs = self._stack.reset(state_vector(own, relative_geometry(own, target), *self._ref))
+        obs = self._stack.reset(state_vector(own, relative_geometry(own, target), *self._sequence.reference))
         return obs, {"phase": 0}
 
     def step(self, action):
-        stick = action_to_stick(action)
+        """One agent step: ``action`` is the network's action vector or a ready StickCommand (ModularPilot)."""
+        stick = action if isinstance(action, StickCommand) else action_to_stick(action)
         previous = self._geometry
         try:
             state = self.world.step(Controls(**stick._asdict()))
         except NonFiniteStateError:
             return self._finish(CRASH, previous, self._stack.vector(), nonfinite=True)
         self.steps += 1
-        self.phase_steps += 1
         if self._previous_stick is not None:
             self._stats["stick_change"] += (abs(stick.aileron_norm - self._previous_stick.aileron_norm)
                                             + abs(stick.elevator_norm - self._previous_stick.elevator_norm))
@@ -185,8 +203,9 @@ class MissionEnv(gym.Env):
         g = relative_geometry(state.own, state.target)
         self._geometry = g
         own, target = self._sensor.observe(state.own, state.target)
+        self.seen = (own, target)
         seen = g if own is state.own and target is state.target else relative_geometry(own, target)  # perfect: reuse
-        obs = self._stack.push(state_vector(own, seen, *self._ref))
+        obs = self._stack.push(state_vector(own, seen, *self._sequence.reference))
         self._record(state, stick)
         if self._after is not None:
             return self._after_step(g, state, obs)
@@ -194,16 +213,15 @@ class MissionEnv(gym.Env):
         reward = score_step(mission, self.reward_variant, g, previous, state.own.theta_rad, state.own.psi_rad,
                             self._weights[self.phase])
         self.score += reward
-        reason = self._judge.update(g, state.own.alt_m, state.own.theta_rad, state.own.psi_rad, self.phase_steps)
-        if reason == SUCCESS and not self.last_phase:  # hand over to the next mission
-            self.phase += 1
-            self.phase_steps = 0
-            self._judge = self.mission.judge(self.zone_m if self.last_phase else None)
+        # judged on the true state (a pilot fooled by its sensors fails for real); the reference
+        # moves to where the pilot sees itself, as the companion's does
+        verdict = self._sequence.judge(g, state.own.alt_m, state.own.theta_rad, state.own.psi_rad,
+                                       own.lat_deg, own.lon_deg)
+        reason = verdict.reason
+        if verdict.handover:  # the next mission has begun
             self.world.handover()
-            if self.reference == "mission":  # the next module's x, y begin here (companion.observation)
-                north, east, _ = ned_offset_m(*self._ref, own.alt_m, own.lat_deg, own.lon_deg, own.alt_m)
-                obs = self._stack.move_reference(north, east)
-                self._ref = (own.lat_deg, own.lon_deg)
+            if verdict.moved_m is not None:  # the next module's x, y begin here (companion.observation)
+                obs = self._stack.move_reference(*verdict.moved_m)
             return obs, reward, False, False, {"phase": self.phase, "handover": True}
         if reason is None:
             return obs, reward, False, False, {"phase": self.phase}

@@ -1,8 +1,8 @@
 """Evaluate a pilot -- a module, a chain of modules, a baseline -- deterministically on seeded flights.
 
-A chain of single-mission modules (Module #1 -> Module #2) flies the missions in order:
-the active module is the one of the current phase, and the handover happens at the
-first mission's success condition, as in the companion. A module trained on a combined
+A chain of single-mission modules (Module #1 -> Module #2) is flown by the companion's
+``ModularPilot`` itself (its mission sequence, handover and observation history: the code
+that flies the vehicle), the env judging the true flight. A module trained on a combined
 mission (the single network of Experiment 3-2) flies every phase itself.
 
 Anything flies on anything: ``scenario=`` flies the pilot over another scenario (a
@@ -28,7 +28,9 @@ import numpy as np
 
 from companion.contract import Contract
 from companion.missions import REASONS, Mission, load_mission
+from companion.modules import ModularPilot, ModuleSpec
 from companion.policy import load_pilot
+from mavlink_defs.manual_control import StickCommand
 from sitl import Scenario
 
 from .env import MissionEnv
@@ -98,18 +100,41 @@ def phase_pilots(pilots: Sequence, missions: Sequence[Mission]) -> list:
 
 
 def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
-    """One deterministic flight of ``pilots`` (one per mission phase) in ``env``: its result row."""
+    """One deterministic flight of ``pilots`` (one per mission phase) in ``env``: its result row.
+
+    A chain of modules (distinct pilots per phase) is flown by the companion's own
+    :class:`~companion.modules.ModularPilot`: it sees the env's telemetry (``env.seen``),
+    keeps its own observation history, judges its own handover and sends its stick -- what
+    is evaluated is what flies the vehicle. The env stays the referee, on the true state.
+    One pilot for every phase (a module trained on a combined mission) flies the env's
+    observation.
+    """
     obs, info = env.reset(seed=seed)
     trim = env.world.trim.throttle_norm if env.world.trim else None
-    pilots[0].reset(trim_throttle=trim)
+    chain = len({id(p) for p in pilots}) > 1
+    if chain:
+        specs = [ModuleSpec(getattr(p, "name", f"module{i + 1}"), Path(str(getattr(p, "path", ""))), m)
+                 for i, (p, m) in enumerate(zip(pilots, env.missions))]
+        modular = ModularPilot(specs, list(pilots), fly_on_after_success=env.after_success_steps > 0,
+                               trim_throttle=trim)
+        reference = env.flight_reference
+    else:
+        pilots[0].reset(trim_throttle=trim)
     handed_over = False
-    action = None
+    stick = None
     while True:
-        pilot = pilots[env.phase]
-        action = pilot.act(obs)
+        if chain:
+            command, _ = modular.decide(*env.seen, *reference)
+            # the pilot has ended its mission where the referee has not (noisy telemetry):
+            # the vehicle's failsafe flies wings level at the last throttle (sitl.vehicle)
+            stick = command if command is not None else StickCommand(0.0, 0.0, 0.0, stick.throttle_norm if stick
+                                                                     else (trim or 0.7))
+            action = stick
+        else:
+            action = pilots[env.phase].act(obs)
         obs, _, terminated, truncated, info = env.step(action)
-        if info.get("handover"):
-            handed_over = True
+        handed_over = handed_over or bool(info.get("handover"))
+        if info.get("handover") and not chain:
             # bumpless: the next pilot starts from the throttle the last one held
             pilots[env.phase].reset(trim_throttle=float(np.clip(action[2], 0.0, 1.0)))
         if terminated or truncated:
@@ -119,6 +144,8 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
            "phase": info["phase"], "handover": handed_over or info["phase"] > 0,
            "steps": info["steps"], "D_km": info["D_km"], "AA_deg": info["AA_deg"],
            "HCA_deg": info["HCA_deg"]}
+    if chain:
+        row["pilot_handovers"] = modular.handovers  # the pilot's own judge, on what it saw
     row.update({k: info.get(k) for k in ROW_METRICS})
     row["drawn"] = info.get("drawn", {})
     return row
