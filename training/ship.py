@@ -15,6 +15,7 @@ from pathlib import Path
 
 from companion.actor import ACTOR_FILE, Actor, export_actor
 from companion.contract import CONTRACT_FILE, MODEL_FILE, ModuleError, read_contract
+from companion.residual import RESIDUAL_FILE, read_residual
 
 from .evaluate import DEFAULT_NOISE_SCALE, EvalReport, evaluate
 from .plots import blocks_markdown, episode_blocks, read_episodes, score_curves
@@ -22,15 +23,28 @@ from .plots import blocks_markdown, episode_blocks, read_episodes, score_curves
 EVAL_SEED = 10_000
 
 
+SNAPSHOTS = ("module", "best")  # RUN/module: the run's last state; RUN/best: its best evaluation (--eval-every)
+
+
 def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes: int = 100,
                 seed: int = EVAL_SEED, noise_scale: float = DEFAULT_NOISE_SCALE, notes: str = "",
-                on_episode=None) -> Path:
+                on_episode=None, snapshot: str = "module", suite_dir: str | Path | None = None) -> Path:
+    """Ship ``RUN/<snapshot>`` to ``out``; ``suite_dir`` (a ``modpilot suite --out`` folder) adds its table."""
     run = Path(run_dir).expanduser()
-    module = run / "module"
+    if snapshot not in SNAPSHOTS:
+        raise ModuleError(f"snapshot {snapshot!r}: expected one of {SNAPSHOTS}")
+    module = run / snapshot
     contract = read_contract(module)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(module / CONTRACT_FILE, out / CONTRACT_FILE)
+    if (module / RESIDUAL_FILE).is_file():  # a residual module ships with its base module: self-contained
+        shutil.copyfile(module / RESIDUAL_FILE, out / RESIDUAL_FILE)
+        base, _ = read_residual(module)
+        if base.parent == module.resolve():
+            shutil.copytree(base, out / base.name, dirs_exist_ok=True)
+    if (module / "evaluation.json").is_file():  # the evaluation that selected this snapshot
+        shutil.copyfile(module / "evaluation.json", out / "selection.json")
     if (module / ACTOR_FILE).is_file():
         shutil.copyfile(module / ACTOR_FILE, out / ACTOR_FILE)
     elif (module / MODEL_FILE).is_file():
@@ -52,13 +66,23 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
                      success_score=r_s)
     report = evaluate([out], episodes=episodes, seed=seed, noise_scale=noise_scale, on_episode=on_episode)
     (out / "eval.json").write_text(json.dumps(report.to_dict(with_rows=True), indent=2))
+    suite_md = ""
+    if suite_dir is not None:
+        suite_dir = Path(suite_dir).expanduser()
+        for name in ("suite.md", "suite.json", "suite.png"):
+            if not (suite_dir / name).is_file():
+                raise ModuleError(f"{suite_dir}: no {name}; expected a `modpilot suite --out` folder")
+            shutil.copyfile(suite_dir / name, out / name)
+        suite_md = (suite_dir / "suite.md").read_text()
+    selection = json.loads((out / "selection.json").read_text()) if (out / "selection.json").is_file() else None
     (out / "MODEL_CARD.md").write_text(model_card(out.name, title, contract, report,
-                                                  out / "episodes.csv" if rows else None, notes, str(out)))
+                                                  out / "episodes.csv" if rows else None, notes, str(out),
+                                                  suite_md=suite_md, selection=selection))
     return out
 
 
 def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv: Path | None, notes: str,
-               where: str = "") -> str:
+               where: str = "", suite_md: str = "", selection: dict | None = None) -> str:
     h = contract.hyperparameters
     blocks = ""
     if episodes_csv is not None:
@@ -77,6 +101,14 @@ def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv
         f"- seed {contract.seed}; {contract.env_steps:,} env steps; {contract.episodes} episodes; "
         f"{contract.wall_time_s / 60:.1f} min of wall time on {contract.machine}",
         f"- initialised from: {contract.init_from or 'scratch'}",
+        *([f"- kind `{contract.kind}`: a correction learned over `{h.get('residual_over')}` "
+           f"(authority {h.get('residual_scale')} of s_x, s_y, tau, rho; companion.residual)"]
+          if contract.kind == "residual" else []),
+        *([f"- selected by evaluation {selection['evaluation']} at {selection['env_steps']:,} env steps, "
+           f"{selection['cpu_minutes']:.1f} CPU-minutes into the run: {selection['success']:.0%} of "
+           f"{selection['episodes']} flights of {' + '.join(selection.get('missions', contract.missions))} "
+           f"on seeds {selection['seeds'][0]}..{selection['seeds'][-1]} (`selection.json`; the suite below "
+           f"uses other seeds)"] if selection else []),
         f"- SAC: net {h.get('net_arch')}, lr {h.get('learning_rate')}, batch {h.get('batch_size')}, "
         f"train_freq {h.get('train_freq')}, gradient_steps {h.get('gradient_steps')}, gamma {h.get('gamma')}, "
         f"tau {h.get('tau')}; curriculum {h.get('curriculum')} (counting {h.get('curriculum_counts')})",
@@ -106,6 +138,9 @@ def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv
         "Every episode is in `eval.json`.",
         "",
     ]
+    if suite_md:
+        lines += ["## The suite (seeds disjoint from training and selection)", "",
+                  "![suite](suite.png)", "", suite_md.strip(), ""]
     if notes:
         lines += ["## Notes", "", notes.strip(), ""]
     return "\n".join(lines)
