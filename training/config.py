@@ -44,6 +44,7 @@ class TrainConfig:
     ent_coef: str = "auto"  # SAC's entropy coefficient ("auto", "auto_0.05", or a number)
     residual_over: str | None = None  # a base module: learn a correction to its command (companion.residual)
     residual_scale: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.2, 0.2])  # s_x, s_y, tau, rho
+    sensor_mix: bool = False  # train on telemetry drawn per episode: perfect, 1-3 steps late, noisy (training.sensing)
 
     def validate(self) -> None:
         from .algorithms import ALGOS

@@ -64,7 +64,7 @@ from sitl.state import FT_TO_M
 
 from .curriculum import Algorithm2
 from .rewards import episode_reward, score_step
-from .sensing import Sensor, SensorModel
+from .sensing import Sensor, SensorFamily, SensorModel
 
 # A chain of missions flies one scenario: keyed by mission names, then by kinds.
 COMBINED_SCENARIOS = {("approach-hold", "track-hold"): "approach+track-any",
@@ -88,7 +88,7 @@ class MissionEnv(gym.Env):
                  reward: str = "finish", gamma: float = 0.99, curriculum: Algorithm2 | None = None,
                  noise_scale: float = 0.0, alt_offset_ft: float = 0.0, record: bool = False,
                  reference: str = "flight", scenario: str | Scenario | None = None,
-                 sensor: SensorModel | None = None, after_success_s: float = 0.0):
+                 sensor: SensorModel | SensorFamily | None = None, after_success_s: float = 0.0):
         super().__init__()
         if isinstance(missions, (str, Mission)):
             missions = [missions]
@@ -168,7 +168,11 @@ class MissionEnv(gym.Env):
         self.noise_used = noise
         self.steps = 0
         self.score = 0.0
-        self._sensor = Sensor(self.sensor_model, np.random.default_rng(world_seed ^ 0x5EED))
+        sensor_rng = np.random.default_rng(world_seed ^ 0x5EED)
+        # a family (training): this episode's telemetry drawn from it; a model: as given
+        self.sensor_used = (self.sensor_model.draw(sensor_rng) if isinstance(self.sensor_model, SensorFamily)
+                            else self.sensor_model)
+        self._sensor = Sensor(self.sensor_used, sensor_rng)
         own, target = self._sensor.reset(state.own, state.target)
         self.seen = (own, target)  # what the pilot sees (the sensor's telemetry), for a pilot that builds its own
         # the missions, the handover, the end: companion.sequence, as the companion flies them;

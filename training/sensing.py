@@ -54,6 +54,34 @@ class SensorModel:
         return cls(**data)
 
 
+# GNSS / INS own-ship and ADS-B target grade, 1 sigma per 0.2 s step (the generalist suite's
+# "noisy telemetry" condition flies exactly this)
+LINK_GRADE = SensorModel(position_noise_m=3.0, altitude_noise_m=5.0, velocity_noise_mps=0.3, attitude_noise_deg=0.5,
+                         rate_noise_deg_s=0.5, target_position_noise_m=30.0, target_velocity_noise_mps=1.0)
+
+
+@dataclass(frozen=True)
+class SensorFamily:
+    """Telemetry drawn per training episode (``modpilot train --sensor-mix``): perfect, late, noisy.
+
+    Each episode draws its delay from ``delay_steps`` (uniformly) and, with probability
+    ``noise_share``, noise of ``grade`` scaled by a factor drawn from U(0, ``noise_scale_max``):
+    a family around the link a real vehicle has, not one setting, so that a pilot trained on
+    it is judged on conditions it never saw exactly.
+    """
+
+    delay_steps: tuple[int, ...] = (0, 0, 1, 2, 3)
+    noise_share: float = 0.5
+    noise_scale_max: float = 1.5
+    grade: SensorModel = LINK_GRADE
+
+    def draw(self, rng: np.random.Generator) -> SensorModel:
+        delay = int(self.delay_steps[int(rng.integers(len(self.delay_steps)))])
+        k = float(rng.uniform(0.0, self.noise_scale_max)) if rng.random() < self.noise_share else 0.0
+        scaled = {f.name: getattr(self.grade, f.name) * k for f in fields(SensorModel) if f.name != "delay_steps"}
+        return SensorModel(delay_steps=delay, **scaled)
+
+
 class Sensor:
     """The link from the true states to what the pilot sees, for one flight."""
 

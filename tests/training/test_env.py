@@ -121,3 +121,22 @@ def test_task_reward_failure_costs_more_early_than_late():
         if terminated or truncated:
             break
     assert info["reason"] == "crash" and reward < -50.0  # Eq. (T2): ~3000 steps were left
+
+
+def test_a_sensor_family_draws_each_episodes_telemetry_from_its_seed():
+    from training.sensing import LINK_GRADE, SensorFamily, SensorModel
+
+    family = SensorFamily()
+    drawn = [family.draw(np.random.default_rng(s)) for s in range(200)]
+    delays = {m.delay_steps for m in drawn}
+    assert delays == set(family.delay_steps)
+    noisy = [m for m in drawn if not m.perfect and m.position_noise_m > 0]
+    assert 0.3 < len(noisy) / len(drawn) < 0.7  # noise_share 0.5
+    assert all(m.position_noise_m <= 1.5 * LINK_GRADE.position_noise_m for m in noisy)
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task", sensor=family)
+    used = []
+    for seed in (1, 2, 1):
+        env.reset(seed=seed)
+        used.append(env.sensor_used)
+    assert used[0] == used[2] and isinstance(used[0], SensorModel)  # from the episode's seed alone
+    assert any(env.reset(seed=s)[0] is not None and env.sensor_used != used[0] for s in range(3, 12))
