@@ -34,15 +34,31 @@ def export_actor(model, path: str | Path) -> Path:
     return path
 
 
+def read_actor(path: str | Path) -> dict:
+    """The contents of an ``actor.pt`` (layer sizes, action box, ``state_dict``); a ``ValueError``
+    that says what is wrong with a file that is not one."""
+    import torch
+
+    path = Path(path)
+    if path.stat().st_size == 0:
+        raise ValueError(f"{path}: empty file (0 bytes); expected a {ACTOR_FORMAT} file written by "
+                         "`modpilot train` or `modpilot ship-module`")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # zip / pickle errors of many kinds
+        raise ValueError(f"{path}: not readable as a {ACTOR_FORMAT} file ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(data, dict) or data.get("format") != ACTOR_FORMAT:
+        raise ValueError(f"{path}: not a {ACTOR_FORMAT} file")
+    return data
+
+
 class Actor:
     """The deterministic policy of an ``actor.pt``; ``act`` takes and returns numpy arrays."""
 
     def __init__(self, path: str | Path):
         import torch
 
-        data = torch.load(Path(path), map_location="cpu", weights_only=True)
-        if not isinstance(data, dict) or data.get("format") != ACTOR_FORMAT:
-            raise ValueError(f"{path}: not a {ACTOR_FORMAT} file")
+        data = read_actor(path)
         layers, width = [], data["observation_size"]
         for size in data["net_arch"]:
             layers += [torch.nn.Linear(width, size), torch.nn.ReLU()]

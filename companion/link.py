@@ -1,26 +1,42 @@
 """The companion's MAVLink link to the vehicle: telemetry in, HEARTBEAT and MANUAL_CONTROL out.
 
-Listens on the SITL's companion stream (udp 127.0.0.1:14540 for instance 0, ``ports(N)``) and answers
-the address the telemetry comes from. It keeps the latest picture of the own-ship
-(sysid 1) and the target (sysid 2, the SITL's kinematic target) from GLOBAL_POSITION_INT
-and ATTITUDE, plus HOME_POSITION, and knows how old each part is. The companion identifies
-as sysid 1 compid 191 (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID).
+Listens on the SITL's companion stream (udp 127.0.0.1:14540 for instance 0, ``ports(N)``) and
+talks to one vehicle: the source address of the first HEARTBEAT from the own-ship autopilot
+(``identity.OWN_SYSID`` / ``AUTOPILOT_COMPID``). From then on only that address is heard:
+datagrams from any other socket (junk, a spoofer, a second SITL) are counted and dropped, so
+they can neither feed the picture nor redirect our MANUAL_CONTROL. Each datagram is parsed
+on its own (a fresh parser state per datagram, as ``sitl.udp`` does): a truncated or
+corrupted frame is one bad datagram and cannot swallow the next one.
+
+It keeps the latest picture of the own-ship and the target (``TARGET_SYSID``, the SITL's
+kinematic target) from GLOBAL_POSITION_INT and ATTITUDE, plus HOME_POSITION, and knows how
+old each part is; ``read_param`` asks the vehicle one parameter (PARAM_REQUEST_READ ->
+PARAM_VALUE). The companion identifies as ``OWN_SYSID`` / ``COMPANION_COMPID``
+(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID).
 """
 from __future__ import annotations
 
+import errno
 import math
 import select
 import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from mavlink_defs.framing import pack
-from mavlink_defs.identity import ports
+from mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID,
+                                   ports)
 from mavlink_defs.manual_control import StickCommand, stick_to_manual_control
+from mavlink_defs.port_holder import PortInUse, describe_holder
 
-OWN_SYSID, TARGET_SYSID = 1, 2
-COMPANION_COMPID = 191
 SIGNING_EPOCH_S = 1_420_070_400
+MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot hold the loop in one poll
+RECEIVE_BUFFER_BYTES = 1 << 20  # room for bursts (best effort: the kernel may cap it)
+PARAM_RETRY_S = 0.5  # PARAM_REQUEST_READ is sent again this often until PARAM_VALUE comes
+
+
+class NoVehicle(TimeoutError):
+    """No vehicle (or not all of its telemetry, or no answer to a request) within the time allowed."""
 
 
 @dataclass
@@ -55,33 +71,47 @@ class Track:
 
 @dataclass
 class LinkCounters:
-    received: int = 0
-    bad: int = 0
+    datagrams: int = 0  # every datagram read, from anyone
+    received: int = 0  # valid messages from the vehicle
+    bad: int = 0  # datagrams that held no valid frame (junk, a flipped bit, a truncated frame) or parts of them
+    foreign: int = 0  # datagrams from another socket than the vehicle's (junk, spoofers, a second SITL)
+    other_source: int = 0  # valid messages from the vehicle's address but not from its own-ship or target
     sent: int = 0
     manual_control: int = 0
-    by_type: dict = field(default_factory=dict)
 
 
 class VehicleLink:
     def __init__(self, dialect, instance: int = 0, port: int | None = None, host: str = "127.0.0.1",
                  signing_key: bytes | None = None):
         self.d = dialect
+        self.host = host
         self.port = port if port is not None else ports(instance).companion
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, self.port))
+        try:
+            self.sock.bind((host, self.port))
+        except OSError as exc:
+            self.sock.close()
+            if exc.errno == errno.EADDRINUSE:
+                raise PortInUse(f"{describe_holder(host, self.port, 'udp')}: the companion listens there for its "
+                                "vehicle (stop that process, or fly another --instance)") from None
+            raise
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+        except OSError:
+            pass
         self.sock.setblocking(False)
-        self.decoder = dialect.MAVLink(None)
-        self.decoder.robust_parsing = True
+        self.decoder = self._fresh_decoder()
         self.encoder = dialect.MAVLink(None, srcSystem=OWN_SYSID, srcComponent=COMPANION_COMPID)
         if signing_key is not None:
             self.encoder.signing.secret_key = signing_key
             self.encoder.signing.sign_outgoing = True
             self.encoder.signing.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
-        self.vehicle_addr: tuple[str, int] | None = None
+        self.vehicle_addr: tuple[str, int] | None = None  # where the own-ship's first HEARTBEAT came from
         self.own, self.target = Track(), Track()
         self.home: tuple[float, float, float] | None = None
+        self.params: dict[str, float] = {}  # PARAM_VALUEs heard from the own-ship autopilot
         self.counters = LinkCounters()
-        self.last_receive_wall = -math.inf
+        self.last_receive_wall = -math.inf  # the last valid message from the vehicle (time.monotonic)
 
     # ------------------------------------------------------------------ input
     def fileno(self) -> int:
@@ -91,40 +121,74 @@ class VehicleLink:
         """Read what arrived (waiting up to ``timeout_s`` for the first datagram); update the picture.
 
         ``until()`` true stops the draining early (the picture a decision waits for is complete:
-        decide now, read the rest after).
+        decide now, read the rest after). At most ``MAX_DATAGRAMS_PER_POLL`` datagrams per call.
         """
         if timeout_s > 0:
-            select.select([self.sock], [], [], timeout_s)
+            try:
+                select.select([self.sock], [], [], timeout_s)
+            except InterruptedError:
+                return []
         out = []
-        while until is None or not until():
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            if until is not None and until():
+                break
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
-            except OSError:
-                self.counters.bad += 1
+            except OSError:  # e.g. an ICMP port-unreachable for something we sent
                 continue
-            self.vehicle_addr = addr
-            self.last_receive_wall = time.monotonic()
-            for msg in self.decoder.parse_buffer(data) or []:
-                if msg.get_type() == "BAD_DATA":
-                    self.counters.bad += 1
-                    continue
+            self.counters.datagrams += 1
+            if self.vehicle_addr is not None and addr != self.vehicle_addr:
+                self.counters.foreign += 1
+                continue
+            for msg in self._parse(data):
+                if self.vehicle_addr is None:
+                    if msg.get_type() != "HEARTBEAT" or _source(msg) != (OWN_SYSID, AUTOPILOT_COMPID):
+                        continue  # nothing counts before the own-ship autopilot has said who it is
+                    self.vehicle_addr = addr
                 self.counters.received += 1
+                self.last_receive_wall = time.monotonic()
                 self._update(msg)
                 out.append(msg)
         return out
 
+    def _parse(self, data: bytes) -> list:
+        """The valid messages of one datagram. UDP carries whole frames: the parser starts afresh
+        for each datagram, so a truncated frame cannot swallow the bytes of the next one."""
+        d = self.decoder
+        d.buf, d.buf_index, d.expected_length = bytearray(), 0, self.d.HEADER_LEN_V1 + 2
+        good = []
+        try:
+            msg = d.parse_char(data)
+            while msg is not None:
+                if msg.get_type() == "BAD_DATA" or msg.get_type().startswith("UNKNOWN"):
+                    self.counters.bad += 1
+                else:
+                    good.append(msg)
+                msg = d.parse_char(b"")
+            if d.buf_len() > 0:  # the start of a frame that never ends: truncated, or a length bit flipped
+                self.counters.bad += 1
+        except Exception:  # a frame pymavlink cannot decode: one bad datagram, a fresh parser
+            self.counters.bad += 1
+            self.decoder = self._fresh_decoder()
+        return good
+
+    def _fresh_decoder(self):
+        decoder = self.d.MAVLink(None)
+        decoder.robust_parsing = True  # bad bytes come back as BAD_DATA instead of raising
+        return decoder
+
     def _update(self, msg) -> None:
-        kind, sysid, now = msg.get_type(), msg.get_srcSystem(), time.monotonic()
-        track = self.own if sysid == OWN_SYSID else self.target if sysid == TARGET_SYSID else None
-        if kind == "HOME_POSITION" and sysid == OWN_SYSID:
-            self.home = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        kind, source, now = msg.get_type(), _source(msg), time.monotonic()
+        track = self.own if source == (OWN_SYSID, AUTOPILOT_COMPID) else \
+            self.target if source == (TARGET_SYSID, TARGET_COMPID) else None
         if track is None:
+            self.counters.other_source += 1
             return
         if kind == "HEARTBEAT":
             track.heartbeat_wall = now
-        elif kind == "GLOBAL_POSITION_INT":  # 1e-7 deg, mm, cm/s
+        elif kind == "GLOBAL_POSITION_INT":  # lat/lon 1e-7 deg, alt mm, vx/vy/vz cm/s
             track.lat_deg, track.lon_deg, track.alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
             track.vn_mps, track.ve_mps, track.vd_mps = msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01
             track.position_ms, track.position_wall = msg.time_boot_ms, now
@@ -133,21 +197,58 @@ class VehicleLink:
             track.psi_rad = msg.yaw % (2 * math.pi)
             track.p_rps, track.q_rps, track.r_rps = msg.rollspeed, msg.pitchspeed, msg.yawspeed
             track.attitude_ms, track.attitude_wall = msg.time_boot_ms, now
+        elif kind == "HOME_POSITION" and track is self.own:  # latitude/longitude 1e-7 deg, altitude mm
+            self.home = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        elif kind == "PARAM_VALUE" and track is self.own:  # param_id: char[16], NUL-padded
+            name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
+            self.params[name.rstrip("\x00")] = float(msg.param_value)
 
     def ready(self) -> bool:
         """Both heartbeats seen and both aircraft's position and attitude known."""
         return (self.own.heartbeat_wall > -math.inf and self.target.heartbeat_wall > -math.inf
                 and self.own.complete and self.target.complete)
 
+    def wait_vehicle(self, timeout_s: float) -> tuple[str, int]:
+        """Wait for the own-ship autopilot's HEARTBEAT; from then on only its address is heard."""
+        deadline = time.monotonic() + timeout_s
+        while self.vehicle_addr is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise NoVehicle(f"no vehicle on udp {self.host}:{self.port} within {timeout_s:g} s: expected a "
+                                f"HEARTBEAT from sysid {OWN_SYSID} compid {AUTOPILOT_COMPID} (the own-ship autopilot)")
+            self.poll(min(0.2, left))
+        return self.vehicle_addr
+
     def wait_ready(self, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
         while not self.ready():
             left = deadline - time.monotonic()
             if left <= 0:
-                raise TimeoutError(
-                    f"no vehicle on udp port {self.port} within {timeout_s:g} s: expected HEARTBEATs from "
-                    f"sysid {OWN_SYSID} (own-ship) and {TARGET_SYSID} (target) and their telemetry")
+                raise NoVehicle(
+                    f"no vehicle on udp {self.host}:{self.port} within {timeout_s:g} s: expected HEARTBEATs from "
+                    f"sysid {OWN_SYSID} (own-ship) and {TARGET_SYSID} (target) and their telemetry"
+                    + (f" (heard only {self.vehicle_addr[0]}:{self.vehicle_addr[1]}'s "
+                       f"{'own-ship' if self.own.complete else 'heartbeat'})" if self.vehicle_addr else ""))
             self.poll(min(0.2, left))
+
+    def read_param(self, name: str, timeout_s: float) -> float:
+        """The value of the vehicle's parameter ``name`` (PARAM_REQUEST_READ by name, param_index -1;
+        the answer is a PARAM_VALUE with that param_id). Raises :class:`NoVehicle` without an answer."""
+        if self.vehicle_addr is None:
+            raise NoVehicle(f"parameter {name}: no vehicle yet (wait_vehicle first)")
+        self.params.pop(name, None)
+        deadline, next_request = time.monotonic() + timeout_s, 0.0
+        while name not in self.params:
+            now = time.monotonic()
+            if now >= deadline:
+                raise NoVehicle(f"the vehicle at udp {self.vehicle_addr[0]}:{self.vehicle_addr[1]} did not answer "
+                                f"PARAM_REQUEST_READ {name} within {timeout_s:g} s (expected a PARAM_VALUE: is it "
+                                "a modpilot SITL?)")
+            if now >= next_request:
+                self._send(self.d.MAVLink_param_request_read_message(OWN_SYSID, AUTOPILOT_COMPID, name.encode(), -1))
+                next_request = now + PARAM_RETRY_S
+            self.poll(min(0.05, max(0.0, deadline - now)))
+        return self.params[name]
 
     # ------------------------------------------------------------------ output
     def _send(self, msg) -> None:
@@ -161,7 +262,7 @@ class VehicleLink:
         """Turn off, on our link only, the own-ship streams the companion does not use."""
         d = self.d
         for name in off:
-            self._send(d.MAVLink_command_long_message(OWN_SYSID, 1, d.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+            self._send(d.MAVLink_command_long_message(OWN_SYSID, AUTOPILOT_COMPID, d.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                                                       getattr(d, f"MAVLINK_MSG_ID_{name}"), -1, 0, 0, 0, 0, 0))
 
     def send_heartbeat(self, system_status: int) -> None:
@@ -185,3 +286,8 @@ class VehicleLink:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def _source(msg) -> tuple[int, int]:
+    """(sysid, compid) of a message's sender, from its MAVLink header."""
+    return msg.get_srcSystem(), msg.get_srcComponent()

@@ -83,7 +83,7 @@ class Policy:
         except ModuleError:
             raise
         except Exception as exc:
-            raise ModuleError(f"corrupt module weights in {self.folder}: {exc}") from exc
+            raise ModuleError(f"corrupt module weights in {self.folder}: {exc or type(exc).__name__}") from exc
 
     def reset(self, trim_throttle: float | None = None) -> None:
         """The module becomes active: a network keeps no state between decisions, nothing to clear."""

@@ -6,11 +6,24 @@ and telemetry, then every agent step (0.2 s of *vehicle* time, read from the tel
 goes out at ``command_hz`` (>= 20 Hz), the latest decision repeated between decisions; in
 lockstep exactly one per decision (each one advances the SITL by one agent step).
 
-Watchdogs: own-ship or target telemetry older than ``stale_s`` (wall time) -> stop
+Which vehicle: the first own-ship HEARTBEAT names it (``companion.link``: nobody else is
+heard after it). With ``expect_run_id`` its MP_RUN_ID parameter must be that id (a launcher
+such as ``modpilot demo`` gives the SITL and the companion the same one), else
+:class:`WrongVehicle`. Without modules given, the vehicle's MP_AIRCRAFT parameter picks
+them (``graph_for(aircraft)``, the shipped graph of that aircraft).
+
+Watchdogs: own-ship or target telemetry older than ``stale_s`` (wall time; in lockstep at
+least ``LOCKSTEP_STALE_S``, the vehicle's answer to our last command) -> stop
 commanding (the SITL's failsafe takes over), a ``link_lost`` event, and a clean resume
-(``link_regained``) when fresh telemetry returns. Status: zenoh (``companion.status``) at
-``status_hz``, the MODPILOT_MODULE_STATUS message at 1 Hz and on every handover, and a
-STATUSTEXT on every handover and at the mission's end.
+(``link_regained``) when fresh telemetry returns. In lockstep the vehicle moves only when we
+command, so a picture whose sim time has not advanced for ``stall_s`` is a deadlock (the
+SITL stopped or gone, our commands lost): :class:`FlightStalled`, a ``stalled`` event and
+status, no hanging. Status: zenoh (``companion.status``) at ``status_hz``, the
+MODPILOT_MODULE_STATUS message at 1 Hz and on every handover, and a STATUSTEXT on every
+handover and at the mission's end.
+
+Errors that end a flight (:class:`CompanionError`, a busy port, no vehicle) are raised with
+their reason after the last status is published; ``modpilot companion`` prints it and exits 2.
 """
 from __future__ import annotations
 
@@ -23,7 +36,9 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
-from .link import VehicleLink
+from mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_from_code, check_run_id
+
+from .link import NoVehicle, VehicleLink
 from .modules import TERMINATION_CODES, ModularPilot, ModuleSpec
 from .policy import load_pilot
 from .status import StatusPublisher
@@ -31,6 +46,29 @@ from .status import StatusPublisher
 PHASE_WAITING, PHASE_FLYING, PHASE_SUCCEEDED, PHASE_FAILED, PHASE_LINK_LOST = range(5)
 PHASE_NAMES = {PHASE_WAITING: "waiting", PHASE_FLYING: "flying", PHASE_SUCCEEDED: "succeeded",
                PHASE_FAILED: "failed", PHASE_LINK_LOST: "link_lost"}
+STOPPED = "stopped"  # the zenoh status's phase after a CompanionError (MAVLink: MODPILOT_PHASE_LINK_LOST)
+
+
+LOCKSTEP_STALE_S = 2.0  # lockstep: telemetry this old after a command is a lost link (< stall_s: 5 s)
+
+class CompanionError(RuntimeError):
+    """The companion cannot fly on (exit 2); the message is the reason, shown to a person."""
+
+
+class WrongVehicle(CompanionError):
+    """The vehicle heard is not the one this companion was started for (another run id)."""
+
+
+class FlightStalled(CompanionError):
+    """A lockstep flight whose picture stopped advancing: the vehicle and we wait for each other."""
+
+
+class NoGraph(CompanionError):
+    """No modules were given and none can be chosen for the aircraft the vehicle reports."""
+
+
+class _StopWaiting(Exception):
+    """Raised by the signal handler while the companion still waits: leave the wait at once."""
 
 
 @dataclass
@@ -49,23 +87,49 @@ class CompanionConfig:
     linger_s: float = 0.5  # keep reporting this long after the mission ends
     record: str | None = None  # JSON lines, one per decision: observation, action, both aircraft
     zenoh_wait_s: float = 0.0  # before flying, wait this long for an events subscriber (a monitor)
+    expect_run_id: int | None = None  # the vehicle's MP_RUN_ID must be this (None: any vehicle)
+    param_timeout_s: float = 5.0  # wait this long for a PARAM_VALUE (MP_RUN_ID, MP_AIRCRAFT)
+    stall_s: float = 5.0  # lockstep: no new picture for this long (wall time) ends the flight
+
+    def validate(self) -> None:
+        if self.command_hz < 20:
+            raise ValueError(f"command_hz={self.command_hz!r}: MANUAL_CONTROL needs at least 20 Hz")
+        if self.expect_run_id is not None:
+            check_run_id(self.expect_run_id)
+        for name in ("stall_s", "param_timeout_s", "stale_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0 s")
 
 
 class Companion:
-    def __init__(self, cfg: CompanionConfig, specs: list[ModuleSpec], dialect=None):
+    """``specs``: the modules to fly; None: the graph ``graph_for(aircraft)`` returns for the
+    aircraft the vehicle reports (MP_AIRCRAFT), chosen once the vehicle is heard."""
+
+    def __init__(self, cfg: CompanionConfig, specs: list[ModuleSpec] | None, dialect=None, graph_for=None):
         if dialect is None:
             from mavlink_defs import modpilot as dialect
-        if cfg.command_hz < 20:
-            raise ValueError(f"command_hz={cfg.command_hz!r}: MANUAL_CONTROL needs at least 20 Hz")
+        cfg.validate()
+        if specs is None and graph_for is None:
+            raise ValueError("no modules: give specs, or graph_for(aircraft) to choose them by the vehicle's aircraft")
         self.cfg, self.d = cfg, dialect
+        self.graph_for = graph_for
         key = Path(cfg.signing_key_file).read_bytes() if cfg.signing_key_file else None
         if key is not None and len(key) != 32:
             raise ValueError(f"signing key {cfg.signing_key_file}: expected 32 bytes, got {len(key)}")
-        # a trained actor or a guidance law, by each folder's contract (companion.policy.load_pilot)
-        self.policies = [load_pilot(s.path) for s in specs]
-        self.pilot = ModularPilot(specs, self.policies)
+        # the ports first: a stray process holding them is reported before seconds of loading
         self.link = VehicleLink(dialect, cfg.instance, signing_key=key)
         self.status = StatusPublisher(cfg.vehicle, cfg.instance, cfg.zenoh_config) if cfg.zenoh else None
+        try:
+            if self.status is not None:
+                self.status.check_listen_port()
+            self.policies, self.pilot = [], None
+            if specs is not None:
+                self._load(specs)
+        except BaseException:
+            self.link.close()
+            raise
+        self.aircraft: str | None = None  # what the vehicle reports, when asked (MP_AIRCRAFT)
+        self.reason: str | None = None  # why the companion stopped, after a CompanionError
         self.phase = PHASE_WAITING
         self.stick = None
         self.link_lost = False
@@ -74,9 +138,20 @@ class Companion:
         self.events: list[dict] = []
         self._record = open(cfg.record, "w") if cfg.record else None
         self._running = True
+        self._waiting = False  # in run()'s waits, before the flight: a signal ends the wait at once
 
     def stop(self, *_args) -> None:
+        """SIGINT / SIGTERM: flying, end after this loop turn; still waiting (for a subscriber, the
+        vehicle, a parameter), stop waiting now."""
         self._running = False
+        if self._waiting:
+            self._waiting = False
+            raise _StopWaiting
+
+    def _load(self, specs: list[ModuleSpec], aircraft: str | None = None) -> None:
+        # a trained actor or a guidance law, by each folder's contract (companion.policy.load_pilot)
+        self.policies = [load_pilot(s.path, aircraft=aircraft) for s in specs]
+        self.pilot = ModularPilot(specs, self.policies)
 
     # ------------------------------------------------------------------ reporting
     def _event(self, kind: str, **fields) -> None:
@@ -86,23 +161,28 @@ class Companion:
             self.status.event(kind, **{k: v for k, v in record.items() if k != "event"})
 
     def snapshot(self) -> dict:
-        g, own = self.pilot.geometry, self.link.own
+        pilot, own = self.pilot, self.link.own
+        g = pilot.geometry if pilot else None
         lat = sorted(self.latencies_s)
         return {
-            "vehicle": self.cfg.vehicle, "phase": PHASE_NAMES[self.phase], "active_module": self.pilot.spec.name,
-            "module_index": self.pilot.active, "handovers": self.pilot.handovers,
-            "mission": self.pilot.spec.mission.name, "steps": self.pilot.phase_steps,
-            "decisions": self.pilot.decisions, "termination": self.pilot.termination,
+            "vehicle": self.cfg.vehicle, "phase": STOPPED if self.reason else PHASE_NAMES[self.phase],
+            "reason": self.reason, "aircraft": self.aircraft,
+            "active_module": pilot.spec.name if pilot else None, "module_index": pilot.active if pilot else None,
+            "handovers": pilot.handovers if pilot else 0, "mission": pilot.spec.mission.name if pilot else None,
+            "steps": pilot.phase_steps if pilot else 0, "decisions": pilot.decisions if pilot else 0,
+            "termination": pilot.termination if pilot else None,
             "t_ms": own.attitude_ms, "alt_m": own.alt_m if math.isfinite(own.alt_m) else None,
             "D_m": g.distance_m if g else None,
             "AA_deg": math.degrees(g.aspect_angle_rad) if g else None,
             "HCA_deg": math.degrees(g.heading_cross_angle_rad) if g else None,
             "link": {"received": self.link.counters.received, "bad": self.link.counters.bad,
-                     "manual_control_sent": self.link.counters.manual_control, "lost": self.link_lost,
+                     "foreign": self.link.counters.foreign, "manual_control_sent": self.link.counters.manual_control, "lost": self.link_lost,
                      "own_age_s": _age(own), "target_age_s": _age(self.link.target)},
-            "latency_ms": {"median": lat[len(lat) // 2] * 1000 if lat else None,
-                           "p99": lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1000 if lat else None},
-            "inference_ms": {"median": statistics.median(self.inference_s) * 1000 if self.inference_s else None},
+            # milliseconds to the microsecond: what a clock of this kind can tell
+            "latency_ms": {"median": round(lat[len(lat) // 2] * 1000, 3) if lat else None,
+                           "p99": round(lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1000, 3) if lat else None},
+            "inference_ms": {"median": round(statistics.median(self.inference_s) * 1000, 3)
+                             if self.inference_s else None},
             "zenoh": {"connected": self.status.connected if self.status else False,
                       "errors": self.status.errors if self.status else 0},
         }
@@ -119,17 +199,36 @@ class Companion:
     def run(self) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self.stop)
+        self._waiting = True
         try:
             if self.status is not None:
                 self.status.ensure()
                 if self.cfg.zenoh_wait_s > 0:
                     self.status.wait_for_subscribers(self.cfg.zenoh_wait_s)
-            self.link.wait_ready(self.cfg.connect_timeout_s)
+            connect_deadline = time.monotonic() + self.cfg.connect_timeout_s
+            self.link.wait_vehicle(self.cfg.connect_timeout_s)
+            self._check_run_id()
+            if self.pilot is None:
+                self._choose_graph()
+            self.link.wait_ready(max(1.0, connect_deadline - time.monotonic()))
+            self._waiting = False
             self.link.request_streams()  # what we do not read, the vehicle need not send us
             self.phase = PHASE_FLYING
             self._event("started", modules=[s.name for s in self.pilot.specs])
             return self._loop()
+        except _StopWaiting:
+            return 1  # stopped before the flight began: no mission flown
+        except (CompanionError, NoVehicle) as exc:
+            self._waiting = False
+            self.reason = str(exc)
+            self.phase = PHASE_LINK_LOST if isinstance(exc, FlightStalled) else self.phase
+            self._event("stalled" if isinstance(exc, FlightStalled) else "no_vehicle" if isinstance(exc, NoVehicle)
+                        else "refused", reason=self.reason)
+            if self.link.vehicle_addr is not None:
+                self.link.send_statustext(self.d.MAV_SEVERITY_CRITICAL, f"companion stopped: {self.reason}")
+            raise
         finally:
+            self._waiting = False
             if self.status is not None:
                 self.status.publish_status(self.snapshot())
                 self.status.close()
@@ -137,11 +236,43 @@ class Companion:
             if self._record is not None:
                 self._record.close()
 
+    def _check_run_id(self) -> None:
+        """The vehicle must be the one we were started for: its MP_RUN_ID is our expected run id."""
+        expected = self.cfg.expect_run_id
+        if expected is None:
+            return
+        host, port = self.link.vehicle_addr
+        try:
+            value = self.link.read_param(RUN_ID_PARAM, self.cfg.param_timeout_s)
+        except NoVehicle as exc:
+            raise WrongVehicle(f"{exc}; expected {RUN_ID_PARAM} = {expected}: this is not the vehicle this "
+                               "companion was started for") from None
+        if value != expected:
+            raise WrongVehicle(f"the vehicle at udp {host}:{port} reports {RUN_ID_PARAM} = {value:g}, expected "
+                               f"{expected}: another SITL sends to udp port {self.link.port} (a stray `modpilot sitl "
+                               f"--instance {self.cfg.instance}`?); stop it and start again")
+
+    def _choose_graph(self) -> None:
+        """No modules given: fly the graph of the aircraft the vehicle says it flies (MP_AIRCRAFT)."""
+        try:
+            code = self.link.read_param(AIRCRAFT_PARAM, self.cfg.param_timeout_s)
+        except NoVehicle as exc:
+            raise NoGraph(f"{exc}; without {AIRCRAFT_PARAM} the companion cannot choose modules: pass --graph "
+                          "or --module") from None
+        self.aircraft = aircraft_from_code(code)
+        try:
+            specs = self.graph_for(self.aircraft)
+        except (ValueError, OSError) as exc:
+            raise NoGraph(f"the vehicle reports {AIRCRAFT_PARAM} = {code:g}"
+                          f"{f' ({self.aircraft})' if self.aircraft else ''}: {exc}") from None
+        self._load(specs, aircraft=self.aircraft)
+
     def _loop(self) -> int:
         step_ms = round(self.pilot.agent_step_s * 1000)
         next_decision_ms = self.link.own.attitude_ms  # decide on the first picture at once
         next_command = next_heartbeat = next_status = next_module_status = time.monotonic()
         ended_at = None
+        progress_ms, progress_wall = self._picture_ms(), time.monotonic()  # the stall watchdog's last advance
         home = self.link.home or (self.link.own.lat_deg, self.link.own.lon_deg, self.link.own.alt_m)
         while self._running:
             now = time.monotonic()
@@ -152,11 +283,19 @@ class Companion:
                 deadlines.append(next_command)
             # Sleep in select() until telemetry arrives or the next deadline, never spin; stop
             # reading as soon as the picture of the next decision is complete.
+            # (while the link is lost, read for the whole timeout: the picture that ends the loss
+            # must be read even when its sim time is not beyond the one we hold)
             self.link.poll(min(0.05, max(0.0005, min(deadlines) - now)),
-                           until=lambda: self._picture_ms() >= next_decision_ms)
+                           until=lambda: not self.link_lost and self._picture_ms() >= next_decision_ms)
             now = time.monotonic()
             own, tgt = self.link.own, self.link.target
-            stale = own.age_s(now) > self.cfg.stale_s or tgt.age_s(now) > self.cfg.stale_s
+            # in lockstep the vehicle sends nothing new until our first command: a picture that
+            # waited for us (modules loading) is not a lost link
+            waiting_for_us = self.cfg.lockstep and self.pilot.decisions == 0
+            # in lockstep the vehicle answers each command: a slow answer (a busy machine) is
+            # not a lost link before LOCKSTEP_STALE_S; a vehicle that stopped is the stall watchdog's
+            stale_s = max(self.cfg.stale_s, LOCKSTEP_STALE_S) if self.cfg.lockstep else self.cfg.stale_s
+            stale = not waiting_for_us and (own.age_s(now) > stale_s or tgt.age_s(now) > stale_s)
             if stale and not self.link_lost and ended_at is None:
                 self.link_lost, self.phase = True, PHASE_LINK_LOST
                 self._event("link_lost", own_age_s=_age(own), target_age_s=_age(tgt))
@@ -165,6 +304,13 @@ class Companion:
                 self._event("link_regained")
                 next_decision_ms = max(next_decision_ms, min(own.attitude_ms, own.position_ms))
             picture_ms = self._picture_ms()
+            if picture_ms > progress_ms:
+                progress_ms, progress_wall = picture_ms, now
+            elif self.cfg.lockstep and ended_at is None and now - progress_wall > self.cfg.stall_s:
+                raise FlightStalled(
+                    f"lockstep flight stalled: no new telemetry for {now - progress_wall:.1f} s at sim time "
+                    f"{max(progress_ms, 0) / 1000:.1f} s, after {self.pilot.decisions} decisions (the vehicle waits "
+                    f"for MANUAL_CONTROL, the companion for its telemetry: is the SITL stopped or gone?)")
             if ended_at is None and not self.link_lost and picture_ms >= next_decision_ms:
                 received = max(own.attitude_wall, own.position_wall, tgt.attitude_wall, tgt.position_wall)
                 self._decide(home)

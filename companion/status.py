@@ -7,15 +7,20 @@ listening on ``tcp/127.0.0.1:7447`` (instance N: ``mavlink_defs.identity.ports(N
 config file (``config_file``) replaces that, e.g. to join a router.
 
 zenoh is never allowed to stop the flying: a session that cannot be opened, or fails, is
-dropped, counted, and retried every few seconds.
+dropped, counted, and retried every few seconds. The one exception is at start: a default
+listener port held by another process (a stray companion) is :class:`PortInUse`, because
+subscribers connecting there would watch that process instead of us.
 """
 from __future__ import annotations
 
+import errno
 import json
+import socket
 import threading
 import time
 
 from mavlink_defs.identity import ports
+from mavlink_defs.port_holder import PortInUse, describe_holder
 
 RETRY_S = 3.0
 
@@ -32,8 +37,11 @@ def liveliness_key(vehicle: str) -> str:
     return f"modpilot/{vehicle}/companion"
 
 
+LISTEN_HOST = "127.0.0.1"
+
+
 def default_endpoint(instance: int) -> str:
-    return f"tcp/127.0.0.1:{ports(instance).zenoh}"
+    return f"tcp/{LISTEN_HOST}:{ports(instance).zenoh}"
 
 
 def make_config(instance: int = 0, config_file: str | None = None, connect: str | None = None):
@@ -64,6 +72,22 @@ class StatusPublisher:
     @property
     def connected(self) -> bool:
         return self._session is not None
+
+    def check_listen_port(self) -> None:
+        """Raise :class:`PortInUse` if the default listener's tcp port is held by another process.
+        (With a config file, the file says where to listen and zenoh reports what fails.)"""
+        if self.config_file:
+            return
+        port = ports(self.instance).zenoh
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # TIME_WAIT leftovers are not holders
+            try:
+                probe.bind((LISTEN_HOST, port))
+            except OSError as exc:
+                if exc.errno != errno.EADDRINUSE:
+                    raise
+                raise PortInUse(f"{describe_holder(LISTEN_HOST, port, 'tcp')}: the companion's zenoh status "
+                                "listens there (stop that process, or fly another --instance)") from None
 
     def ensure(self) -> None:
         """Open the session if it is not open and a retry is due; never raises."""

@@ -82,3 +82,19 @@ def check_run_id(run_id: int) -> int:
     if isinstance(run_id, bool) or not isinstance(run_id, int) or not 1 <= run_id <= RUN_ID_MAX:
         raise ValueError(f"run id {run_id!r}: expected a whole number 1..{RUN_ID_MAX} (exact in a REAL32 parameter)")
     return run_id
+
+
+# ---------------------------------------------------------------- one SITL per instance
+# A running SITL of instance N holds udp port 18570 + 20 N (bound for its lifetime; nothing is
+# sent there), so a second SITL of the same instance cannot start unnoticed: it fails to bind
+# and says who holds the port (mavlink_defs.port_holder). Its streams still go out from fresh
+# ports each start, so a listener can tell a restarted vehicle by its new address. With the
+# stride of 20, no port of any role of instances 0..99 equals another's, here or in ports()
+# (18570..20550 lies above 14540..16530 and 7447..9427).
+SITL_LOCK_PORT_BASE = 18570
+
+
+def sitl_lock_port(instance: int) -> int:
+    """The udp port SITL instance ``instance`` (0..99) holds while it runs."""
+    ports(instance)  # InstanceError outside 0..99
+    return SITL_LOCK_PORT_BASE + PORT_STRIDE * instance

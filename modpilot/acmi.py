@@ -1,7 +1,9 @@
 """``modpilot export-acmi``: a flight as a Tacview ACMI 2.2 text file.
 
 The format (tacview.net/documentation/acmi): the two header lines, global properties on
-object ``0`` (``ReferenceTime``, ``Title``), then frames -- ``#<seconds>`` followed by one line
+object ``0`` (``ReferenceTime``: when the flight began, the UTC time of its first sample --
+a tlog's stamp -- left out for a simulated flight that has no wall clock; ``RecordingTime``:
+when the file was written; ``Title``), then frames -- ``#<seconds>`` followed by one line
 per object, ``<hex id>,T=<lon>|<lat>|<alt m>|<roll>|<pitch>|<yaw>`` (degrees; yaw = true
 heading) plus properties the first time. Events are ``0,Event=Message|<id>|<text>``.
 """
@@ -34,15 +36,21 @@ def _transform(s: dict, prefix: str) -> str | None:
     return f"T={lon:.7f}|{lat:.7f}|{alt:.1f}"
 
 
+def _utc(unix_s: float) -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(unix_s))
+
+
 def write_acmi(flight: Flight, out: str | Path, reference_unix_s: float | None = None,
                own_name: str = "modpilot UAV", target_name: str = "target") -> Path:
-    """Write ``flight`` to ``out``; frame times are seconds since the flight's first sample."""
+    """Write ``flight`` to ``out``; frame times are seconds since ``ReferenceTime``: the flight's start
+    (``reference_unix_s``, default ``flight.start_unix_s``; unknown: frames count from the first sample)."""
     if not flight.samples:
         raise ValueError(f"{flight.source or 'flight'}: no samples to export")
-    ref = time.gmtime(reference_unix_s if reference_unix_s is not None else time.time())
-    t0 = flight.samples[0]["t_s"]
-    lines = ["FileType=text/acmi/tacview", "FileVersion=2.2",
-             f"0,ReferenceTime={time.strftime('%Y-%m-%dT%H:%M:%SZ', ref)}",
+    start = reference_unix_s if reference_unix_s is not None else flight.start_unix_s
+    header = [f"0,ReferenceTime={_utc(math.floor(start))}"] if start is not None else []
+    # ReferenceTime is whole seconds: its fraction moves into the frame times
+    t0 = flight.samples[0]["t_s"] - (start - math.floor(start) if start is not None else 0.0)
+    lines = ["FileType=text/acmi/tacview", "FileVersion=2.2", *header, f"0,RecordingTime={_utc(time.time())}",
              f"0,Title={_text(flight.label or 'modpilot flight')}", "0,DataSource=modpilot", "0,DataRecorder=modpilot"]
     props = {OWN_ID: f",Name={own_name},Type=Air+FixedWing,Coalition=Allies,Color=Blue,Pilot=modpilot",
              TARGET_ID: f",Name={target_name},Type=Air+FixedWing,Coalition=Enemies,Color=Red"}

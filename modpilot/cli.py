@@ -20,6 +20,7 @@ import time
 from dataclasses import asdict
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from aircraft import AIRCRAFT_DIR
@@ -30,6 +31,8 @@ from sitl.state import M_TO_FT
 from . import __version__
 from .cli_eval import COMMANDS as EVAL_COMMANDS
 from .cli_ground import COMMANDS as GROUND_COMMANDS
+
+REDIRECTED_WIDTH = 250  # columns of output that goes to a file or a pipe (rich's default there: 80)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -62,8 +65,9 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--noise", type=float, default=0.0,
                    help="start-noise scale, the curriculum's N (default: %(default)s = nominal start)")
     f.add_argument("--alt-offset-ft", type=float, default=0.0,
-                   help="shift the start altitude (Experiment 4 uses 4000)")
-    f.add_argument("--every", type=float, default=10.0, help="print a row every this many seconds")
+                   help="shift the start altitude, in feet (Experiment 4 uses 4000; default: %(default)s)")
+    f.add_argument("--every", type=float, default=10.0, metavar="S",
+                   help="print a row every S seconds of sim time (and the last one; default: %(default)s)")
     f.add_argument("--json", action="store_true", help="print the samples as JSON")
 
     from training.config import TrainConfig
@@ -79,18 +83,22 @@ def _parser() -> argparse.ArgumentParser:
                    "network on the combined mission (default: track)")
     t.add_argument("--run-dir", required=True, help="run folder (keep it outside the work tree, "
                    "e.g. ~/modpilot-runs/module2)")
-    t.add_argument("--seed", type=int, default=d.seed)
+    t.add_argument("--seed", type=int, default=d.seed, help="seed of SAC, the env's starts and noise "
+                   "(default: %(default)s)")
     budget = t.add_mutually_exclusive_group()
     budget.add_argument("--env-steps", type=int, default=d.env_steps, help="budget in env steps "
                         "(default: %(default)s)")
-    budget.add_argument("--episodes", type=int, help="budget in episodes")
-    t.add_argument("--wall-minutes", type=float, help="also stop after this much wall-clock time")
+    budget.add_argument("--episodes", type=int, help="budget in finished episodes (instead of --env-steps)")
+    t.add_argument("--wall-minutes", type=float, metavar="MIN",
+                   help="also stop after MIN minutes of wall-clock time (default: no limit)")
     t.add_argument("--reward", choices=("paper", "finish", "task"), default=d.reward,
                    help="reward variant (training.rewards: task for the sustained -hold missions; default: %(default)s)")
     t.add_argument("--no-curriculum", action="store_true", help="train at the final goal, no start noise")
     t.add_argument("--curriculum-counts", choices=("condition", "score"), default=d.curriculum_counts,
                    help="what grows the curriculum's success counter N (default: %(default)s)")
-    t.add_argument("--init-from", metavar="MODULE", help="transfer the weights of this module folder")
+    t.add_argument("--init-from", metavar="MODULE", help="start from this module's weights (training.transfer): "
+                   "a run's RUN/module gives actor and critics, a shipped module (modules/paper/module1) its "
+                   "actor.pt with fresh critics; the networks must be as wide as --net-arch")
     t.add_argument("--algo", choices=("sac", "tqc", "crossq"), default=d.algo,
                    help="the learner: SB3 SAC, or sb3-contrib's TQC / CrossQ (training.algorithms; default: "
                    "%(default)s)")
@@ -98,6 +106,10 @@ def _parser() -> argparse.ArgumentParser:
                    "added to this module's command (e.g. modules/baseline/pursuit-track; companion.residual)")
     t.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale, metavar=("SX", "SY", "TAU", "RHO"),
                    help="--residual-over: the correction's authority per axis (default: %(default)s)")
+    t.add_argument("--sensor-mix", action="store_true",
+                   help="train on telemetry drawn per episode (training.sensing.SensorFamily): perfect or 1-3 "
+                   "agent steps late, half the episodes with GNSS/ADS-B-grade noise x U(0, 1.5); the "
+                   "evaluations during training stay on perfect telemetry")
     t.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
                    "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
     t.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
@@ -124,7 +136,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="env steps of random actions before learning (default: %(default)s)")
     t.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
                    "(default: %(default)s)")
-    t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="env steps")
+    t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, metavar="STEPS",
+                   help="save model, replay buffer and curriculum every STEPS env steps; a killed run resumes "
+                   "from the last (default: %(default)s)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar (for logs)")
 
     from .cli_eval import add_parsers as eval_parsers
@@ -135,7 +149,7 @@ def _parser() -> argparse.ArgumentParser:
                         description="From RUN_DIR (a modpilot train run) write OUT: module.json, actor.pt "
                         "(the actor alone), episodes.csv, training_curve.png, eval.json (modpilot eval on seeded "
                         "noisy starts) and MODEL_CARD.md. Replay buffers and checkpoints stay in RUN_DIR.")
-    sh.add_argument("run_dir", metavar="RUN_DIR")
+    sh.add_argument("run_dir", metavar="RUN_DIR", help="a run folder of `modpilot train` (its module/ and episodes.csv)")
     sh.add_argument("out", metavar="OUT", help="e.g. modules/paper/module1")
     sh.add_argument("--title", default="", help="one line for the card, e.g. 'type 1, approach'")
     sh.add_argument("--episodes", type=int, default=100, help="evaluation episodes (default: %(default)s)")
@@ -148,34 +162,48 @@ def _parser() -> argparse.ArgumentParser:
                        "sysid 2 (also as ADSB traffic); ground-station stream to udp 127.0.0.1:14550, companion "
                        "stream to 127.0.0.1:14540 (instance N: ports + 20 N); MANUAL_CONTROL in from sysid 1 "
                        "compid 191. Ctrl-C stops it.")
-    v.add_argument("--aircraft", default="uav_type1")
-    v.add_argument("--scenario", default="approach", help="approach, track, approach+track or a .toml path")
-    v.add_argument("--seed", type=int, default=0)
-    v.add_argument("--noise", type=float, default=0.0, help="start-noise scale N (Table 4)")
-    v.add_argument("--alt-offset-ft", type=float, default=0.0)
+    v.add_argument("--aircraft", default="uav_type1",
+                   help="the own-ship: uav_type1, uav_type2 or any JSBSim model (`modpilot aircraft` lists them; "
+                   "default: %(default)s)")
+    v.add_argument("--scenario", default="approach",
+                   help=f"a shipped scenario ({', '.join(_shipped('sitl', 'scenarios', '*.toml'))}) or a .toml path "
+                   "(docs/scenarios.md; default: %(default)s)")
+    v.add_argument("--seed", type=int, default=0,
+                   help="draws the scenario's ranges and the start noise (default: %(default)s)")
+    v.add_argument("--noise", type=float, default=0.0, help="start-noise scale N of Table 4 (default: %(default)s)")
+    v.add_argument("--alt-offset-ft", type=float, default=0.0,
+                   help="start the own-ship this many feet above (+) or below (-) the scenario's altitude "
+                   "(default: %(default)s)")
     mode = v.add_mutually_exclusive_group()
     mode.add_argument("--speed", type=float, default=1.0, help="K x real time (default: 1)")
     mode.add_argument("--lockstep", action="store_true",
                       help="advance one control period (0.2 s) per MANUAL_CONTROL received")
     v.add_argument("--instance", type=int, default=0,
                    help="instance 0..99: every port + 20 x N (mavlink_defs.identity.ports; default: %(default)s)")
-    v.add_argument("--bind", default="127.0.0.1", help="address the SITL's sockets bind to")
-    v.add_argument("--peer", default="127.0.0.1", help="address the streams are sent to")
-    v.add_argument("--failsafe-timeout", type=float, default=0.5, help="sim seconds without MANUAL_CONTROL")
+    v.add_argument("--bind", default="127.0.0.1", help="address the SITL's sockets bind to (default: %(default)s)")
+    v.add_argument("--peer", default="127.0.0.1", help="address the streams are sent to (default: %(default)s)")
+    v.add_argument("--failsafe-timeout", type=float, default=0.5,
+                   help="sim seconds without MANUAL_CONTROL before the failsafe flies (default: %(default)s)")
     v.add_argument("--signing-key", metavar="FILE", help="32-byte key: control and commands must be signed")
     v.add_argument("--tlog", metavar="PATH", help="write a .tlog of everything sent and received")
     v.add_argument("--status-file", metavar="PATH", help="keep a JSON status (counters, timing) here")
     v.add_argument("--max-sim-s", type=float, help="stop after this much sim time")
+    v.add_argument("--run-id", type=int, metavar="N", help="report run id N (1..16777215) as the read-only "
+                   "parameter MP_RUN_ID, so a launcher's companion can tell its own vehicle from a stray one")
 
     m = sub.add_parser("companion", help="fly the SITL (or a vehicle) with modular policies over MAVLink",
                        description="The on-board companion: reads the vehicle's and the target's telemetry on "
                        "udp 127.0.0.1:14540 (instance N: ports + 20 N), flies the modules in order (each hands over "
                        "at its mission's success condition), sends MANUAL_CONTROL as sysid 1 compid 191, and "
-                       "reports mission status over zenoh (tcp/127.0.0.1:7447; instance N: ports + 20 N). Exits 0 when "
-                       "the last module's mission succeeds, 1 when the mission fails.")
-    src = m.add_mutually_exclusive_group(required=True)
+                       "reports mission status over zenoh (tcp/127.0.0.1:7447; instance N: ports + 20 N). Without "
+                       "--graph or --module it flies the shipped graph of the aircraft the vehicle reports (its "
+                       "MP_AIRCRAFT parameter: modules/type1.toml for uav_type1, type2.toml for uav_type2). Exits 0 "
+                       "when the last module's mission succeeds, 1 when the mission fails, 2 on an error (a busy port, "
+                       "no vehicle, a refused vehicle, a stalled lockstep flight), with the reason.")
+    src = m.add_mutually_exclusive_group()
     src.add_argument("--module", nargs="+", metavar="DIR", help="module folders, flown in this order")
-    src.add_argument("--graph", metavar="FILE", help="a module graph TOML ([[modules]] name, path, mission)")
+    src.add_argument("--graph", metavar="FILE", help="a module graph TOML ([[modules]] name, path, mission) "
+                     "(default: the shipped graph of the vehicle's aircraft)")
     m.add_argument("--instance", type=int, default=0,
                    help="the SITL instance to fly, 0..99: its ports + 20 x N (default: %(default)s)")
     m.add_argument("--vehicle", help="vehicle name in the zenoh keys (default: uav<instance>)")
@@ -183,12 +211,18 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--signing-key", metavar="FILE", help="the SITL's 32-byte signing key")
     m.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (replaces the loopback default)")
     m.add_argument("--no-zenoh", action="store_true", help="no status over zenoh")
-    m.add_argument("--connect-timeout", type=float, default=30.0, help="seconds to wait for the vehicle")
+    m.add_argument("--connect-timeout", type=float, default=30.0, help="seconds to wait for the vehicle (default: %(default)s)")
     m.add_argument("--max-decisions", type=int, help="stop after this many decisions")
     m.add_argument("--record", metavar="FILE", help="write one JSON line per decision (state, stick, positions)")
     m.add_argument("--summary-json", metavar="FILE", help="write the final status snapshot (JSON) here")
     m.add_argument("--zenoh-wait", type=float, default=0.0, metavar="S",
                    help="before flying, wait up to S seconds for a zenoh events subscriber (a monitor)")
+    m.add_argument("--expect-run-id", type=int, metavar="ID",
+                   help="fly only a vehicle whose MP_RUN_ID parameter is ID (what `modpilot sitl --run-id ID` "
+                   "reports); any other is refused with exit 2")
+    m.add_argument("--stall-timeout", type=float, default=5.0, metavar="S",
+                   help="--lockstep: end the flight (exit 2) when no new telemetry comes for S s (default: "
+                   "%(default)s)")
 
     from .cli_ground import add_parsers as ground_parsers
 
@@ -198,7 +232,7 @@ def _parser() -> argparse.ArgumentParser:
                        description="Read RUN_DIR/episodes.csv and print the training progress in blocks "
                        "of episodes (success rates, scores, terminations, curriculum) as Markdown; "
                        "write the score curve as a PNG.")
-    c.add_argument("run_dir", metavar="RUN_DIR")
+    c.add_argument("run_dir", metavar="RUN_DIR", help="a run folder of `modpilot train` (its episodes.csv)")
     c.add_argument("--block", type=int, default=25, help="episodes per row (default: %(default)s)")
     c.add_argument("--out", help="PNG path (default: RUN_DIR/training_curve.png)")
     c.add_argument("--title", default="", help="plot title")
@@ -208,12 +242,13 @@ def _parser() -> argparse.ArgumentParser:
                        "dependencies first (2-1 needs 1-1's module, ...), reusing finished runs in --out; "
                        "write results.md (our tables beside the paper's), score plots and 3-D trajectories.")
     x.add_argument("ids", nargs="+", metavar="EXPT", help="experiment ids, e.g. 1-1 2-1 3-1 4-1, or 'all'")
-    x.add_argument("--profile", default="smoke", help="smoke (minutes), session (~25 min per training run), "
-                   "paper (1500 episodes) (default: %(default)s)")
+    x.add_argument("--profile", default="smoke", help=f"the budgets to run at, a profile of the plan: {_profiles()} "
+                   "(default: %(default)s)")
     x.add_argument("--out", default="~/modpilot-runs/experiments", help="output folder (default: %(default)s)")
     x.add_argument("--seed", type=int, default=0, help="first seed (default: %(default)s)")
     x.add_argument("--seeds", type=int, default=1, metavar="K",
-                   help="run every experiment with K seeds (SEED .. SEED+K-1); tables show mean ± std")
+                   help="run every experiment with K seeds (SEED .. SEED+K-1); tables show mean ± std (default: "
+                   "%(default)s)")
     x.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local: worker processes on this machine; ray: Ray tasks (pip install "
                    "'modpilot[cluster]') (default: %(default)s)")
@@ -224,6 +259,32 @@ def _parser() -> argparse.ArgumentParser:
                    "starting a private one on 127.0.0.1")
     x.add_argument("--plan", help="an experiment plan TOML (default: training/experiments.toml)")
     return p
+
+
+def _shipped(package: str, folder: str, pattern: str) -> list[str]:
+    """Names of a package's shipped data files (e.g. sitl's scenarios), found without importing it."""
+    from importlib.util import find_spec
+    from pathlib import Path
+
+    return sorted(p.stem for p in (Path(find_spec(package).submodule_search_locations[0]) / folder).glob(pattern))
+
+
+def _profiles() -> str:
+    """The default plan's profiles with the first words of their descriptions, for --profile's help.
+
+    Read with tomllib alone: importing training.experiments would pull torch and SB3 into
+    every command's start (``modpilot sitl`` 1.6 s -> 6.5 s)."""
+    import tomllib
+    from importlib.util import find_spec
+    from pathlib import Path
+
+    plan = Path(find_spec("training").submodule_search_locations[0]) / "experiments.toml"
+    try:
+        profiles = tomllib.loads(plan.read_text())["profiles"]
+    except (OSError, tomllib.TOMLDecodeError, KeyError) as exc:
+        return f"(the plan cannot be read: {exc})".replace("%", "%%")
+    return ", ".join(f"{name} ({p.get('description', '').split(':')[0].split(';')[0].strip()})"
+                     for name, p in profiles.items()).replace("%", "%%")
 
 
 def _cmd_aircraft(args: argparse.Namespace, console: Console) -> int:
@@ -327,10 +388,15 @@ def _cmd_train(args: argparse.Namespace, console: Console) -> int:
         learning_starts=args.learning_starts, buffer_size=args.buffer_size,
         checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
         stop_at=args.stop_at, imitate=args.imitate, residual_over=args.residual_over,
-        residual_scale=list(args.residual_scale), demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)
+        residual_scale=list(args.residual_scale), sensor_mix=args.sensor_mix, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)
     module = train(cfg, command="modpilot " + " ".join(sys.argv[1:]), progress_bar=not args.no_progress)
-    console.print(f"module written to {module}")
+    console.print(f"module written to {module}", markup=False, highlight=False)
     return 0
+
+
+def _ms(value: float | None) -> str:
+    """A latency for people: '1.23 ms' (or 'n/a' before the first decision)."""
+    return "n/a" if value is None else f"{value:.2f} ms"
 
 
 def _cmd_ship(args: argparse.Namespace, console: Console) -> int:
@@ -355,8 +421,9 @@ def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
                         alt_offset_ft=args.alt_offset_ft, speed=args.speed, lockstep=args.lockstep,
                         instance=args.instance, bind_host=args.bind, peer_host=args.peer,
                         failsafe_timeout_s=args.failsafe_timeout, signing_key_file=args.signing_key,
-                        tlog=args.tlog, status_file=args.status_file, max_sim_s=args.max_sim_s)
-    vehicle = Vehicle(cfg)
+                        tlog=args.tlog, status_file=args.status_file, max_sim_s=args.max_sim_s,
+                        run_id=args.run_id)
+    vehicle = Vehicle(cfg)  # PortInUse (an OSError) when a port is taken: main() prints one line, exit 2
     ports = {link.name: link.peer[1] for link in vehicle.links}
     console.print(f"modpilot SITL: {cfg.aircraft} · {cfg.scenario} · "
                   f"{'lockstep' if cfg.lockstep else f'{cfg.speed:g}x real time'} · GCS stream -> "
@@ -371,25 +438,45 @@ def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
 
 def _cmd_companion(args: argparse.Namespace, console: Console) -> int:
     from companion.modules import graph_from_folders, load_graph
-    from companion.runner import Companion, CompanionConfig
+    from companion.runner import Companion, CompanionConfig, CompanionError
 
-    specs = load_graph(args.graph) if args.graph else graph_from_folders(args.module)
+    from .demo import shipped_graph
+
+    specs = load_graph(args.graph) if args.graph else graph_from_folders(args.module) if args.module else None
     cfg = CompanionConfig(vehicle=args.vehicle or f"uav{args.instance}", instance=args.instance,
                           lockstep=args.lockstep, signing_key_file=args.signing_key,
                           zenoh_config=args.zenoh_config, zenoh=not args.no_zenoh,
                           connect_timeout_s=args.connect_timeout, max_decisions=args.max_decisions,
-                          record=args.record, zenoh_wait_s=args.zenoh_wait)
-    companion = Companion(cfg, specs)
-    console.print(f"modpilot companion {cfg.vehicle}: {' -> '.join(s.name + ' (' + s.mission.name + ')' for s in specs)}"
-                  f" · udp {companion.link.port}", highlight=False)
-    code = companion.run()
-    snap = companion.snapshot()
-    if args.summary_json:
-        from pathlib import Path
+                          record=args.record, zenoh_wait_s=args.zenoh_wait, expect_run_id=args.expect_run_id,
+                          stall_s=args.stall_timeout)
+    companion = Companion(cfg, specs, graph_for=lambda aircraft: load_graph(shipped_graph(aircraft)))
 
-        Path(args.summary_json).write_text(json.dumps({**snap, "events": companion.events}, indent=2))
+    def describe(specs) -> str:
+        return " -> ".join(f"{s.name} ({s.mission.name})" for s in specs)
+
+    console.print(f"modpilot companion {cfg.vehicle}: "
+                  f"{describe(specs) if specs else 'modules of the aircraft the vehicle reports'}"
+                  f" · udp {companion.link.port}", highlight=False)
+
+    def summary() -> dict:
+        snap = companion.snapshot()
+        if args.summary_json:
+            from pathlib import Path
+
+            Path(args.summary_json).write_text(json.dumps({**snap, "events": companion.events}, indent=2))
+        return snap
+
+    try:
+        code = companion.run()
+    except (CompanionError, TimeoutError):  # the reason is printed by main(), exit 2
+        summary()
+        raise
+    if specs is None and companion.pilot is not None:
+        console.print(f"flew {companion.aircraft}'s shipped modules: {describe(companion.pilot.specs)}",
+                      highlight=False)
+    snap = summary()
     console.print(f"mission {snap['phase']} ({snap['termination']}) after {snap['decisions']} decisions, "
-                  f"{snap['handovers']} handover(s); decision latency median {snap['latency_ms']['median']} ms",
+                  f"{snap['handovers']} handover(s); decision latency median {_ms(snap['latency_ms']['median'])}",
                   highlight=False)
     return code
 
@@ -397,12 +484,20 @@ def _cmd_companion(args: argparse.Namespace, console: Console) -> int:
 def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from training.plots import blocks_markdown, episode_blocks, first_sustained_success, score_curves
+    from training.plots import blocks_markdown, episode_blocks, first_sustained_success, read_episodes, score_curves
 
     run = Path(args.run_dir).expanduser()
     csv_path = run / "episodes.csv"
     if not csv_path.is_file():
         raise ValueError(f"{run} has no episodes.csv (expected a run folder of `modpilot train`)")
+    if args.block < 1:
+        raise ValueError(f"--block {args.block}: expected >= 1 episodes per row")
+    if not read_episodes(csv_path):
+        progress = run / "checkpoint" / "progress.json"
+        steps = json.loads(progress.read_text()).get("env_steps") if progress.is_file() else None
+        print(f"{run}: no episode finished yet{f' ({steps} env steps so far)' if steps is not None else ''}; "
+              "nothing to tabulate or plot")
+        return 0
     print(blocks_markdown(episode_blocks(csv_path, args.block)))
     first = first_sustained_success(csv_path)
     print(f"\nfirst 20 episodes with >= 90 % condition success: "
@@ -415,7 +510,7 @@ def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
 def _cmd_experiment(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from training.experiments import load_plan
+    from training.experiments import check_plan, load_plan
     from training.sweep import LocalBackend, Sweep
 
     if args.seeds < 1:
@@ -427,10 +522,11 @@ def _cmd_experiment(args: argparse.Namespace, console: Console) -> int:
     out = Path(args.out).expanduser() / args.profile
 
     def log(text: str) -> None:
-        console.print(f"[dim]{time.strftime('%H:%M:%S')}[/] {text}", highlight=False)
+        console.print(f"[dim]{time.strftime('%H:%M:%S')}[/] {escape(text)}", highlight=False)
 
-    sweep = Sweep(ids, list(range(args.seed, args.seed + args.seeds)), profile=args.profile, out=out,
-                  plan_file=args.plan, log=log)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    sweep = Sweep(ids, seeds, profile=args.profile, out=out, plan_file=args.plan, log=log)
+    check_plan(sweep.ids, seeds, args.profile, sweep.plan)  # a configuration error: once, before any worker
     log(f"{len(sweep.runs)} runs ({len(sweep.ids)} experiments x {args.seeds} seed(s)) on {args.backend}, "
         f"output {out}")
     if args.backend == "ray":
@@ -442,15 +538,22 @@ def _cmd_experiment(args: argparse.Namespace, console: Console) -> int:
     else:
         backend = LocalBackend(args.workers, log=log)
     results = sweep.run(backend)
-    console.print((out / "results.md").read_text(), markup=False, highlight=False)
-    console.print(f"{len(results)} runs; results, plots and runs in {out}")
+    console.print((out / "results.md").read_text(), markup=False, highlight=False, soft_wrap=True)
+    console.print(f"{len(results)} runs; results, plots and runs in {out}", markup=False, highlight=False)
     return 0
+
+
+def make_console(stderr: bool = False) -> Console:
+    """rich's console; redirected (not a terminal) it is wide, so that tables and lines are not wrapped
+    at 80 columns."""
+    console = Console(stderr=stderr)
+    return console if console.is_terminal else Console(stderr=stderr, width=REDIRECTED_WIDTH)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    console = Console()
+    console = make_console()
     if args.command is None:
         parser.print_help()
         return 0
@@ -460,7 +563,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return handlers[args.command](args, console)
     except (SitlError, ValueError, OSError, TimeoutError, RuntimeError) as exc:  # DemoError, RunFailed, ...
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        make_console(stderr=True).print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         return 2
 
 

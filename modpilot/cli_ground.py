@@ -1,4 +1,4 @@
-"""``modpilot monitor``, ``modpilot plot`` and ``modpilot export-acmi``: what a person watches
+"""``modpilot monitor``, ``modpilot plot``, ``modpilot export-acmi`` and ``modpilot tlog``: what a person watches
 while a vehicle flies and looks at afterwards. (Registered by ``modpilot.cli``.)"""
 from __future__ import annotations
 
@@ -48,9 +48,11 @@ def add_parsers(sub) -> None:
         "AA, HCA and the four controls. FLIGHT is a tlog (sitl --tlog, monitor --record, MAVProxy), a "
         "flight JSON (eval --save-trajectories, an experiment's trajectory.json, the demo) or a companion "
         "--record file.")
-    plot.add_argument("flight", metavar="FLIGHT")
-    plot.add_argument("--out", help="PNG path (default: FLIGHT with .png)")
+    plot.add_argument("flight", metavar="FLIGHT", help="the flight file (a .tlog, a flight .json, a .jsonl record)")
+    plot.add_argument("--out", help="PNG path (default: FLIGHT with .png); an existing file is not overwritten "
+                      "without --force")
     plot.add_argument("--title", help="figure title (default: the file name)")
+    plot.add_argument("--force", action="store_true", help="overwrite the PNG if it exists")
 
     demo = sub.add_parser(
         "demo", help="SITL + companion fly Mission 1 -> 2 with the shipped modules; result + plots",
@@ -58,7 +60,8 @@ def add_parsers(sub) -> None:
         "loopback (companion status over zenoh), fly approach then track with the modules shipped in "
         "modules/ (type 1: Modules #1 -> #2; type 2: #3 -> #4), show progress, print a summary and write "
         "the tlog, the plot, the Tacview ACMI and summary.json to an output folder. Exit 0 on mission "
-        "success, 1 on failure, 2 on an error. Lockstep by default (as fast as the processes go); "
+        "success, 1 on failure, 2 on an error (a busy port, a stray SITL or companion, a stalled flight: the "
+        "reason is printed). Lockstep by default (as fast as the processes go); "
         "--speed 1 flies in real time: watch it with MAVProxy (mavproxy.py --master udp:127.0.0.1:14550) "
         "or QGroundControl (UDP, port 14550).")
     demo.add_argument("--aircraft", default="uav_type1", choices=["uav_type1", "uav_type2"])
@@ -74,18 +77,51 @@ def add_parsers(sub) -> None:
     demo.add_argument("--out", help="output folder (default: ~/modpilot-runs/demo/<date-time>)")
     demo.add_argument("--timeout", type=float, help="wall-clock limit in seconds (default: 900 in lockstep; "
                       "the mission's sim-time limit / SPEED + 5 min with --speed)")
+    demo.add_argument("--stall-timeout", type=float, default=20.0, metavar="S",
+                      help="end the demo (exit 2) when the flight's sim time has not advanced for S s of wall "
+                      "time (default: %(default)s; the companion's own lockstep watchdog, 5 s, usually speaks "
+                      "first)")
     demo.add_argument("--quiet", action="store_true", help="no live progress, only the summary")
 
     acmi = sub.add_parser(
         "export-acmi", help="write a flight as a Tacview ACMI 2.2 file",
         description="Write FLIGHT (a tlog, a flight JSON or a companion record) as a Tacview ACMI 2.2 "
-        "text file with the UAV (blue) and the target (red), to replay it in Tacview.")
-    acmi.add_argument("flight", metavar="FLIGHT")
-    acmi.add_argument("--out", help="ACMI path (default: FLIGHT with .acmi)")
+        "text file with the UAV (blue) and the target (red), to replay it in Tacview. Its ReferenceTime is "
+        "the flight's start (a tlog's first sample); a simulated flight without a clock (eval) has none.")
+    acmi.add_argument("flight", metavar="FLIGHT", help="the flight file (a .tlog, a flight .json, a .jsonl record)")
+    acmi.add_argument("--out", help="ACMI path (default: FLIGHT with .acmi); an existing file is not overwritten "
+                      "without --force")
+    acmi.add_argument("--force", action="store_true", help="overwrite the ACMI file if it exists")
+
+    tlog = sub.add_parser(
+        "tlog", help="print a tlog's messages, decoded with modpilot's MAVLink dialect",
+        description="Print the messages of a tlog (sitl --tlog, monitor --record, MAVProxy) one per line, as "
+        "mavlogdump.py does, but decoded with modpilot's dialect (mavlink_defs/modpilot.xml): plain mavlogdump.py "
+        "shows our messages (MODPILOT_MODULE_STATUS, id 45100) as UNKNOWN_45100.")
+    tlog.add_argument("tlog", metavar="TLOG", help="the .tlog file")
+    tlog.add_argument("--types", nargs="+", metavar="TYPE",
+                      help="only these message types, e.g. MODPILOT_MODULE_STATUS STATUSTEXT (default: all)")
+    tlog.add_argument("--json", action="store_true", help="one JSON object per line (timestamp, type, sysid, "
+                      "compid and the fields)")
 
 
-def _default_out(flight: str, suffix: str, out: str | None) -> Path:
-    return Path(out) if out else Path(flight).with_suffix(suffix)
+def _output(flight: str, suffix: str, out: str | None, force: bool) -> Path:
+    """Where a picture or an export of ``flight`` goes: --out, or FLIGHT with ``suffix``; never over
+    an existing file without --force, never over the flight itself."""
+    path = Path(out).expanduser() if out else Path(flight).with_suffix(suffix)
+    if path.exists() and path.resolve() == Path(flight).resolve():
+        raise ValueError(f"--out {path} is the flight file itself: choose another path")
+    if path.exists() and not force:
+        raise ValueError(f"{path} exists: not overwritten (pass --force to overwrite it, or --out to write "
+                         "another file)")
+    return path
+
+
+def cmd_tlog(args: argparse.Namespace, console: Console) -> int:
+    from .tlogdump import dump_tlog
+
+    dump_tlog(args.tlog, sys.stdout, types=args.types, as_json=args.json)
+    return 0
 
 
 def cmd_plot(args: argparse.Namespace, console: Console) -> int:
@@ -93,9 +129,9 @@ def cmd_plot(args: argparse.Namespace, console: Console) -> int:
     from .records import read_flight
 
     flight = read_flight(args.flight)
-    out = plot_flight(flight, _default_out(args.flight, ".png", args.out), title=args.title)
+    out = plot_flight(flight, _output(args.flight, ".png", args.out, args.force), title=args.title)
     console.print(f"{len(flight.samples)} samples, {flight.samples[-1]['t_s'] - flight.samples[0]['t_s']:.1f} s "
-                  f"-> {out}", highlight=False)
+                  f"-> {out}", highlight=False, markup=False)
     return 0
 
 
@@ -104,8 +140,8 @@ def cmd_export_acmi(args: argparse.Namespace, console: Console) -> int:
     from .records import read_flight
 
     flight = read_flight(args.flight)
-    out = write_acmi(flight, _default_out(args.flight, ".acmi", args.out))
-    console.print(f"{len(flight.samples)} frames -> {out} (open it in Tacview)", highlight=False)
+    out = write_acmi(flight, _output(args.flight, ".acmi", args.out, args.force))
+    console.print(f"{len(flight.samples)} frames -> {out} (open it in Tacview)", highlight=False, markup=False)
     return 0
 
 
@@ -114,9 +150,11 @@ def cmd_demo(args: argparse.Namespace, console: Console) -> int:
 
     if args.speed is not None and not args.speed > 0:
         raise ValueError(f"--speed {args.speed}: expected > 0")
+    if not args.stall_timeout > 0:
+        raise ValueError(f"--stall-timeout {args.stall_timeout}: expected > 0 s")
     cfg = DemoConfig(aircraft=args.aircraft, scenario=args.scenario, graph=args.graph, seed=args.seed,
                      noise=args.noise, alt_offset_ft=args.alt_offset_ft, speed=args.speed, instance=args.instance,
-                     out=args.out)
+                     out=args.out, stall_s=args.stall_timeout)
     if args.timeout is not None:
         cfg.timeout_s = args.timeout
     elif args.speed is not None:  # real time (or K x) takes as long as the flight does
@@ -210,4 +248,5 @@ def cmd_monitor(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-COMMANDS = {"demo": cmd_demo, "monitor": cmd_monitor, "plot": cmd_plot, "export-acmi": cmd_export_acmi}
+COMMANDS = {"demo": cmd_demo, "monitor": cmd_monitor, "plot": cmd_plot, "export-acmi": cmd_export_acmi,
+            "tlog": cmd_tlog}

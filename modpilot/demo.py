@@ -8,20 +8,31 @@ the whole mission runs as fast as the two processes can exchange MAVLink, or at 
 factor (``--speed 1`` is real time, for someone watching in a ground station on udp 14550).
 The companion's exit code is the mission's result. Every child is stopped when the demo
 ends, fails or is interrupted.
+
+It checks that the vehicle the companion flies is the one it started: a random run id goes
+to the SITL (``--run-id``, its MP_RUN_ID parameter) and to the companion (``--expect-run-id``),
+which refuses any other vehicle (a stray SITL). A child that exits 2 (a busy port, a refused
+vehicle, a stalled flight) ends the demo with that child's reason (:class:`ChildFailed`, exit
+2), and so does a flight whose sim time stops advancing for ``stall_s``.
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import random
 import signal
+import socket
 import subprocess
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from companion.status import default_endpoint
+from companion.status import LISTEN_HOST, default_endpoint
+from mavlink_defs.identity import RUN_ID_MAX, check_run_id, ports
+from mavlink_defs.port_holder import PortInUse, describe_holder
 
 from .monitor import ZenohWatcher
 
@@ -31,8 +42,32 @@ GRAPHS = {"uav_type1": MODULES_DIR / "type1.toml", "uav_type2": MODULES_DIR / "t
 M_TO_FT = 1.0 / 0.3048
 
 
+ERROR_EXIT = 2  # what `modpilot` exits with on an error (a child's reason is its last "error:" line)
+
+
 class DemoError(RuntimeError):
     """The demo could not run (a child failed to start, a missing module graph, a busy port)."""
+
+
+class ChildFailed(DemoError):
+    """The SITL or the companion stopped with an error (exit 2); the message is its reason."""
+
+
+class NoShippedGraph(ValueError):
+    """No shipped module graph for an aircraft (or the aircraft is not known)."""
+
+
+def shipped_graph(aircraft: str | None) -> Path:
+    """The module graph that ships for ``aircraft`` (``modules/type1.toml`` for uav_type1, ...):
+    what ``modpilot demo`` flies, and ``modpilot companion`` without --graph / --module."""
+    path = GRAPHS.get(aircraft)
+    if path is None:
+        which = f"aircraft {aircraft!r}" if aircraft else "an aircraft without a code (mavlink_defs.identity)"
+        raise NoShippedGraph(f"no shipped modules for {which}: expected one of {sorted(GRAPHS)} "
+                             "(or --graph FILE / --module DIR)")
+    if not path.is_file():
+        raise NoShippedGraph(f"module graph {path} not found (expected a TOML of [[modules]] name/path/mission)")
+    return path
 
 
 @dataclass
@@ -49,12 +84,16 @@ class DemoConfig:
     max_sim_s: float = 3600.0
     startup_timeout_s: float = 120.0
     timeout_s: float = 900.0  # wall clock for the whole flight
+    stall_s: float = 20.0  # the flight's sim time not advancing this long (wall time) ends the demo
+    run_id: int | None = None  # given to the SITL and the companion; None: a random one
 
     def graph_path(self) -> Path:
-        path = Path(self.graph) if self.graph else GRAPHS.get(self.aircraft)
-        if path is None:
-            raise DemoError(f"no shipped modules for aircraft {self.aircraft!r}: expected one of "
-                            f"{sorted(GRAPHS)} or --graph FILE")
+        if not self.graph:
+            try:
+                return shipped_graph(self.aircraft)
+            except NoShippedGraph as exc:
+                raise DemoError(str(exc)) from None
+        path = Path(self.graph)
         if not path.is_file():
             raise DemoError(f"module graph {path} not found (expected a TOML of [[modules]] name/path/mission)")
         return path
@@ -74,6 +113,7 @@ class Demo:
         self.watcher: ZenohWatcher | None = None
         self.events: list[dict] = []
         self._interrupted = False
+        self.run_id = check_run_id(cfg.run_id) if cfg.run_id is not None else random.randint(1, RUN_ID_MAX)
 
     # ------------------------------------------------------------------ processes
     def _spawn(self, name: str, *args: str) -> subprocess.Popen:
@@ -89,6 +129,7 @@ class Demo:
         for proc in reversed(self.children):
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
+                proc.send_signal(signal.SIGCONT)  # a stopped child (SIGSTOP, Ctrl-Z) handles its SIGTERM now
         deadline = time.monotonic() + grace_s
         for proc in self.children:
             try:
@@ -104,6 +145,7 @@ class Demo:
     def run(self) -> dict:
         cfg = self.cfg
         graph = cfg.graph_path()
+        self._check_ports_free()
         self.out.mkdir(parents=True, exist_ok=True)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         started = time.monotonic()
@@ -113,14 +155,15 @@ class Demo:
             companion = self._spawn(
                 "companion", "companion", "--graph", str(graph), "--instance", inst, "--zenoh-wait", "15",
                 "--connect-timeout", str(cfg.startup_timeout_s), "--summary-json", str(self.out / "companion.json"),
-                "--record", str(self.out / "companion.jsonl"), *(["--lockstep"] if cfg.speed is None else []))
+                "--record", str(self.out / "companion.jsonl"), "--expect-run-id", str(self.run_id),
+                *(["--lockstep"] if cfg.speed is None else []))
             self._wait_for_companion(companion)
             mode = ["--lockstep"] if cfg.speed is None else ["--speed", f"{cfg.speed:g}"]
             sitl = self._spawn(
                 "sitl", "sitl", "--aircraft", cfg.aircraft, "--scenario", cfg.scenario, "--seed", str(cfg.seed),
                 "--noise", f"{cfg.noise:g}", "--alt-offset-ft", f"{cfg.alt_offset_ft:g}", "--instance", inst,
                 "--tlog", str(self.out / "flight.tlog"), "--status-file", str(self.out / "sitl-status.json"),
-                "--max-sim-s", f"{cfg.max_sim_s:g}", *mode)
+                "--max-sim-s", f"{cfg.max_sim_s:g}", "--run-id", str(self.run_id), *mode)
             code = self._fly(companion, sitl, started)
         finally:
             self.stop_children()
@@ -129,6 +172,26 @@ class Demo:
             for s, handler in previous.items():
                 signal.signal(s, handler)
         return self._finish(code, time.monotonic() - started)
+
+    def _check_ports_free(self) -> None:
+        """The companion's ports must be free: a stray companion there would be watched instead of ours."""
+        p = ports(self.cfg.instance)
+        for proto, kind, port in (("udp", socket.SOCK_DGRAM, p.companion), ("tcp", socket.SOCK_STREAM, p.zenoh)):
+            with socket.socket(socket.AF_INET, kind) as probe:
+                if kind == socket.SOCK_STREAM:  # TIME_WAIT leftovers are not holders
+                    probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                try:
+                    probe.bind((LISTEN_HOST, port))
+                except OSError as exc:
+                    if exc.errno != errno.EADDRINUSE:
+                        raise
+                    raise PortInUse(f"{describe_holder(LISTEN_HOST, port, proto)}: the demo's companion needs it "
+                                    f"(stop that process, or use another --instance)") from None
+
+    def _child_failed(self, name: str, proc: subprocess.Popen) -> ChildFailed:
+        log = self.out / f"{name}.log"
+        return ChildFailed(f"the {'SITL' if name == 'sitl' else name} stopped: {_reason(log)} (exit "
+                           f"{proc.returncode}; {log})")
 
     def _event(self, vehicle, source, text, **fields) -> None:
         self.events.append({"wall": time.time(), "source": source, "text": text, **fields})
@@ -142,6 +205,8 @@ class Demo:
             if self._interrupted:
                 raise KeyboardInterrupt
             if companion.poll() is not None:
+                if companion.returncode == ERROR_EXIT:
+                    raise self._child_failed("companion", companion)
                 raise DemoError(f"the companion stopped at start (exit {companion.returncode}); see "
                                 f"{self.out / 'companion.log'}:\n{_tail(self.out / 'companion.log')}")
             if time.monotonic() > deadline:
@@ -157,25 +222,47 @@ class Demo:
 
             progress = Live(console=self.console, refresh_per_second=4, transient=True)
             progress.start()
+        progress_sim_s, progress_wall = -1.0, time.monotonic()  # the stall watchdog's last advance
         try:
             while companion.poll() is None:
                 if self._interrupted:
                     raise KeyboardInterrupt
                 if sitl.poll() is not None and companion.poll() is None:
+                    if sitl.returncode == ERROR_EXIT:
+                        raise self._child_failed("sitl", sitl)
                     time.sleep(1.0)  # the vehicle ended (max sim time): let the companion report
                     if companion.poll() is None:
                         raise DemoError(f"the SITL stopped (exit {sitl.returncode}) before the mission ended; "
                                         f"see {self.out / 'sitl.log'}:\n{_tail(self.out / 'sitl.log')}")
-                if time.monotonic() > deadline:
+                now = time.monotonic()
+                if now > deadline:
                     raise DemoError(f"the mission took longer than {self.cfg.timeout_s:g} s of wall time")
+                status = self.watcher.view(vehicle, now)["status"]
+                sim_s = self._sim_s(status)
+                if sim_s > progress_sim_s:
+                    progress_sim_s, progress_wall = sim_s, now
+                elif progress_sim_s > 0 and now - progress_wall > self.cfg.stall_s and companion.poll() is None:
+                    raise DemoError(f"the flight stalled: sim time {max(progress_sim_s, 0):.1f} s has not advanced "
+                                    f"for {now - progress_wall:.0f} s (neither the companion's status nor the SITL's "
+                                    f"says otherwise); see {self.out / 'companion.log'} and {self.out / 'sitl.log'}")
                 if progress is not None:
-                    progress.update(_progress_line(self.watcher.view(vehicle, time.monotonic())["status"],
-                                                   time.monotonic() - started))
+                    progress.update(_progress_line(status, now - started))
                 time.sleep(0.25)
         finally:
             if progress is not None:
                 progress.stop()
+        if companion.returncode == ERROR_EXIT:
+            raise self._child_failed("companion", companion)
         return companion.returncode
+
+    def _sim_s(self, status: dict | None) -> float:
+        """The latest sim time either side reports: the companion's zenoh status, the SITL's status file."""
+        sim_s = (status.get("t_ms") or -1) / 1000.0 if status else -1.0
+        try:
+            sim_s = max(sim_s, float(json.loads((self.out / "sitl-status.json").read_text())["sim_time_s"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        return sim_s
 
     # ------------------------------------------------------------------ the record
     def _finish(self, code: int, wall_s: float) -> dict:
@@ -232,6 +319,15 @@ def _progress_line(status: dict | None, wall_s: float):
 
 def _deg(v) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v:.0f}°"
+
+
+def _reason(log: Path) -> str:
+    """A child's reason: the last ``error:`` line of its log (how `modpilot` reports an error), or its tail."""
+    lines = _tail(log, 200).splitlines()
+    errors = [line for line in lines if line.startswith("error:")]
+    if errors:
+        return errors[-1].removeprefix("error:").strip()
+    return " / ".join(line.strip() for line in lines[-3:] if line.strip()) or "no reason given"
 
 
 def _tail(path: Path, lines: int = 15) -> str:

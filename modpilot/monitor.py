@@ -3,7 +3,7 @@
 ``GroundStation`` listens like a ground station on each vehicle's ground-station stream
 (udp 127.0.0.1:14550 for instance 0, ``mavlink_defs.identity.ports(N).gcs``: the SITL sends there) and subscribes to the
 companions' zenoh status, events and liveliness (``modpilot/*/...``, connecting to
-``tcp/127.0.0.1:7447`` + 10 x instance). ``poll()`` reads what arrived; ``snapshot()`` is
+``tcp/127.0.0.1:7447``, ``ports(N).zenoh``). ``poll()`` reads what arrived; ``snapshot()`` is
 the whole picture as plain data (the dashboard draws it, ``--json`` prints it).
 
 Nothing here stops when a source goes away: a silent stream is shown as lost and picked up
@@ -11,6 +11,7 @@ again when packets return (a restarted SITL sends from a new port; we answer who
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import select
@@ -25,12 +26,12 @@ from companion.geometry import relative_geometry
 from companion.status import default_endpoint
 from mavlink_defs import modpilot as default_dialect
 from mavlink_defs.framing import pack
-from mavlink_defs.identity import custom_modes, ports
+from mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, GCS_COMPID, GCS_SYSID, OWN_SYSID,
+                                   TARGET_COMPID, TARGET_SYSID, custom_modes, ports)
+from mavlink_defs.port_holder import PortInUse, describe_holder
 from sitl.tlog import TlogWriter
 
-GCS_SYSID, GCS_COMPID = 255, 190  # MAV_COMP_ID_MISSIONPLANNER: what a ground station calls itself
-OWN_SYSID, TARGET_SYSID, COMPANION_COMPID = 1, 2, 191
-VEHICLE_SOURCES = ((OWN_SYSID, 1), (TARGET_SYSID, 1))  # whose sequence gaps count as lost packets
+VEHICLE_SOURCES = ((OWN_SYSID, AUTOPILOT_COMPID), (TARGET_SYSID, TARGET_COMPID))  # whose sequence gaps count as lost
 LOST_AFTER_S = 3.0  # no packet for this long: the stream is lost
 RATE_WINDOW_S = 5.0
 EVENT_LOG = 50
@@ -110,9 +111,12 @@ class MavlinkVehicle:
         try:
             self.sock.bind((host, self.port))
         except OSError as exc:
-            raise OSError(f"cannot listen on udp {host}:{self.port} ({exc.strerror}): another ground station "
-                          "(MAVProxy, QGroundControl, a second monitor) has it; fan the stream out with "
-                          "MAVProxy --out and pass --listen HOST:PORT") from None
+            self.sock.close()
+            if exc.errno != errno.EADDRINUSE:
+                raise OSError(f"cannot listen on udp {host}:{self.port}: {exc.strerror}") from None
+            raise PortInUse(f"{describe_holder(host, self.port, 'udp')}: only one ground station can listen there; "
+                            "beside MAVProxy or QGroundControl fan the stream out with MAVProxy --out and pass "
+                            "--listen HOST:PORT") from None
         try:  # room for bursts while the screen redraws (best effort: the kernel may cap it)
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         except OSError:
@@ -182,7 +186,8 @@ class MavlinkVehicle:
         self._arrivals.append((now, kind))
         while self._arrivals and now - self._arrivals[0][0] > RATE_WINDOW_S:
             self._arrivals.popleft()
-        craft = self.target if src[0] == TARGET_SYSID else self.own if src == (OWN_SYSID, 1) else None
+        craft = self.target if src == (TARGET_SYSID, TARGET_COMPID) else \
+            self.own if src == (OWN_SYSID, AUTOPILOT_COMPID) else None
         if kind == "HEARTBEAT" and craft is not None:
             craft.heartbeat_wall = now
             if craft is self.own:

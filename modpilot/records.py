@@ -45,6 +45,8 @@ class Flight:
     events: list[dict] = field(default_factory=list)  # {"t_s": ..., "text": ...}
     label: str = ""
     source: str = ""
+    start_unix_s: float | None = None  # UTC wall-clock time of the first sample (a tlog's stamp); None: unknown
+
 
     def series(self, name: str) -> list[float]:
         return [s.get(name, math.nan) for s in self.samples]
@@ -75,17 +77,29 @@ def add_geometry(sample: dict, own_v: tuple[float, float, float], tgt_v: tuple[f
 
 
 def save_flight(path: str | Path, samples: list[dict], names=("Module #1", "Module #2"), events=(),
-                label: str = "") -> Path:
+                label: str = "", start_unix_s: float | None = None) -> Path:
+    """Write a flight JSON; ``start_unix_s``: when the first sample was flown (None for a simulated
+    flight with no wall clock)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"format": FORMAT, "label": label, "names": list(names), "events": list(events),
-                                "samples": samples}))
+    data = {"format": FORMAT, "label": label, "names": list(names), "events": list(events), "samples": samples}
+    if start_unix_s is not None:
+        data["start_unix_s"] = start_unix_s
+    path.write_text(json.dumps(data))
     return path
+
+
+FLIGHT_FILES = ("*.tlog", "*.json", "*.jsonl")  # what a folder of flights holds (the demo's, eval's)
 
 
 def read_flight(path: str | Path) -> Flight:
     """Read a tlog, a flight JSON or a companion record (by content, not by name)."""
     path = Path(path)
+    if path.is_dir():
+        found = sorted(str(f) for pattern in FLIGHT_FILES for f in path.glob(pattern))
+        hint = f"; in it: {', '.join(found[:3])}{' ...' if len(found) > 3 else ''}" if found else ""
+        raise FlightFileError(f"{path} is a directory: expected a flight file (a .tlog, a flight .json or a "
+                              f"companion .jsonl){hint}")
     if not path.is_file():
         raise FlightFileError(f"{path}: no such file (expected a .tlog, a flight .json or a companion .jsonl)")
     head = path.read_bytes()[:64]
@@ -104,8 +118,10 @@ def read_flight(path: str | Path) -> Flight:
         return _from_companion_record(path, text)
     if not isinstance(data, dict) or not isinstance(data.get("samples"), list):
         raise FlightFileError(f"{path}: JSON without a 'samples' list: not a flight record")
+    start = data.get("start_unix_s")
     return Flight(samples=data["samples"], names=list(data.get("names") or ["Module #1", "Module #2"]),
-                  events=list(data.get("events", [])), label=data.get("label", path.stem), source=str(path))
+                  events=list(data.get("events", [])), label=data.get("label", path.stem), source=str(path),
+                  start_unix_s=float(start) if isinstance(start, (int, float)) else None)
 
 
 def _from_companion_record(path: Path, text: str) -> Flight:
@@ -137,11 +153,12 @@ def _from_tlog(path: Path) -> Flight:
     stick = None
     phase, names = 0, {}
     samples, events = [], []
+    start_unix_s = None  # the tlog's stamp of the first sample
     try:
         records = list(read_tlog(path))
     except ValueError as exc:
         raise FlightFileError(str(exc)) from None
-    for _, msg in records:
+    for stamp_s, msg in records:
         kind, src = msg.get_type(), msg.get_srcSystem()
         if kind == "GLOBAL_POSITION_INT":
             fields = {"lat_deg": msg.lat * 1e-7, "lon_deg": msg.lon * 1e-7, "alt_m": msg.alt / 1000.0}
@@ -163,6 +180,8 @@ def _from_tlog(path: Path) -> Flight:
                          **{f"own_{k}": val for k, val in own.items()},
                          **{f"tgt_{k}": val for k, val in tgt.items()}, **latest}
                     add_geometry(s, own_v, tgt_v)
+                    if not samples:
+                        start_unix_s = stamp_s
                     samples.append(s)
                     own_v_of_last = own_v
         elif kind == "ATTITUDE":
@@ -190,4 +209,5 @@ def _from_tlog(path: Path) -> Flight:
         raise FlightFileError(f"{path}: a tlog without own-ship (sysid 1) and target (sysid 2) positions: "
                               "nothing to draw")
     module_names = [names.get(i, f"Module #{i + 1}") for i in range(max(names, default=1) + 1)]
-    return Flight(samples=samples, names=module_names, events=events, label=path.stem, source=str(path))
+    return Flight(samples=samples, names=module_names, events=events, label=path.stem, source=str(path),
+                  start_unix_s=start_unix_s)

@@ -2,15 +2,19 @@
 
 Two UDP links (``sitl.udp``): the ground-station stream (to 127.0.0.1:14550) and the
 companion stream (to 127.0.0.1:14540); instance N's at ``mavlink_defs.identity.ports(N)``.
-Both carry the same default streams, each link's rates settable on its own. The own-ship is sysid 1 compid 1; the
-target is sysid 2 with its own HEARTBEAT, GLOBAL_POSITION_INT and ATTITUDE, mirrored on the
-own-ship's stream as ADSB_VEHICLE.
+While it runs, the vehicle holds its instance's port ``identity.sitl_lock_port(N)``, so a
+second SITL of one instance fails to start with :class:`~mavlink_defs.port_holder.PortInUse`.
+Both links carry the same default streams (``sitl.streams``), each link's rates settable on
+its own.
+The own-ship is sysid 1 compid 1; the target is sysid 2 with its own HEARTBEAT,
+GLOBAL_POSITION_INT and ATTITUDE, mirrored on the own-ship's stream as ADSB_VEHICLE.
 
 Time: the world advances in ticks; streams are scheduled in whole ticks of sim time. Real
 time (speed 1) and K x real time (``speed``) tick every ``tick_s`` (1/40 s = 3 JSBSim
-frames, so streams up to 40 Hz). Lockstep ticks once per control period (0.2 s = 24
-frames, exactly the training env's step) per valid MANUAL_CONTROL, as fast as the
-companion answers; streams faster than one message per period send one per period.
+frames, so streams up to 40 Hz), paced by ``sitl.loop``. Lockstep ticks once per control
+period (0.2 s = 24 frames, exactly the training env's step) per valid MANUAL_CONTROL, as
+fast as the companion answers; streams faster than one message per period send one per
+period.
 
 Each due message is built and packed once and the same bytes go to every link it is due
 on (one encoder per sysid), which halves the cost of the two default streams. A link
@@ -18,29 +22,40 @@ whose peer port has no listener (the kernel answers "port unreachable") gets onl
 HEARTBEATs for the next second, then the full stream is tried again.
 
 Control: MANUAL_CONTROL from the configured sender (sysid 1 compid 191) with ``target`` 1,
-decoded by ``mavlink_defs.manual_control``. Failsafe (real-time modes): no valid input for
-``FS_TIMEOUT`` s of sim time -> wings level, pitch held at the trimmed attitude, trim
-throttle; HEARTBEAT system_status CRITICAL and a STATUSTEXT, both ways.
+decoded by ``mavlink_defs.manual_control``. Failsafe (``sitl.failsafe``, real-time modes):
+no valid input for ``FS_TIMEOUT`` s of sim time -> wings level, pitch held at the trimmed
+attitude, trim throttle; HEARTBEAT system_status CRITICAL and a STATUSTEXT, both ways.
+
+Requests (``sitl.services``): parameters, commands, the mission protocol of an empty store
+and TIMESYNC, answered on the link they came from; what a ground station's first
+conversation asks and gets is tabled in ``docs/ground-station.md``.
 """
 from __future__ import annotations
 
+import errno
 import json
-import math
 import os
 import select
 import signal
+import socket
 import time
-from collections import deque
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from mavlink_defs import modpilot as default_dialect
-from mavlink_defs.framing import pack
-from mavlink_defs.identity import custom_modes, ports
-from mavlink_defs.manual_control import StickCommand, manual_control_to_stick
+from mavlink_defs.identity import (AUTOPILOT_COMPID, OWN_SYSID, TARGET_SYSID, check_run_id, custom_modes, ports,
+                                   sitl_lock_port)
+from mavlink_defs.port_holder import PortInUse, describe_holder
 
-from .fdm import Controls
+from .control import ControlInput
+from .loop import Pacer
+from .outbox import Outbox
+from .services import (CommandService, MissionService, ParameterService, protocol_version, timesync_reply,
+                       vehicle_parameters)
+from .services.params import param_name
+from .services.protocol_version import MSG_ID as PROTOCOL_VERSION_ID
 from .state import FT_TO_M
+from .streams import DEFAULT_RATES_HZ, StreamSchedule, stream_ids
 from .telemetry import TelemetryBuilder
 from .tlog import TlogWriter
 from .udp import Endpoint, UdpLink
@@ -48,23 +63,7 @@ from .world import World
 
 VERSION = (0, 1, 0)
 CUSTOM_MODE_COMPANION, CUSTOM_MODE_FAILSAFE = custom_modes(default_dialect)  # MODPILOT_CUSTOM_MODE
-
-# Default stream rates in Hz (sim time), the same on both links.
-DEFAULT_RATES_HZ = {
-    "HEARTBEAT": 1.0, "SYS_STATUS": 1.0, "SYSTEM_TIME": 1.0, "HOME_POSITION": 0.2,
-    "GPS_RAW_INT": 5.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 10.0,
-    "ATTITUDE": 20.0, "VFR_HUD": 5.0, "ADSB_VEHICLE": 2.0,
-    "TARGET_HEARTBEAT": 1.0, "TARGET_GLOBAL_POSITION_INT": 10.0, "TARGET_ATTITUDE": 10.0,
-}
-# REQUEST_DATA_STREAM (deprecated but used by MAVProxy) -> our streams
-DATA_STREAMS = {
-    1: ("SYS_STATUS", "GPS_RAW_INT"),  # MAV_DATA_STREAM_RAW_SENSORS / EXTENDED_STATUS
-    2: ("SYS_STATUS", "GPS_RAW_INT"),
-    6: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),  # POSITION
-    10: ("ATTITUDE",),  # EXTRA1
-    11: ("VFR_HUD",),  # EXTRA2
-    12: ("SYSTEM_TIME", "HOME_POSITION"),  # EXTRA3
-}
+ERROR_COUNTERS = ("bad_crc", "bad_data", "unknown_msgid", "unsigned", "bad_signature", "replayed")
 
 
 @dataclass
@@ -76,7 +75,7 @@ class VehicleConfig:
     alt_offset_ft: float = 0.0
     speed: float = 1.0  # x real time
     lockstep: bool = False
-    instance: int = 0  # mavlink_defs.identity.ports(instance)
+    instance: int = 0  # mavlink_defs.identity.ports(instance) and sitl_lock_port(instance)
     bind_host: str = "127.0.0.1"
     peer_host: str = "127.0.0.1"
     tick_s: float = 1.0 / 40.0
@@ -88,6 +87,7 @@ class VehicleConfig:
     tlog: str | None = None
     status_file: str | None = None
     max_sim_s: float | None = None  # stop after this much sim time
+    run_id: int | None = None  # reported as MP_RUN_ID (identity.RUN_ID_PARAM); None: 0
 
     def validate(self) -> None:
         if not self.speed > 0:
@@ -95,6 +95,8 @@ class VehicleConfig:
         ports(self.instance)  # InstanceError outside 0..99
         if not self.failsafe_timeout_s > 0:
             raise ValueError(f"failsafe_timeout_s={self.failsafe_timeout_s!r}: expected > 0")
+        if self.run_id is not None:
+            check_run_id(self.run_id)
 
 
 def read_signing_key(path: str) -> bytes:
@@ -104,51 +106,106 @@ def read_signing_key(path: str) -> bytes:
     return key
 
 
+def hold_instance(cfg: VehicleConfig) -> socket.socket:
+    """Bind the instance's lock port (``identity.sitl_lock_port``) for the vehicle's lifetime.
+    Raises PortInUse, naming the holder, when another process (e.g. a stray SITL) has it."""
+    port = sitl_lock_port(cfg.instance)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((cfg.bind_host, port))
+    except OSError as exc:
+        sock.close()
+        if exc.errno != errno.EADDRINUSE:
+            raise
+        raise PortInUse(f"{describe_holder(cfg.bind_host, port)}: SITL instance {cfg.instance} holds this port "
+                        f"while it runs; stop that process or run another --instance") from None
+    return sock
+
+
+def open_links(cfg: VehicleConfig, dialect, key: bytes | None) -> list[UdpLink]:
+    """The ground-station and companion links, each from a fresh port, to ``ports(instance)``."""
+    to = ports(cfg.instance)
+    links: list[UdpLink] = []
+    try:
+        for name, peer_port in (("gcs", to.gcs), ("companion", to.companion)):
+            links.append(UdpLink(name, Endpoint(cfg.bind_host, 0, cfg.peer_host, peer_port), dialect, key))
+    except BaseException:
+        for link in links:
+            link.close()
+        raise
+    return links
+
+
 class Vehicle:
+    """The world, its two links and the services that answer them; ``run()`` flies it."""
+
     def __init__(self, cfg: VehicleConfig, dialect=None):
         cfg.validate()
-        if dialect is None:
-            from mavlink_defs import modpilot as dialect  # common.xml + our messages
-        self.cfg, self.d = cfg, dialect
+        self.cfg, self.d = cfg, dialect if dialect is not None else default_dialect
+        key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
+        self._lock = hold_instance(cfg)  # first: a stray SITL is named before JSBSim loads
+        self.links: list[UdpLink] = []
+        try:
+            self.links = open_links(cfg, self.d, key)
+            self._setup(cfg)
+        except BaseException:
+            self.close()
+            raise
+
+    def _setup(self, cfg: VehicleConfig) -> None:
+        d = self.d
+        self.tlog = TlogWriter(cfg.tlog) if cfg.tlog else None
+        for link in self.links:
+            link.tlog = self.tlog
         self.tick_s = cfg.control_period_s if cfg.lockstep else cfg.tick_s
+        self._last_wait_emit = time.perf_counter()  # lockstep: when the picture was last sent while waiting
         self.world = World(cfg.aircraft, cfg.scenario, control_period_s=self.tick_s, seed=cfg.seed)
         self.state = self.world.reset(seed=cfg.seed, noise_scale=cfg.noise_scale,
                                       alt_offset_m=cfg.alt_offset_ft * FT_TO_M)
         self.trim = self.world.trim
-        self.telemetry = TelemetryBuilder(dialect, self.state.own, time.time())
-        key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
-        self.tlog = TlogWriter(cfg.tlog) if cfg.tlog else None
-        self._tlog_encoders: dict[int, object] = {}
-        to = ports(cfg.instance)
-        self.links = [
-            UdpLink("gcs", Endpoint(cfg.bind_host, 0, cfg.peer_host, to.gcs), dialect, key, self.tlog),
-            UdpLink("companion", Endpoint(cfg.bind_host, 0, cfg.peer_host, to.companion), dialect, key, self.tlog),
-        ]
-        # Stream schedules count whole ticks: no float drift, and in lockstep a message due
-        # at the end of a control period is always sent before the vehicle waits again.
-        self.intervals = {link.name: {k: self._ticks_of(1.0 / v) for k, v in DEFAULT_RATES_HZ.items()}
-                          for link in self.links}
-        self.next_due = {link.name: dict.fromkeys(DEFAULT_RATES_HZ, 0) for link in self.links}
-        # The flight record hears every stream at its default rate, listener or not.
-        self.intervals["tlog"] = {k: self._ticks_of(1.0 / v) for k, v in DEFAULT_RATES_HZ.items()}
-        self.next_due["tlog"] = dict.fromkeys(DEFAULT_RATES_HZ, 0)
-        self.params = {"FS_TIMEOUT": cfg.failsafe_timeout_s, "MC_SYSID": float(cfg.control_sysid),
-                       "MC_COMPID": float(cfg.control_compid), "SIM_SPEED": cfg.speed,
-                       "SIM_SEED": float(cfg.seed)}
-        self.writable = {"FS_TIMEOUT", "MC_SYSID", "MC_COMPID"}
-        self.stick = StickCommand(0.0, 0.0, 0.0, self.trim.throttle_norm)
-        self.last_control_s = 0.0
-        self.failsafe = False
+        self.telemetry = TelemetryBuilder(d, self.state.own, time.time())
+        # The flight record ("tlog") hears every stream at its default rate, listener or not.
+        self.schedule = StreamSchedule(self.tick_s, [link.name for link in self.links] + ["tlog"], d)
+        self.outbox = Outbox(d, self.links, self.schedule, self.tlog)
+        self.params = ParameterService(d, vehicle_parameters(
+            failsafe_timeout_s=cfg.failsafe_timeout_s, control_sysid=cfg.control_sysid,
+            control_compid=cfg.control_compid, speed=cfg.speed, seed=cfg.seed, aircraft=cfg.aircraft,
+            run_id=cfg.run_id))
+        self.control = ControlInput(self.trim, (cfg.control_sysid, cfg.control_compid), cfg.failsafe_timeout_s,
+                                    cfg.lockstep)
+        ids = stream_ids(d)
+        own_once = {d.MAVLINK_MSG_ID_AUTOPILOT_VERSION: lambda: self.telemetry.autopilot_version(VERSION),
+                    PROTOCOL_VERSION_ID: lambda: protocol_version(d)}
+        self.commands = {
+            OWN_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if not tgt},
+                                      lambda s: self._build(s)[0], own_once),
+            TARGET_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if tgt},
+                                         lambda s: self._build(s)[0]),
+        }
+        self.missions = MissionService(d)
+        self._handlers = {
+            "HEARTBEAT": self._on_heartbeat, "MANUAL_CONTROL": self._on_manual_control,
+            "MODPILOT_MODULE_STATUS": self._on_modpilot_module_status, "STATUSTEXT": self._forward,
+            "COMMAND_LONG": self._on_command, "COMMAND_INT": self._on_command,
+            "PARAM_REQUEST_LIST": self._on_param_request_list, "PARAM_REQUEST_READ": self._on_param_request_read,
+            "PARAM_SET": self._on_param_set, "TIMESYNC": self._on_timesync,
+            "REQUEST_DATA_STREAM": self._on_request_data_stream, "SYSTEM_TIME": self._on_system_time,
+            **dict.fromkeys(MissionService.MESSAGES, self._on_mission),
+        }
+        # What the target (sysid 2) answers: its stream rates and messages, an empty mission store.
+        self._target_kinds = frozenset({"COMMAND_LONG", "COMMAND_INT", *MissionService.MESSAGES})
         self.ticks = 0
-        self.pending_ticks = 0
-        self.manual_controls = 0
-        self.handovers_seen = 0
-        self.lag_s: deque[float] = deque(maxlen=200_000)
         self.busy_s = 0.0
         self._running = True
         self._started_wall = time.perf_counter()
+        self.pacer = Pacer(self.tick_s, cfg.speed)
 
-    # ------------------------------------------------------------------ time
+    def _params_changed(self) -> None:
+        v = self.params.values
+        self.control.failsafe_timeout_s = v["FS_TIMEOUT"]
+        self.control.sender = (int(v["MC_SYSID"]), int(v["MC_COMPID"]))
+
+    # ------------------------------------------------------------------ the loop
     @property
     def sim_s(self) -> float:
         return self.world.time_s
@@ -166,7 +223,8 @@ class Vehicle:
                 if self.cfg.lockstep:
                     self._lockstep_once()
                 else:
-                    self._realtime_once()
+                    self.pacer.wait_for_tick(self.ticks, self._wait_and_read)
+                    self._tick()
                 now = time.perf_counter()
                 if now - last_status >= 1.0:
                     last_status = now
@@ -186,126 +244,82 @@ class Vehicle:
             for msg in link.poll(self.sim_s):
                 self._handle(link, msg)
 
-    def _realtime_once(self) -> None:
-        # select() wakes up late by up to a few ms: the last stretch before a tick (1.5 ms,
-        # at most a tenth of a tick, so fast speed factors do not burn a core) is spun.
-        period = self.tick_s / self.cfg.speed
-        due_wall = self._started_wall + (self.ticks + 1) * period
-        self._wait_and_read(due_wall - time.perf_counter() - min(0.0015, 0.1 * period))
-        while time.perf_counter() < due_wall:
-            pass
-        now = time.perf_counter()
-        self.lag_s.append(now - due_wall)
-        self._tick()
-
     def _lockstep_once(self) -> None:
-        if self.pending_ticks == 0:
-            before = time.perf_counter()
+        control = self.control
+        if control.pending_ticks == 0:
             self._wait_and_read(1.0)
-            if self.pending_ticks == 0 and time.perf_counter() - before >= 1.0:
-                self._emit_idle()  # waiting for the companion: keep the vehicle visible
+            # waiting for the companion: stay visible, every stream once a second of waiting --
+            # counted from the last emission, not from the last datagram (a companion's
+            # HEARTBEAT or PARAM_REQUEST_READ each second must not keep the picture from it)
+            now = time.perf_counter()
+            if control.pending_ticks == 0 and now - self._last_wait_emit >= 1.0:
+                self.outbox.emit_all(self.sim_s, self._build)
+                self._last_wait_emit = now
             return
-        while self.pending_ticks > 0 and self._running:
-            self.pending_ticks -= 1
+        self._last_wait_emit = time.perf_counter()
+        while control.pending_ticks > 0 and self._running:
+            control.pending_ticks -= 1
             self._tick()
 
-    # ------------------------------------------------------------------ one tick
     def _tick(self) -> None:
         started = time.perf_counter()
-        if not self.cfg.lockstep and self.sim_s - self.last_control_s > self.params["FS_TIMEOUT"] + 1e-9:
-            if not self.failsafe:
-                self.failsafe = True
-                self._broadcast_text(self.d.MAV_SEVERITY_CRITICAL,
-                                     f"Failsafe: no MANUAL_CONTROL for {self.params['FS_TIMEOUT']:g} s, wings level")
-        controls = self._failsafe_controls() if self.failsafe else Controls(**self.stick._asdict())
-        self.state = self.world.step(controls)
+        if self.control.engage_if_silent(self.sim_s):
+            self._broadcast_text(self.d.MAV_SEVERITY_CRITICAL, f"Failsafe: no MANUAL_CONTROL for "
+                                 f"{self.control.failsafe_timeout_s:g} s, wings level")
+        self.state = self.world.step(self.control.controls(self.state.own))
         self.ticks += 1
         self._emit_due()
         self.busy_s += time.perf_counter() - started
 
-    def _failsafe_controls(self) -> Controls:
-        """Wings level, pitch held at the trimmed attitude, trim throttle (elevator +1 = nose down)."""
-        own = self.state.own
-        clip = lambda v: max(-1.0, min(1.0, v))  # noqa: E731
-        return Controls(aileron_norm=clip(-1.5 * own.phi_rad - 0.5 * own.p_rps),
-                        elevator_norm=clip(2.0 * (own.theta_rad - self.trim.theta_rad) + 1.0 * own.q_rps),
-                        rudder_norm=clip(-0.5 * own.r_rps), throttle_norm=self.trim.throttle_norm)
-
     # ------------------------------------------------------------------ output
     def _build(self, stream: str):
+        """(message, sysid) of ``stream`` now."""
         t, own, tgt, tb = self.sim_s, self.state.own, self.state.target, self.telemetry
         if stream == "HEARTBEAT":
-            status = self.d.MAV_STATE_CRITICAL if self.failsafe else self.d.MAV_STATE_ACTIVE
-            return tb.heartbeat(status, CUSTOM_MODE_FAILSAFE if self.failsafe else CUSTOM_MODE_COMPANION), 1
+            failsafe = self.control.failsafe  # system_status and custom_mode say who flies
+            status = self.d.MAV_STATE_CRITICAL if failsafe else self.d.MAV_STATE_ACTIVE
+            return tb.heartbeat(status, CUSTOM_MODE_FAILSAFE if failsafe else CUSTOM_MODE_COMPANION), OWN_SYSID
         if stream == "TARGET_HEARTBEAT":
-            return tb.heartbeat(self.d.MAV_STATE_ACTIVE, 0), 2
+            return tb.heartbeat(self.d.MAV_STATE_ACTIVE, 0), TARGET_SYSID
         if stream == "TARGET_GLOBAL_POSITION_INT":
-            return tb.global_position_int(t, tgt), 2
+            return tb.global_position_int(t, tgt), TARGET_SYSID
         if stream == "TARGET_ATTITUDE":
-            return tb.attitude(t, tgt), 2
-        builders = {
-            "SYS_STATUS": lambda: tb.sys_status(self._load_permille(), self._drop_rate(), self._errors()),
-            "SYSTEM_TIME": lambda: tb.system_time(t), "HOME_POSITION": lambda: tb.home_position(t),
-            "GPS_RAW_INT": lambda: tb.gps_raw_int(t, own), "GLOBAL_POSITION_INT": lambda: tb.global_position_int(t, own),
-            "LOCAL_POSITION_NED": lambda: tb.local_position_ned(t, own), "ATTITUDE": lambda: tb.attitude(t, own),
-            "VFR_HUD": lambda: tb.vfr_hud(own, self.trim.throttle_norm if self.failsafe else self.stick.throttle_norm),
-            "ADSB_VEHICLE": lambda: tb.adsb_vehicle(tgt),
-        }
-        return builders[stream](), 1
-
-    def _ticks_of(self, interval_s: float) -> int:
-        return max(1, round(interval_s / self.tick_s))
+            return tb.attitude(t, tgt), TARGET_SYSID
+        if stream == "ATTITUDE":
+            return tb.attitude(t, own), OWN_SYSID
+        if stream == "GLOBAL_POSITION_INT":
+            return tb.global_position_int(t, own), OWN_SYSID
+        if stream == "LOCAL_POSITION_NED":
+            return tb.local_position_ned(t, own), OWN_SYSID
+        if stream == "GPS_RAW_INT":
+            return tb.gps_raw_int(t, own), OWN_SYSID
+        if stream == "VFR_HUD":
+            return tb.vfr_hud(own, self.control.throttle_norm), OWN_SYSID
+        if stream == "ADSB_VEHICLE":
+            return tb.adsb_vehicle(tgt), OWN_SYSID
+        if stream == "SYS_STATUS":
+            return tb.sys_status(self._load_permille(), self._drop_rate(), self._errors()), OWN_SYSID
+        if stream == "SYSTEM_TIME":
+            return tb.system_time(t), OWN_SYSID
+        if stream == "HOME_POSITION":
+            return tb.home_position(t), OWN_SYSID
+        raise KeyError(f"stream {stream!r}: expected one of {', '.join(DEFAULT_RATES_HZ)}")
 
     def _emit_due(self, force: bool = False) -> None:
-        t, now = self.sim_s, self.ticks
-        listening = [link for link in self.links if link.has_listener]
-        for stream in DEFAULT_RATES_HZ:
-            targets = []
-            for link in listening if stream not in ("HEARTBEAT", "TARGET_HEARTBEAT") else self.links:
-                if self._due(link.name, stream, now, force):
-                    targets.append(link)
-            record = self.tlog is not None and self._due("tlog", stream, now, force)
-            if targets or record:
-                msg, sysid = self._build(stream)
-                for link in targets:  # each link its own sequence numbers: a gap means a lost packet
-                    link.send_bytes(link.pack(msg, sysid, 1), t, log=False)
-                if record:
-                    self.tlog.write(t, self._tlog_pack(msg, sysid))
+        self.outbox.emit_due(self.ticks, self.sim_s, self._build, force)
 
-    def _tlog_pack(self, msg, sysid: int) -> bytes:
-        """The flight record's copy of a stream message, with its own sequence numbers."""
-        if sysid not in self._tlog_encoders:
-            self._tlog_encoders[sysid] = self.d.MAVLink(None, srcSystem=sysid, srcComponent=1)
-        return pack(msg, self._tlog_encoders[sysid])
-
-    def _due(self, name: str, stream: str, now: int, force: bool) -> bool:
-        """Is ``stream`` due on ``name`` at tick ``now``? If so, schedule its next time."""
-        interval = self.intervals[name][stream]
-        due = self.next_due[name]
-        if interval is None or (now < due[stream] and not force):
-            return False
-        due[stream] = max(due[stream] + interval, now + 1)
-        return True
-
-    def _emit_idle(self) -> None:
-        """Lockstep, waiting: the whole current picture again (every stream once), outside the
-        schedule, so that a companion that starts after the vehicle can begin."""
-        for stream in DEFAULT_RATES_HZ:
-            msg, sysid = self._build(stream)
-            for link in self.links:
-                link.send_bytes(link.pack(msg, sysid, 1), self.sim_s, log=False)
+    def _reply(self, link: UdpLink, messages: list, sysid: int = OWN_SYSID) -> None:
+        self.outbox.reply(link, messages, sysid, self.sim_s)
 
     def _broadcast_text(self, severity: int, text: str) -> None:
-        for link in self.links:
-            link.send(self.telemetry.statustext(severity, text), 1, 1, self.sim_s)
+        self.outbox.broadcast(self.telemetry.statustext(severity, text), OWN_SYSID, self.sim_s)
 
     def _load_permille(self) -> int:
         wall = time.perf_counter() - self._started_wall
         return int(min(1000, 1000 * self.busy_s / wall)) if wall > 0 else 0
 
     def _errors(self) -> int:
-        keys = ("bad_crc", "bad_data", "unknown_msgid", "unsigned", "bad_signature", "replayed")
-        return min(65535, sum(link.counters[k] for link in self.links for k in keys))
+        return min(65535, sum(link.counters[k] for link in self.links for k in ERROR_COUNTERS))
 
     def _drop_rate(self) -> int:
         total = sum(link.counters["datagrams"] for link in self.links)
@@ -313,178 +327,99 @@ class Vehicle:
 
     # ------------------------------------------------------------------ input
     def _handle(self, link: UdpLink, msg) -> None:
+        """Route one received message: to the own-ship's handlers, the target's, or nowhere (counted)."""
         kind = msg.get_type()
         target = getattr(msg, "target_system", getattr(msg, "target", None))
-        if kind != "HEARTBEAT" and target not in (None, 0, 1) and not (target == 2 and kind == "COMMAND_LONG"):
-            link.counters["other_sysid"] += 1
+        if kind != "HEARTBEAT" and target not in (None, 0, OWN_SYSID):
+            if target == TARGET_SYSID and kind in self._target_kinds:
+                self._on_target(link, msg, kind)
+            else:
+                link.counters["other_sysid"] += 1
             return
-        handler = getattr(self, "_on_" + kind.lower(), None)
+        if getattr(msg, "target_component", 0) not in (0, AUTOPILOT_COMPID):
+            link.counters["other_component"] += 1  # e.g. the companion's (191): not ours to answer
+            return
+        handler = self._handlers.get(kind)
         if handler is None:
             link.counters["ignored"] += 1
             return
         handler(link, msg)
 
+    def _on_target(self, link: UdpLink, msg, kind: str) -> None:
+        """The target aircraft (sysid 2): its stream rates and messages, and no mission."""
+        if kind.startswith("COMMAND_"):
+            self._reply(link, self.commands[TARGET_SYSID].handle(link.name, msg, self.ticks), TARGET_SYSID)
+        else:
+            self._reply(link, self.missions.handle(msg), TARGET_SYSID)
+
     def _on_heartbeat(self, link, msg) -> None:
         link.counters["heartbeats_in"] += 1
 
+    def _on_system_time(self, link, msg) -> None:
+        # A ground station's clock (QGroundControl sends one on connect): the sim clock is ours.
+        link.counters["system_time_in"] += 1
+
     def _on_manual_control(self, link, msg) -> None:
-        if msg.target != 1:
-            link.counters["other_sysid"] += 1
-            return
-        if (msg.get_srcSystem(), msg.get_srcComponent()) != (int(self.params["MC_SYSID"]), int(self.params["MC_COMPID"])):
-            link.counters["unauthorized_control"] += 1
-            return
-        self.stick, clamped = manual_control_to_stick(msg.x, msg.y, msg.z, msg.r, self.stick)
-        link.counters["clamped_axes"] += clamped
-        link.counters["manual_control"] += 1
-        self.manual_controls += 1
-        self.last_control_s = self.sim_s
-        if self.failsafe:
-            self.failsafe = False
+        if self.control.on_manual_control(msg, self.sim_s, link.counters):
             self._broadcast_text(self.d.MAV_SEVERITY_NOTICE, "Failsafe cleared: MANUAL_CONTROL resumed")
-        if self.cfg.lockstep:
-            self.pending_ticks += 1
 
     def _on_modpilot_module_status(self, link, msg) -> None:
         """The companion reports its modules (our dialect): a new handover starts the target's
         next scripted manoeuvre (the scenario's ``after_handover``), as in the training env."""
-        if (msg.get_srcSystem(), msg.get_srcComponent()) != (int(self.params["MC_SYSID"]), int(self.params["MC_COMPID"])):
+        if not self.control.from_sender(msg):
             link.counters["unauthorized_control"] += 1
             return
-        while self.handovers_seen < msg.handover_count:
-            self.handovers_seen += 1
+        for _ in range(self.control.new_handovers(msg)):
             self.world.handover()
         self._forward(link, msg)
 
-    def _on_statustext(self, link, msg) -> None:
-        self._forward(link, msg)
-
     def _forward(self, came_on: UdpLink, msg) -> None:
-        """Relay the companion's reports to the other links (the ground station sees the mission
-        phase and the handovers without zenoh), as an autopilot routes its companion's messages."""
-        data = bytes(msg.get_msgbuf())
-        for other in self.links:
-            if other is not came_on:
-                other.send_bytes(data, self.sim_s, log=False)
+        """Relay the companion's reports (MODPILOT_MODULE_STATUS, STATUSTEXT) to the other links:
+        the ground station sees the mission phase and the handovers without zenoh."""
+        self.outbox.forward(came_on, msg, self.sim_s)
 
-    def _on_command_long(self, link, msg) -> None:
-        d = self.d
-        result = d.MAV_RESULT_ACCEPTED
-        if msg.target_system == 2:  # the target aircraft: only its stream rates can be set
-            result = (self._set_interval(link, int(msg.param1), msg.param2, prefix="TARGET_")
-                      if msg.command == d.MAV_CMD_SET_MESSAGE_INTERVAL else d.MAV_RESULT_UNSUPPORTED)
-            link.send(self.telemetry.command_ack(msg.command, result, msg.get_srcSystem(), msg.get_srcComponent()),
-                      2, 1, self.sim_s)
-            return
-        if msg.command == d.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(link, int(msg.param1), msg.param2)
-        elif msg.command == d.MAV_CMD_REQUEST_MESSAGE:
-            result = self._send_once(link, int(msg.param1))
-        elif msg.command == d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            link.send(self.telemetry.autopilot_version(VERSION), 1, 1, self.sim_s)
-        else:
-            result = d.MAV_RESULT_UNSUPPORTED
-        link.send(self.telemetry.command_ack(msg.command, result, msg.get_srcSystem(), msg.get_srcComponent()),
-                  1, 1, self.sim_s)
+    def _on_command(self, link, msg) -> None:
+        self._reply(link, self.commands[OWN_SYSID].handle(link.name, msg, self.ticks))
 
-    _on_command_int = _on_command_long
-
-    def _stream_of(self, msg_id: int, prefix: str = "") -> str | None:
-        for stream in DEFAULT_RATES_HZ:
-            if stream.startswith("TARGET_") != bool(prefix):
-                continue
-            if getattr(self.d, f"MAVLINK_MSG_ID_{stream.removeprefix(prefix)}", None) == msg_id:
-                return stream
-        return None
-
-    def _set_interval(self, link, msg_id: int, interval_us: float, prefix: str = "") -> int:
-        stream = self._stream_of(msg_id, prefix)
-        if stream is None:
-            return self.d.MAV_RESULT_DENIED
-        if interval_us == -1:
-            self.intervals[link.name][stream] = None
-        elif interval_us == 0:
-            self.intervals[link.name][stream] = self._ticks_of(1.0 / DEFAULT_RATES_HZ[stream])
-        elif interval_us > 0:  # rounded to whole ticks (1/40 s; lockstep: 0.2 s)
-            self.intervals[link.name][stream] = self._ticks_of(interval_us / 1e6)
-        else:
-            return self.d.MAV_RESULT_DENIED
-        self.next_due[link.name][stream] = self.ticks
-        return self.d.MAV_RESULT_ACCEPTED
-
-    def _send_once(self, link, msg_id: int) -> int:
-        d = self.d
-        if msg_id == d.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            link.send(self.telemetry.autopilot_version(VERSION), 1, 1, self.sim_s)
-            return d.MAV_RESULT_ACCEPTED
-        stream = self._stream_of(msg_id)
-        if stream is None:
-            return d.MAV_RESULT_DENIED
-        msg, sysid = self._build(stream)
-        link.send(msg, sysid, 1, self.sim_s)
-        return d.MAV_RESULT_ACCEPTED
+    def _on_mission(self, link, msg) -> None:
+        self._reply(link, self.missions.handle(msg))
 
     def _on_request_data_stream(self, link, msg) -> None:
-        streams = DEFAULT_RATES_HZ if msg.req_stream_id == 0 else DATA_STREAMS.get(msg.req_stream_id, ())
-        for stream in streams:
-            if stream.startswith("TARGET_") or stream == "HEARTBEAT":
-                continue
-            rate = msg.req_message_rate
-            self.intervals[link.name][stream] = (None if not msg.start_stop else
-                                                 self._ticks_of(1.0 / DEFAULT_RATES_HZ[stream]) if rate <= 0 else
-                                                 self._ticks_of(1.0 / rate))
-            self.next_due[link.name][stream] = self.ticks
-
-    def _param(self, link, name: str) -> None:
-        names = sorted(self.params)
-        link.send(self.telemetry.param_value(name, self.params[name], self.d.MAV_PARAM_TYPE_REAL32, len(names),
-                                             names.index(name)), 1, 1, self.sim_s)
+        self.schedule.request_data_stream(link.name, msg.req_stream_id, msg.req_message_rate, bool(msg.start_stop),
+                                          self.ticks)
 
     def _on_param_request_list(self, link, msg) -> None:
-        for name in sorted(self.params):
-            self._param(link, name)
+        self._reply(link, self.params.on_request_list())
 
     def _on_param_request_read(self, link, msg) -> None:
-        names = sorted(self.params)
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
-        name = name.rstrip("\x00")
-        if msg.param_index >= 0 and msg.param_index < len(names):
-            name = names[msg.param_index]
-        if name in self.params:
-            self._param(link, name)
-        else:
+        replies = self.params.on_request_read(msg.param_id, msg.param_index)
+        if not replies:
             link.counters["unknown_param"] += 1
+        self._reply(link, replies)
 
     def _on_param_set(self, link, msg) -> None:
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
-        name = name.rstrip("\x00")
-        if name not in self.params:
+        replies, accepted = self.params.on_set(msg.param_id, msg.param_value)
+        if accepted is None:
             link.counters["unknown_param"] += 1
             return
-        value = float(msg.param_value)
-        valid = math.isfinite(value) and (value > 0 if name == "FS_TIMEOUT" else 0 <= value <= 255)
-        if name in self.writable and valid:
-            self.params[name] = value
+        if accepted:
+            self._params_changed()
         else:
-            self._broadcast_text(self.d.MAV_SEVERITY_WARNING, f"PARAM_SET {name}={value:g} refused")
-        self._param(link, name)  # the protocol's answer: the value now in force
+            self._broadcast_text(self.d.MAV_SEVERITY_WARNING,
+                                 f"PARAM_SET {param_name(msg.param_id)}={float(msg.param_value):g} refused")
+        self._reply(link, replies)  # the protocol's answer: the value now in force
 
     def _on_timesync(self, link, msg) -> None:
-        if msg.tc1 == 0:  # a request: answer with our (sim) clock in ns
-            link.send(self.telemetry.timesync(int(self.sim_s * 1e9), msg.ts1), 1, 1, self.sim_s)
+        self._reply(link, timesync_reply(self.d, msg, self.sim_s))
 
     # ------------------------------------------------------------------ status
     def status(self) -> dict:
-        lags = sorted(self.lag_s)
-
-        def pct(q):
-            return lags[min(len(lags) - 1, int(q * len(lags)))] * 1000 if lags else None
         return {
             "sim_time_s": self.sim_s, "wall_s": time.perf_counter() - self._started_wall,
             "mode": "lockstep" if self.cfg.lockstep else "realtime", "speed": self.cfg.speed,
-            "failsafe": self.failsafe, "manual_control": self.manual_controls, "ticks": self.ticks,
+            "failsafe": self.control.failsafe, "manual_control": self.control.accepted, "ticks": self.ticks,
             "ports": {link.name: {"bound": link.bound_port, "peer": link.peer[1]} for link in self.links},
-            "lag_ms": {"p50": pct(0.5), "p99": pct(0.99), "max": lags[-1] * 1000 if lags else None},
+            "lag_ms": self.pacer.lag_ms(),
             "load_permille": self._load_permille(),
             "links": {link.name: dict(link.counters) for link in self.links},
             "config": asdict(self.cfg),
@@ -499,8 +434,10 @@ class Vehicle:
         tmp.replace(path)
 
     def close(self) -> None:
-        self.write_status()
-        if self.tlog is not None:
+        if hasattr(self, "pacer"):
+            self.write_status()
+        if getattr(self, "tlog", None) is not None:
             self.tlog.close()
         for link in self.links:
             link.close()
+        self._lock.close()

@@ -157,8 +157,9 @@ def load_pilots(modules: Sequence[str | Path], aircraft: str | None = None) -> l
         raise ModuleError("evaluate needs at least one module folder")
     pilots = [load_pilot(m) for m in modules]
     made_for = {p.contract.aircraft for p in pilots} - {"any"}
-    if len(made_for) > 1:
-        raise ModuleError(f"modules of a chain must fly one aircraft, got {sorted(made_for)}")
+    if len(made_for) > 1 and aircraft is None:  # with aircraft= the user says which UAV they all fly
+        raise ModuleError(f"modules of a chain made for different aircraft ({sorted(made_for)}): say which "
+                          "UAV to fly them on (--aircraft)")
     return pilots
 
 

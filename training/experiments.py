@@ -17,6 +17,13 @@ Each run of an experiment with one seed writes ``out/<id>/seed-<s>/result.json``
 beside the paper's; with several seeds, each figure as mean ± standard deviation),
 ``out/<id>/scores.png`` (the spread over seeds) and Figures 16 and 18.
 ``training.sweep`` runs the (experiment, seed) runs on worker processes or on Ray.
+
+A profile may take an experiment's module instead of training it: ``shipped`` names a
+shipped module (``modules/paper/module1``: a fresh clone has it; a ``train`` experiment
+tabulates its training record, ``episodes.csv`` and ``module.json``, and the connected and
+test experiments fly it), ``runs`` a finished ``modpilot train`` run of this machine.
+:func:`check_plan` checks that they are there, and trained with the seed asked for, before
+anything runs.
 """
 from __future__ import annotations
 
@@ -33,6 +40,8 @@ from .plots import read_episodes, score_curves, score_spread, trajectory_3d
 from .train import TrainConfig, train
 
 PLAN_FILE = Path(__file__).resolve().parent / "experiments.toml"
+PROJECT_DIR = Path(__file__).resolve().parents[1]  # where modules/ (the shipped modules) lives
+KINDS = ("train", "connected", "test")
 TRAJECTORY_SEED = 424_242  # the start the Figure 16/18 plots fly from
 
 
@@ -99,6 +108,74 @@ def training_run(out: Path, i: str, seed: int, prof: dict) -> Path:
     return Path(adopted).expanduser() if adopted else run_folder(out, i, seed) / "run"
 
 
+def shipped_module(prof: dict, i: str) -> Path | None:
+    """The shipped module a profile takes for experiment ``i`` (``shipped = { "1-1" =
+    "modules/paper/module1" }``; relative paths are the project's), or None."""
+    path = prof.get("shipped", {}).get(i)
+    if not path:
+        return None
+    path = Path(path).expanduser()
+    return path if path.is_absolute() else PROJECT_DIR / path
+
+
+def module_folder(out: Path, i: str, seed: int, prof: dict) -> Path:
+    """The module experiment ``i`` yields: a shipped one the profile names, else its training run's."""
+    return shipped_module(prof, i) or training_run(out, i, seed, prof) / "module"
+
+
+def _check_source(i: str, seed: int, profile: str, prof: dict, kind: str) -> None:
+    """What a profile adopts for experiment ``i`` (a shipped module, a finished run) is there and
+    was trained with ``seed``: else an :class:`ExperimentError` that says so, before anything runs."""
+    shipped = shipped_module(prof, i)
+    if shipped is not None:
+        where = f"experiment {i}: profile {profile!r} takes the shipped module {prof['shipped'][i]}"
+        contract = shipped / "module.json"
+        if not contract.is_file():
+            raise ExperimentError(f"{where}, which is not there (no {contract})")
+        trained_seed = json.loads(contract.read_text()).get("seed")
+        if trained_seed != seed:
+            raise ExperimentError(f"{where}, trained with seed {trained_seed}; run this profile with "
+                                  f"--seed {trained_seed} --seeds 1")
+        if kind == "train" and not (shipped / "episodes.csv").is_file():
+            raise ExperimentError(f"{where}, which holds no episodes.csv (its training record) to tabulate")
+        return
+    adopted = prof.get("runs", {}).get(i)
+    if not adopted:
+        return
+    run = Path(adopted).expanduser()
+    where = f"experiment {i}: profile {profile!r} adopts the training run {adopted}"
+    if not run.is_dir():
+        raise ExperimentError(f"{where}, which is not on this machine (it is a run of the machine that trained "
+                              "it, and its module is not shipped); run the experiment with another profile "
+                              "(e.g. --profile session), or leave it out")
+    try:
+        trained_seed = json.loads((run / "config.json").read_text())["seed"]
+    except (OSError, ValueError, KeyError) as exc:
+        raise ExperimentError(f"{where}, which has no readable config.json ({exc})") from None
+    if trained_seed != seed:
+        raise ExperimentError(f"{where}, trained with seed {trained_seed}; run this profile with "
+                              f"--seed {trained_seed} --seeds 1")
+    if not (run / "module" / "module.json").is_file():
+        raise ExperimentError(f"{where}, which has no module/ yet (finish its training)")
+
+
+def check_plan(ids: list[str], seeds: list[int], profile: str, plan: dict) -> list[str]:
+    """Everything ``ids`` (and their dependencies) need at ``profile`` is there: the profile, the
+    experiments' kinds, what the profile adopts. Returns the ids in run order; raises
+    :class:`ExperimentError` on the first problem, before any run starts (a configuration error
+    is reported once, not retried by a sweep's workers)."""
+    if profile not in plan.get("profiles", {}):
+        raise ExperimentError(f"unknown profile {profile!r}: expected one of {sorted(plan.get('profiles', {}))}")
+    prof, ordered = plan["profiles"][profile], order(ids, plan)
+    for i in ordered:
+        kind = plan["experiments"][i].get("kind")
+        if kind not in KINDS:
+            raise ExperimentError(f"experiment {i}: kind {kind!r}: expected one of {KINDS}")
+        for seed in seeds:
+            _check_source(i, seed, profile, prof, kind)
+    return ordered
+
+
 def run_dependencies(i: str, plan: dict) -> list[str]:
     return _dependencies(plan["experiments"][i])
 
@@ -118,13 +195,14 @@ def run_one(i: str, seed: int, profile: str, out: str | Path, plan: dict | None 
     done = folder / "result.json"
     if done.exists():  # finished before: reuse it (a sweep resumes without redoing)
         return Result(**json.loads(done.read_text()))
+    _check_source(i, seed, profile, prof, spec["kind"])
     folder.mkdir(parents=True, exist_ok=True)
     if spec["kind"] == "train":
         result = _train(i, spec, prof, folder, out, seed, progress)
     elif spec["kind"] in ("connected", "test"):
         result = _fly(i, spec, prof, folder, out, seed)
     else:
-        raise ExperimentError(f"experiment {i}: kind {spec['kind']!r} is not train/connected/test")
+        raise ExperimentError(f"experiment {i}: kind {spec['kind']!r}: expected one of {KINDS}")
     tmp = done.with_suffix(".tmp")
     tmp.write_text(json.dumps(asdict(result), indent=2))
     tmp.replace(done)
@@ -135,42 +213,38 @@ def run_experiments(ids: list[str], profile: str = "smoke", out: str | Path = "~
                     plan: dict | None = None, seed: int = 0, progress: bool = True) -> list[Result]:
     """Run ``ids`` (and their dependencies) with one seed, in this process, and tabulate."""
     plan = plan or load_plan()
-    if profile not in plan["profiles"]:
-        raise ExperimentError(f"unknown profile {profile!r}: expected one of {sorted(plan['profiles'])}")
+    ordered = check_plan(ids, [seed], profile, plan)
     out = Path(out).expanduser()
-    results = [run_one(i, seed, profile, out, plan, progress) for i in order(ids, plan)]
+    results = [run_one(i, seed, profile, out, plan, progress) for i in ordered]
     write_report(results, out, profile, plan["profiles"][profile])
     return results
 
 
 def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) -> Result:
-    run = training_run(out, i, seed, prof)
-    if prof.get("runs", {}).get(i):  # adopted: tabulate that run as it stands
-        module = run / "module"
-        try:
-            trained_seed = json.loads((run / "config.json").read_text())["seed"]
-        except (OSError, ValueError, KeyError) as exc:
-            raise ExperimentError(f"experiment {i}: adopted run {run} has no readable config.json ({exc})") from None
-        if trained_seed != seed:
-            raise ExperimentError(f"experiment {i}: the adopted run {run} was trained with seed {trained_seed}; "
-                                  f"run this profile with --seed {trained_seed} --seeds 1")
-        if not (module / "module.json").is_file():
-            raise ExperimentError(f"experiment {i}: adopted run {run} has no module/ yet (finish its training)")
+    shipped = shipped_module(prof, i)
+    if shipped is not None:  # a shipped module: tabulate its training record (episodes.csv, module.json)
+        run = module = shipped
+        adopted = f"shipped module {prof['shipped'][i]}: "
+    elif prof.get("runs", {}).get(i):  # adopted (checked by _check_source): tabulate that run as it stands
+        run = training_run(out, i, seed, prof)
+        module, adopted = run / "module", "adopted run " + str(run) + ": "
     else:
+        run, adopted = training_run(out, i, seed, prof), ""
         knobs = {k: prof[k] for k in ("net_arch", "learning_starts", "buffer_size", "batch_size",
                                       "checkpoint_every") if k in prof}
         cfg = TrainConfig(aircraft=spec["aircraft"], missions=list(spec["missions"]), run_dir=str(run),
                           seed=seed, env_steps=prof.get("train_env_steps"), episodes=prof.get("train_episodes"),
                           wall_minutes=prof.get("train_wall_minutes"),
-                          init_from=str(training_run(out, spec["init_from"], seed, prof) / "module")
+                          init_from=str(module_folder(out, spec["init_from"], seed, prof))
                           if spec.get("init_from") else None,
                           **knobs)
         module = train(cfg, command=f"modpilot experiment {i}", progress_bar=progress)
     rows = read_episodes(run / "episodes.csv")
     success_score = sum(load_mission(m).curriculum.success_score for m in spec["missions"])
     scores = [float(r["score"]) for r in rows] or [float("nan")]
-    score_curves({i: run / "episodes.csv"}, folder / "scores.png",
-                 title=f"Experiment {i}: {spec['what']}", success_score=success_score)
+    if rows:  # no finished episode: nothing to draw (the table says "no episode finished")
+        score_curves({i: run / "episodes.csv"}, folder / "scores.png",
+                     title=f"Experiment {i}: {spec['what']}", success_score=success_score)
     contract = json.loads((module / "module.json").read_text())
     if len(spec["missions"]) > 1:  # one network on a combined mission: picture it as 3-1's chain
         _picture(i, [module], spec["what"], folder, 0.0, [f"network of {i}"] * 2)
@@ -179,15 +253,14 @@ def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) ->
         max_score=max(scores), mean_score=sum(scores) / len(scores),
         score_successes=sum(float(r["score"]) >= success_score for r in rows),
         condition_successes=sum(r["success"] == "True" for r in rows),
-        budget=("adopted run " + str(run) + ": " if prof.get("runs", {}).get(i) else "") +
-               f"{contract['env_steps']} env steps, {contract['episodes']} episodes, "
+        budget=adopted + f"{contract['env_steps']} env steps, {contract['episodes']} episodes, "
                f"{contract['wall_time_s'] / 60:.1f} min",
         paper=spec.get("paper", {}),
     )
 
 
 def _fly(i, spec, prof, folder: Path, out: Path, seed: int) -> Result:
-    modules = [training_run(out, m, seed, prof) / "module" for m in spec["modules"]]
+    modules = [module_folder(out, m, seed, prof) for m in spec["modules"]]
     episodes = prof["connected_episodes"] if spec["kind"] == "connected" else prof["eval_episodes"]
     offset = spec.get("alt_offset_ft", 0.0)
     report = evaluate(modules, episodes=episodes, seed=seed * 100_000, noise_scale=DEFAULT_NOISE_SCALE,

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from .experiments import ExperimentError, Result, load_plan, order, run_dependencies, run_folder, run_one, \
     write_report
+from .modules import ModuleError
 
 ATTEMPTS_FILE = "attempts.txt"  # in the run folder: one line per start of the run
 
@@ -121,6 +122,8 @@ class LocalBackend:
                 done = run_folder(Path(spec.out), spec.id, spec.seed) / "result.json"
                 if code == 0 and done.exists():
                     finished.append((key, json.loads(done.read_text())))
+                elif code == CONFIG_ERROR_EXIT:
+                    raise RunFailed(f"run {key}: {_last_error(run_folder(Path(spec.out), spec.id, spec.seed))}")
                 elif tries < self.retries:
                     self.log(f"run {key}: worker exited {code}; retrying from its last checkpoint "
                              f"(retry {tries + 1} of {self.retries})")
@@ -142,6 +145,19 @@ class LocalBackend:
             except subprocess.TimeoutExpired:
                 proc.kill()
         self.running.clear()
+
+
+CONFIG_ERROR_EXIT = 2  # a worker's configuration error (ExperimentError, ModuleError): reported once, not retried
+
+
+def _last_error(folder: Path) -> str:
+    """The worker's own words for a configuration error (its log's last 'error:' line)."""
+    try:
+        lines = (folder / "worker.log").read_text().splitlines()
+    except OSError:
+        return "a configuration error (no worker.log)"
+    errors = [ln[len("error: "):] for ln in lines if ln.startswith("error: ")]
+    return errors[-1] if errors else (lines[-1] if lines else "a configuration error")
 
 
 class Sweep:
@@ -208,7 +224,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--plan")
     p.add_argument("--torch-threads", type=int, default=1)
     a = p.parse_args(argv)
-    execute(RunSpec(a.id, a.seed, a.profile, a.out, a.plan, torch_threads=a.torch_threads))
+    try:
+        execute(RunSpec(a.id, a.seed, a.profile, a.out, a.plan, torch_threads=a.torch_threads))
+    except (ExperimentError, ModuleError) as exc:  # a configuration error: retrying cannot help
+        print(f"error: {exc}", file=sys.stderr)
+        return CONFIG_ERROR_EXIT
     return 0
 
 

@@ -15,7 +15,8 @@ written. Starting the same command again resumes from ``checkpoint/`` (model, re
 buffer, curriculum state, episode count; the CSV is cut back to the checkpoint), also
 after a hard kill, which loses at most ``checkpoint_every`` env steps.
 Checkpoint files are written to a temporary name and renamed, so a kill mid-write never
-leaves a broken checkpoint behind.
+leaves a broken checkpoint behind. A run that fails before its first step (a bad option, a
+source module that cannot be transferred: ``training.transfer``) leaves no folder behind.
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ import csv
 import hashlib
 import json
 import shlex
+import shutil
 import signal
 import sys
 import time
@@ -42,7 +44,9 @@ from .config import TrainConfig
 from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
 from .eval_callback import EvalCallback
 from .residual_env import ResidualEnv, finish_residual_module, residual_pilot
-from .modules import MODEL_FILE, Contract, ModuleError, load_model, write_contract
+from .sensing import SensorFamily
+from .modules import MODEL_FILE, Contract, ModuleError, write_contract
+from .transfer import check_source, transfer_weights
 
 EPISODE_FIELDS = ("episode", "env_steps", "steps", "score", "reason", "success", "score_success",
                   "zone_km", "noise_scale", "D_km", "AA_deg", "HCA_deg", "wall_s")
@@ -181,55 +185,15 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
                 {k: v for k, v in asdict(cfg).items() if k not in ignored}:
             raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
                              "resume with the same options, or choose another --run-dir")
+    source = check_source(cfg) if cfg.init_from and not resuming else None  # before anything is written
+    created = not run.exists()
     run.mkdir(parents=True, exist_ok=True)
-    missions_sha = _missions_digest(cfg.missions)
-    if resuming and saved.get("missions_sha256", missions_sha) != missions_sha:
-        raise ValueError(f"the mission file(s) {cfg.missions} changed since {run} started (their rewards "
-                         "or conditions differ): resume with the files the run began with, or start a new run")
-    (run / "config.json").write_text(json.dumps({**asdict(cfg), "missions_sha256": missions_sha}, indent=2))
-
-    mission_last = load_mission(cfg.missions[-1])
-    algorithm = None
-    progress = {"env_steps": 0, "episodes": 0, "wall_s": 0.0}
-    if cfg.curriculum:
-        state = Algorithm2.load_state(ckpt / "curriculum.json") if resuming else None
-        algorithm = Algorithm2(mission_last.curriculum, state, counts=cfg.curriculum_counts)
-    env = MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward, gamma=cfg.gamma, curriculum=algorithm)
-    if cfg.residual_over:  # SAC chooses a correction to the base module's command (companion.residual)
-        env = ResidualEnv(env, cfg.residual_over, cfg.residual_scale)
-    env = Monitor(env)
-    env.reset(seed=cfg.seed)
-    if resuming:
-        try:
-            progress = json.loads((ckpt / "progress.json").read_text())
-            model = algorithm_class(cfg.algo).load(ckpt / MODEL_FILE, env=env, device="cpu")
-            model.load_replay_buffer(ckpt / "replay_buffer.pkl")
-        except Exception as exc:  # zip, pickle, json and shape errors of many kinds
-            raise ModuleError(
-                f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
-                "move the folder aside to start afresh, or restore the checkpoint") from exc
-        _truncate_csv(run / "episodes.csv", progress["episodes"])
-        print(f"resuming {run} from its checkpoint: {progress['env_steps']} env steps, "
-              f"{progress['episodes']} episodes", file=sys.stderr, flush=True)
-    else:
-        ent_coef = cfg.ent_coef if cfg.ent_coef.startswith("auto") else float(cfg.ent_coef)
-        model = algorithm_class(cfg.algo)("MlpPolicy", env, **constructor_kwargs(cfg.algo, dict(
-            learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
-            batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma, train_freq=cfg.train_freq,
-            gradient_steps=cfg.gradient_steps, ent_coef=ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch)},
-            seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)))
-        if cfg.init_from:  # the paper's weight transfer: actor and critics from the source module
-            source, _ = load_model(cfg.init_from)
-            model.set_parameters(source.get_parameters(), exact_match=True, device="cpu")
-        if cfg.imitate:  # learn from a teacher first (training.imitation)
-            from .imitation import imitate
-
-            done = imitate(model, cfg.imitate, lambda: MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward,
-                                                                   gamma=cfg.gamma),
-                           cfg.demo_episodes, seed=cfg.seed * 1000 + 700_000, critic_steps=cfg.critic_warmup_steps)
-            (run / "imitation.json").write_text(json.dumps(done, indent=2))
-            progress["wall_s"] += done["seconds"]  # the teacher's flights and the cloning count as training time
-            model.learning_starts = 0  # the buffer holds the teacher's flights: learn from the first step
+    try:
+        env, model, algorithm, progress = _set_up(cfg, run, ckpt, resuming, source, saved if resuming else None)
+    except BaseException:
+        if created:  # a run that never started leaves no folder behind (a bare config.json misleads)
+            shutil.rmtree(run, ignore_errors=True)
+        raise
     log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
                      None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0)
     contract = dict(kind="residual" if cfg.residual_over else "sac", algo=cfg.algo, aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
@@ -267,10 +231,63 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     return module
 
 
+def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, saved: dict | None):
+    """config.json, the env and the model (new, transferred, imitated or resumed from the checkpoint)."""
+    missions_sha = _missions_digest(cfg.missions)
+    if resuming and saved.get("missions_sha256", missions_sha) != missions_sha:
+        raise ValueError(f"the mission file(s) {cfg.missions} changed since {run} started (their rewards "
+                         "or conditions differ): resume with the files the run began with, or start a new run")
+    (run / "config.json").write_text(json.dumps({**asdict(cfg), "missions_sha256": missions_sha}, indent=2))
+
+    mission_last = load_mission(cfg.missions[-1])
+    algorithm = None
+    progress = {"env_steps": 0, "episodes": 0, "wall_s": 0.0}
+    if cfg.curriculum:
+        state = Algorithm2.load_state(ckpt / "curriculum.json") if resuming else None
+        algorithm = Algorithm2(mission_last.curriculum, state, counts=cfg.curriculum_counts)
+    env = MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward, gamma=cfg.gamma, curriculum=algorithm,
+                     sensor=SensorFamily() if cfg.sensor_mix else None)
+    if cfg.residual_over:  # SAC chooses a correction to the base module's command (companion.residual)
+        env = ResidualEnv(env, cfg.residual_over, cfg.residual_scale)
+    env = Monitor(env)
+    env.reset(seed=cfg.seed)
+    if resuming:
+        try:
+            progress = json.loads((ckpt / "progress.json").read_text())
+            model = algorithm_class(cfg.algo).load(ckpt / MODEL_FILE, env=env, device="cpu")
+            model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        except Exception as exc:  # zip, pickle, json and shape errors of many kinds
+            raise ModuleError(
+                f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
+                "move the folder aside to start afresh, or restore the checkpoint") from exc
+        _truncate_csv(run / "episodes.csv", progress["episodes"])
+        print(f"resuming {run} from its checkpoint: {progress['env_steps']} env steps, "
+              f"{progress['episodes']} episodes", file=sys.stderr, flush=True)
+    else:
+        ent_coef = cfg.ent_coef if cfg.ent_coef.startswith("auto") else float(cfg.ent_coef)
+        model = algorithm_class(cfg.algo)("MlpPolicy", env, **constructor_kwargs(cfg.algo, dict(
+            learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
+            batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma, train_freq=cfg.train_freq,
+            gradient_steps=cfg.gradient_steps, ent_coef=ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch)},
+            seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)))
+        if source is not None:  # the paper's weight transfer (training.transfer)
+            print(f"initialised from {transfer_weights(model, source)}", file=sys.stderr, flush=True)
+        if cfg.imitate:  # learn from a teacher first (training.imitation)
+            from .imitation import imitate
+
+            done = imitate(model, cfg.imitate, lambda: MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward,
+                                                                   gamma=cfg.gamma),
+                           cfg.demo_episodes, seed=cfg.seed * 1000 + 700_000, critic_steps=cfg.critic_warmup_steps)
+            (run / "imitation.json").write_text(json.dumps(done, indent=2))
+            progress["wall_s"] += done["seconds"]  # the teacher's flights and the cloning count as training time
+            model.learning_starts = 0  # the buffer holds the teacher's flights: learn from the first step
+    return env, model, algorithm, progress
+
+
 def _hyperparameters(cfg: TrainConfig) -> dict:
     return {k: v for k, v in asdict(cfg).items()
             if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps", "gamma", "tau",
-                     "learning_starts", "curriculum", "curriculum_counts", "ent_coef", "imitate", "demo_episodes", "critic_warmup_steps", "residual_over", "residual_scale", "eval_every",
+                     "learning_starts", "curriculum", "curriculum_counts", "ent_coef", "imitate", "demo_episodes", "critic_warmup_steps", "residual_over", "residual_scale", "sensor_mix", "eval_every",
                      "eval_episodes", "stop_at")}
 
 

@@ -4,6 +4,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from training.env import MissionEnv
 from tests.tiny import tiny_module
 
 pytestmark = pytest.mark.slow
+
+REPO_DIR = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +67,7 @@ def test_observations_over_the_wire_match_the_training_env(track_module, tmp_pat
 
 
 def _graph(tmp_path, approach_module, track_module):
-    easy = tmp_path / "approach-easy.toml"  # an approach that succeeds at once: a handover on step 0
+    easy = tmp_path / "approach-easy.toml"  # an approach that succeeds at once: a handover after step 1
     easy.write_text(open(load_mission("approach").source).read().replace("distance_km = 8.0", "distance_km = 100.0"))
     graph = tmp_path / "graph.toml"
     graph.write_text(f'[[modules]]\nname = "module1"\npath = "{approach_module}"\nmission = "{easy}"\n\n'
@@ -103,40 +106,55 @@ def test_modular_mission_hands_over_reports_over_zenoh_and_mavlink(track_module,
     kinds = [e["event"] for e in events]
     assert kinds[:2] == ["started", "handover"], kinds
     handover = events[1]
-    assert handover["from"] == "module1" and handover["to"] == "module2" and handover["steps"] == 0
+    assert handover["from"] == "module1" and handover["to"] == "module2" and handover["steps"] == 1
     assert statuses[-1]["active_module"] == "module2" and statuses[-1]["handovers"] == 1
     assert status["links"]["companion"]["manual_control"] >= 1
+
+
+def _subscriber_config(inst: int):
+    conf = make_config(inst, connect=default_endpoint(inst))
+    conf.insert_json5("connect/exit_on_failure", "false")  # the companion is not up yet: retry
+    conf.insert_json5("connect/timeout_ms", "-1")
+    return conf
+
+
+def _wait_until(condition, seconds: float, proc=None) -> bool:
+    """Poll ``condition()`` (events, not fixed sleeps: robust on a busy machine) until true or
+    ``seconds`` pass; stop early if ``proc`` has exited."""
+    deadline = time.time() + seconds
+    while not condition():
+        if time.time() > deadline or (proc is not None and proc.poll() is not None):
+            return condition()
+        time.sleep(0.05)
+    return True
 
 
 def test_telemetry_loss_trips_the_watchdog_and_recovers(track_module, tmp_path):
     events = []
     with SitlProcess(tmp_path, "--scenario", "track") as sitl:
         inst = sitl.instance
-        conf = make_config(inst, connect=default_endpoint(inst))
-        conf.insert_json5("connect/exit_on_failure", "false")
-        conf.insert_json5("connect/timeout_ms", "-1")
-        # the companion is ended by the test: enough decisions for a slow, busy machine
-        proc = companion(inst, "--module", str(track_module), "--max-decisions", "3000", "--zenoh-wait", "10")
-
-        def wait_for(event: str, seconds: float) -> None:  # events, not fixed sleeps: robust under load
-            deadline = time.time() + seconds
-            while event not in events and time.time() < deadline:
-                time.sleep(0.05)
-
-        with zenoh.open(conf) as session:
-            session.declare_subscriber(f"modpilot/uav{inst}/mission/events",
-                                       lambda s: events.append(json.loads(s.payload.to_string())["event"]))
-            wait_for("started", 30)
-            time.sleep(1.0)
-            sitl.proc.send_signal(signal.SIGSTOP)  # the vehicle's stream stops
-            wait_for("link_lost", 20)  # the watchdog trips after 0.5 s of stale telemetry
-            time.sleep(0.5)
-            sitl.proc.send_signal(signal.SIGCONT)
-            wait_for("link_regained", 20)
+        # the companion is ended by the test: enough decisions for a slow, busy machine; it waits
+        # (up to a minute) for our subscriber, so that no event is published before we listen
+        proc = companion(inst, "--module", str(track_module), "--max-decisions", "3000", "--zenoh-wait", "60")
+        try:
+            with zenoh.open(_subscriber_config(inst)) as session:
+                session.declare_subscriber(f"modpilot/uav{inst}/mission/events",
+                                           lambda s: events.append(json.loads(s.payload.to_string())["event"]))
+                assert _wait_until(lambda: "started" in events, 120, proc), events
+                # a busy machine may trip the watchdog on its own: count only what follows the stop
+                before = len(events)
+                sitl.proc.send_signal(signal.SIGSTOP)  # the vehicle's stream stops
+                try:  # the watchdog trips after 0.5 s of stale telemetry
+                    assert _wait_until(lambda: "link_lost" in events[before:], 60, proc), events
+                finally:
+                    sitl.proc.send_signal(signal.SIGCONT)
+                lost = before + events[before:].index("link_lost")
+                assert _wait_until(lambda: "link_regained" in events[lost:], 60, proc), events
+                assert proc.poll() is None  # it waited for the vehicle and flies on
+        finally:
             proc.terminate()
-            proc.communicate(timeout=30)
-    assert "link_lost" in events and "link_regained" in events
-    assert events.index("link_lost") < events.index("link_regained")
+            out, err = proc.communicate(timeout=30)
+    assert proc.returncode in (0, 1, -signal.SIGTERM), out + err  # stopped by us, not by an error
 
 
 def test_a_module_whose_contract_does_not_match_is_refused(track_module, tmp_path):
@@ -184,3 +202,66 @@ def test_the_companion_signs_when_given_the_key(track_module, tmp_path):
         status = sitl.status()
     c = status["links"]["companion"]
     assert status["manual_control"] >= 19 and not c.get("unsigned") and not c.get("bad_signature")
+
+
+# a guidance law (no network to load) and the long approach from 70 km: thousands of decisions
+PURSUIT_APPROACH = REPO_DIR / "modules" / "baseline" / "pursuit-approach"
+
+
+def test_a_stalled_lockstep_flight_ends_with_its_reason_within_seconds(tmp_path):
+    events, statuses = [], []
+    record = tmp_path / "rec.jsonl"
+    with SitlProcess(tmp_path, "--scenario", "approach", "--lockstep") as sitl:
+        inst = sitl.instance
+        proc = companion(inst, "--module", str(PURSUIT_APPROACH), "--lockstep", "--stall-timeout", "2",
+                         "--zenoh-wait", "60", "--record", str(record))
+        try:
+            with zenoh.open(_subscriber_config(inst)) as session:
+                session.declare_subscriber(f"modpilot/uav{inst}/mission/events",
+                                           lambda s: events.append(json.loads(s.payload.to_string())))
+                session.declare_subscriber(f"modpilot/uav{inst}/mission/status",
+                                           lambda s: statuses.append(json.loads(s.payload.to_string())))
+                assert _wait_until(lambda: record.exists() and record.stat().st_size, 120, proc), events
+                sitl.proc.send_signal(signal.SIGSTOP)  # mid-flight: the SITL waits for nothing any more
+                stopped = time.monotonic()
+                try:
+                    out, err = proc.communicate(timeout=60)
+                finally:
+                    sitl.proc.send_signal(signal.SIGCONT)
+                ended_s = time.monotonic() - stopped
+                time.sleep(0.5)  # the last status on its way
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+    assert proc.returncode == 2, out + err
+    assert ended_s < 15, ended_s  # 2 s of --stall-timeout and a little
+    assert "error: lockstep flight stalled: no new telemetry for" in err and "is the SITL stopped" in err, err
+    stalled = [e for e in events if e["event"] == "stalled"]
+    assert stalled and stalled[0]["reason"].startswith("lockstep flight stalled"), events
+    assert statuses[-1]["phase"] == "stopped" and statuses[-1]["reason"] == stalled[0]["reason"]
+
+
+@pytest.mark.parametrize("aircraft, modules", [("uav_type1", ["module1", "module2"]),
+                                               ("uav_type2", ["module3", "module4"])])
+def test_without_modules_the_companion_flies_the_shipped_graph_of_the_vehicles_aircraft(aircraft, modules, tmp_path):
+    summary = tmp_path / "companion.json"
+    with SitlProcess(tmp_path, "--aircraft", aircraft, "--scenario", "track", "--lockstep") as sitl:
+        proc = companion(sitl.instance, "--lockstep", "--no-zenoh", "--max-decisions", "5",
+                         "--summary-json", str(summary))
+        out, err = proc.communicate(timeout=120)
+    snap = json.loads(summary.read_text())
+    assert snap["aircraft"] == aircraft and snap["decisions"] == 5, out + err
+    assert snap["events"][0]["event"] == "started" and snap["events"][0]["modules"] == modules
+    assert f"flew {aircraft}'s shipped modules: {modules[0]} (approach) -> {modules[1]} (track)" in out
+
+
+def test_a_vehicle_whose_aircraft_has_no_shipped_modules_is_refused(tmp_path):
+    with SitlProcess(tmp_path, "--aircraft", "f16", "--scenario", "track", "--lockstep") as sitl:
+        started = time.monotonic()
+        proc = companion(sitl.instance, "--lockstep", "--no-zenoh")
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, out + err
+    assert time.monotonic() - started < 45
+    assert "error: the vehicle reports MP_AIRCRAFT = 0: no shipped modules for an aircraft without a code" in err
+    assert "expected one of ['uav_type1', 'uav_type2'] (or --graph FILE / --module DIR)" in err

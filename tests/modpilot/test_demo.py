@@ -93,3 +93,80 @@ def test_interrupting_the_demo_stops_every_process_and_frees_the_ports(tmp_path)
     assert "interrupted" in out
     assert not _processes_of(inst)
     assert _ports_free(inst)
+
+
+def _pid_of(instance: int, command: str) -> int | None:
+    """The pid of this instance's `python -m modpilot <command>` process, if one runs."""
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if f" -m modpilot {command} " in cmd and f"--instance {instance} " in cmd + " ":
+            return int(pid)
+    return None
+
+
+def test_a_stalled_flight_ends_the_demo_with_its_reason_within_seconds(tmp_path):
+    inst = fresh_instance()
+    proc = demo(inst, tmp_path / "out", "--quiet")  # the full approach: minutes of flying left
+    tlog = tmp_path / "out" / "flight.tlog"
+    sitl_pid = None
+    try:
+        deadline = time.time() + 120
+        while not (tlog.exists() and tlog.stat().st_size > 50_000) and time.time() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.2)
+        sitl_pid = _pid_of(inst, "sitl")
+        assert sitl_pid is not None, _processes_of(inst)
+        os.kill(sitl_pid, signal.SIGSTOP)  # mid-flight: the lockstep SITL answers nothing any more
+        stopped = time.monotonic()
+        out, err = proc.communicate(timeout=120)
+        ended_s = time.monotonic() - stopped
+    finally:
+        if sitl_pid is not None:
+            try:
+                os.kill(sitl_pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 2, out + err
+    assert ended_s < 30, ended_s  # the companion's 5 s stall timeout, then both stopped
+    assert "error: the companion stopped: lockstep flight stalled: no new telemetry for" in err, err
+    assert "mission FAILURE" not in out
+    assert not _processes_of(inst), _processes_of(inst)  # the stopped SITL too
+    assert _ports_free(inst)
+
+
+def test_a_hung_companion_ends_the_demo_by_its_own_stall_watchdog(tmp_path):
+    inst = fresh_instance()
+    proc = demo(inst, tmp_path / "out", "--quiet", "--stall-timeout", "4")
+    tlog = tmp_path / "out" / "flight.tlog"
+    companion_pid = None
+    try:
+        deadline = time.time() + 120
+        while not (tlog.exists() and tlog.stat().st_size > 50_000) and time.time() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.2)
+        companion_pid = _pid_of(inst, "companion")
+        assert companion_pid is not None, _processes_of(inst)
+        os.kill(companion_pid, signal.SIGSTOP)  # the companion hangs: nobody reports, nothing advances
+        stopped = time.monotonic()
+        out, err = proc.communicate(timeout=120)
+        ended_s = time.monotonic() - stopped
+    finally:
+        if companion_pid is not None:
+            try:
+                os.kill(companion_pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 2, out + err
+    assert ended_s < 30, ended_s
+    assert "error: the flight stalled: sim time" in err and "has not advanced for" in err, err
+    assert not _processes_of(inst), _processes_of(inst)
+    assert _ports_free(inst)

@@ -9,6 +9,7 @@ from companion.geometry import ned_offset_m
 from sitl import Controls, Target, World, load_scenario, parse_scenario, scenario_data
 from sitl.state import FT_TO_M
 from sitl.vehicle import Vehicle, VehicleConfig
+from tests.mavtools import fresh_instance
 
 FAMILIES = ("approach-any", "track-any", "approach+track-any")
 APPROACH_PATTERNS = {"straight", "turn-left", "turn-right", "weave"}
@@ -142,7 +143,7 @@ def test_a_handover_starts_the_drawn_after_handover_patterns():
 
 def test_the_sitl_vehicle_flies_a_family():
     """`modpilot sitl --scenario track-any`: the vehicle builds its world from the name."""
-    vehicle = Vehicle(VehicleConfig(scenario="track-any", seed=3, lockstep=True))
+    vehicle = Vehicle(VehicleConfig(scenario="track-any", seed=3, lockstep=True, instance=fresh_instance()))
     try:
         assert vehicle.world.drawn["target.segments"] in TRACK_PATTERNS
         assert vehicle.state.own.alt_m == pytest.approx(vehicle.world.drawn["own_ship.alt_ft"] * FT_TO_M, abs=1.0)

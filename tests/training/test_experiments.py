@@ -19,7 +19,9 @@ def test_dependencies_come_first_and_unknown_ids_are_errors():
 def test_smoke_plan_runs_and_tabulates(tmp_path):
     results = run_experiments(["2-1", "3-1", "3-2"], profile="smoke", out=tmp_path, progress=False)
     assert [r.id for r in results] == ["1-1", "2-1", "3-1", "3-2"]
+    assert all(r.episodes >= 2 for r in results)  # every training run finished episodes: the tables hold numbers
     table = (tmp_path / "results.md").read_text()
+    assert "no episode finished" not in table and "nan" not in table
     assert "| 2-1 |" in table and "-283.89 / 1620.16 / 452.16" in table  # the paper's beside ours
     assert (tmp_path / "3-1" / "seed-0" / "trajectory.png").stat().st_size > 10_000
     assert (tmp_path / "2-1" / "seed-0" / "scores.png").stat().st_size > 10_000
