@@ -41,7 +41,7 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="modpilot-bench-"))
     module = a.module
     if module is None:
-        from training.train import TrainConfig, train
+        from modpilot.training.train import TrainConfig, train
 
         module = str(train(TrainConfig(run_dir=str(tmp / "m"), env_steps=300, learning_starts=100,
                                        buffer_size=2000, checkpoint_every=10**6), progress_bar=False))

@@ -38,8 +38,8 @@ def main() -> int:
     import torch
     from stable_baselines3 import SAC
 
-    from companion.policy import Policy
-    from training.env import MissionEnv
+    from modpilot.companion.policy import Policy
+    from modpilot.training.env import MissionEnv
 
     torch.set_num_threads(1)
     policy = Policy(a.module)  # actor.pt

@@ -22,9 +22,9 @@ os.environ.setdefault("JSBSIM_DEBUG", "0")
 
 import jsbsim  # noqa: E402
 
-from companion.geometry import relative_geometry  # noqa: E402
-from sitl import Controls, World  # noqa: E402
-from sitl.fdm import JSBSIM_ROOT, resolve_aircraft  # noqa: E402
+from modpilot.companion.geometry import relative_geometry  # noqa: E402
+from modpilot.sitl import Controls, World  # noqa: E402
+from modpilot.sitl.fdm import JSBSIM_ROOT, resolve_aircraft  # noqa: E402
 
 
 def make_raw(aircraft: str):

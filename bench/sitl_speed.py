@@ -24,10 +24,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from mavlink_defs import modpilot as mav  # noqa: E402
-from mavlink_defs.identity import ports  # noqa: E402
+from modpilot.mavlink_defs import modpilot as mav  # noqa: E402
+from modpilot.mavlink_defs.identity import ports  # noqa: E402
 
-from sitl import Controls, World  # noqa: E402
+from modpilot.sitl import Controls, World  # noqa: E402
 
 BASE_INSTANCE = 60
 

@@ -21,14 +21,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def measure(backend_name: str, workers: int, runs: int, root: Path) -> tuple[float, float]:
-    from training.sweep import LocalBackend, Sweep
+    from modpilot.training.sweep import LocalBackend, Sweep
 
     out = root / f"{backend_name}-{workers}"
     shutil.rmtree(out, ignore_errors=True)
     sweep = Sweep(["1-1"], seeds=list(range(runs)), profile="smoke", out=out, log=lambda *_: None)
     setup_s = 0.0
     if backend_name == "ray":
-        from training.ray_backend import RayBackend
+        from modpilot.training.ray_backend import RayBackend
 
         t = time.perf_counter()
         backend = RayBackend(workers=workers, log=lambda *_: None)

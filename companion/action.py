@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from mavlink_defs.manual_control import (  # noqa: F401  (the wire half of the one mapping)
+from modpilot.mavlink_defs.manual_control import (  # noqa: F401  (the wire half of the one mapping)
     StickCommand,
     manual_control_to_stick,
     stick_to_manual_control,

@@ -78,6 +78,37 @@ def write_contract(folder: Path, contract: Contract) -> None:
     tmp.replace(folder / CONTRACT_FILE)
 
 
+def shipped_modules() -> list[str]:
+    """The module folders that ship (relative to modules/: "type1-track", "baseline/pursuit-track", ...)."""
+    from modpilot.modules import MODULES_DIR
+
+    return sorted(str(p.parent.relative_to(MODULES_DIR)) for p in MODULES_DIR.rglob(CONTRACT_FILE)
+                  if p.parent.name != "base")  # a residual module's copy of its base is not a module of its own
+
+
+def resolve_module(folder: str | Path) -> Path:
+    """A module folder as given, or a shipped module by name.
+
+    ``modules/paper/module1`` (the checkout's path), ``paper/module1`` or ``baseline/pursuit-track``
+    (a name under modules/) find the shipped module in the checkout and in an installed
+    package alike; a folder that exists is taken as it is."""
+    from modpilot.modules import MODULES_DIR
+
+    path = Path(folder).expanduser()
+    if (path / CONTRACT_FILE).is_file() or path.is_absolute():
+        return path
+    for candidate in (MODULES_DIR.parent / path, MODULES_DIR / path):
+        if (candidate / CONTRACT_FILE).is_file():
+            return candidate
+    if path.exists():
+        return path  # a folder that is not a module: read_contract says so
+    names = shipped_modules()
+    close = difflib.get_close_matches(str(path).removeprefix("modules/"), names, n=1)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    raise ModuleError(f"no module {str(folder)!r}: not a folder here, nor a shipped module.{hint} Shipped: "
+                      f"{', '.join(names)}")
+
+
 def read_contract(folder: Path) -> Contract:
     path = Path(folder) / CONTRACT_FILE
     if not path.is_file():

@@ -23,11 +23,11 @@ import socket
 import time
 from dataclasses import dataclass
 
-from mavlink_defs.framing import pack
-from mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID,
+from modpilot.mavlink_defs.framing import pack
+from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID,
                                    ports)
-from mavlink_defs.manual_control import StickCommand, stick_to_manual_control
-from mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.manual_control import StickCommand, stick_to_manual_control
+from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 
 SIGNING_EPOCH_S = 1_420_070_400
 MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot hold the loop in one poll

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mavlink_defs.manual_control import StickCommand
+from modpilot.mavlink_defs.manual_control import StickCommand
 
 from .action import action_to_stick
-from .contract import ModuleError, module_name, read_contract  # noqa: F401  (module_name: re-exported)
+from .contract import ModuleError, module_name, read_contract, resolve_module  # noqa: F401  (module_name: re-exported)
 from .geometry import Geometry, relative_geometry
 from .missions import CRASH, NEAR_MISS, OVERTAKE, SUCCESS, TIMEOUT, Mission, load_mission
 from .observation import STATE_SIZE, ObservationStack, state_vector
@@ -43,7 +43,7 @@ class ModuleSpec:
 
 
 def load_graph(path: str | Path) -> list[ModuleSpec]:
-    path = Path(path)
+    path = _graph_file(Path(path).expanduser())
     try:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -63,6 +63,18 @@ def load_graph(path: str | Path) -> list[ModuleSpec]:
     return specs
 
 
+def _graph_file(path: Path) -> Path:
+    """A graph file as given, or a shipped one by its checkout path or name (modules/type1.toml, type1.toml)."""
+    if path.is_file() or path.is_absolute():
+        return path
+    from modpilot.modules import MODULES_DIR
+
+    for candidate in (MODULES_DIR.parent / path, MODULES_DIR / path):
+        if candidate.is_file():
+            return candidate
+    return path  # not there: load_graph says so
+
+
 def _check_fits(folder: Path, mission: Mission, where: str) -> None:
     """A module flies missions of the kind it was made for: refuse a graph that pairs it with another."""
     contract = read_contract(folder)
@@ -76,7 +88,7 @@ def graph_from_folders(folders: list[str | Path]) -> list[ModuleSpec]:
     """A graph of module folders in the given order, each flying the mission it was trained on."""
     specs = []
     for folder in folders:
-        folder = Path(folder)
+        folder = resolve_module(folder)
         contract = read_contract(folder)
         if len(contract.missions) != 1:
             raise ModuleError(f"{folder} was trained on {contract.missions}: a graph module flies one mission")

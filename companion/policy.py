@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .actor import ACTOR_FILE, Actor
-from .contract import MODEL_FILE, Contract, ModuleError, check_contract, module_name, read_contract
+from .contract import MODEL_FILE, Contract, ModuleError, check_contract, module_name, read_contract, resolve_module
 from .observation import OBSERVATION_SIZE
 
 
@@ -27,7 +27,8 @@ def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | N
     SAC module, a ``companion.guidance`` pilot for a guidance module. Every pilot has
     ``act(observation)``, ``reset(trim_throttle=None)``, ``name``, ``contract`` and
     ``last_inference_s``."""
-    contract = read_contract(Path(folder))
+    folder = resolve_module(folder)
+    contract = read_contract(folder)
     if contract.kind == "guidance":
         from .guidance import load_guidance
 

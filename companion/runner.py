@@ -36,7 +36,7 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
-from mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_from_code, check_run_id
+from modpilot.mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_from_code, check_run_id
 
 from .link import NoVehicle, VehicleLink
 from .modules import TERMINATION_CODES, ModularPilot, ModuleSpec
@@ -107,7 +107,7 @@ class Companion:
 
     def __init__(self, cfg: CompanionConfig, specs: list[ModuleSpec] | None, dialect=None, graph_for=None):
         if dialect is None:
-            from mavlink_defs import modpilot as dialect
+            from modpilot.mavlink_defs import modpilot as dialect
         cfg.validate()
         if specs is None and graph_for is None:
             raise ValueError("no modules: give specs, or graph_for(aircraft) to choose them by the vehicle's aircraft")

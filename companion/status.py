@@ -19,8 +19,8 @@ import socket
 import threading
 import time
 
-from mavlink_defs.identity import ports
-from mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.identity import ports
+from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 
 RETRY_S = 3.0
 

@@ -1,7 +1,7 @@
 """modpilot's MAVLink dialect and the wire conventions both sides share.
 
 * ``modpilot.xml``: common.xml plus our messages (ids 45100-45199), and ``modpilot.py``, the
-  Python module mavgen generates from it (``python -m mavlink_defs.generate``; committed,
+  Python module mavgen generates from it (``python -m modpilot.mavlink_defs.generate``; committed,
   and a test checks it is what mavgen makes). Use it by passing it in:
   ``from mavlink_defs import modpilot as dialect`` -- never ``mavutil.set_dialect``.
 * ``manual_control``: stick commands <-> MANUAL_CONTROL (x, y, z, r).

@@ -1,6 +1,6 @@
 """Generate ``mavlink_defs/modpilot.py`` from ``modpilot.xml`` with pymavlink's mavgen.
 
-    python -m mavlink_defs.generate [--output PATH]
+    python -m modpilot.mavlink_defs.generate [--output PATH]
 
 ``common.xml`` (and what it includes) is taken from the installed pymavlink, copied beside
 ``modpilot.xml`` in a temporary folder, so that nothing is written into site-packages.

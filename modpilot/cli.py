@@ -23,10 +23,10 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from aircraft import AIRCRAFT_DIR
-from companion.geometry import relative_geometry
-from sitl import Controls, SitlError, World, available_aircraft, available_scenarios
-from sitl.state import M_TO_FT
+from modpilot.aircraft import AIRCRAFT_DIR
+from modpilot.companion.geometry import relative_geometry
+from modpilot.sitl import Controls, SitlError, World, available_aircraft, available_scenarios
+from modpilot.sitl.state import M_TO_FT
 
 from . import __version__
 from .cli_eval import COMMANDS as EVAL_COMMANDS
@@ -70,7 +70,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="print a row every S seconds of sim time (and the last one; default: %(default)s)")
     f.add_argument("--json", action="store_true", help="print the samples as JSON")
 
-    from training.config import TrainConfig
+    from modpilot.training.config import TrainConfig
 
     d = TrainConfig()
     t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
@@ -166,7 +166,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="the own-ship: uav_type1, uav_type2 or any JSBSim model (`modpilot aircraft` lists them; "
                    "default: %(default)s)")
     v.add_argument("--scenario", default="approach",
-                   help=f"a shipped scenario ({', '.join(_shipped('sitl', 'scenarios', '*.toml'))}) or a .toml path "
+                   help=f"a shipped scenario ({', '.join(_shipped('modpilot.sitl', 'scenarios', '*.toml'))}) or a .toml path "
                    "(docs/scenarios.md; default: %(default)s)")
     v.add_argument("--seed", type=int, default=0,
                    help="draws the scenario's ranges and the start noise (default: %(default)s)")
@@ -278,7 +278,7 @@ def _profiles() -> str:
     from importlib.util import find_spec
     from pathlib import Path
 
-    plan = Path(find_spec("training").submodule_search_locations[0]) / "experiments.toml"
+    plan = Path(find_spec("modpilot.training").submodule_search_locations[0]) / "experiments.toml"
     try:
         profiles = tomllib.loads(plan.read_text())["profiles"]
     except (OSError, tomllib.TOMLDecodeError, KeyError) as exc:
@@ -300,7 +300,7 @@ def _cmd_aircraft(args: argparse.Namespace, console: Console) -> int:
             table.add_row(name, "modpilot" if path.is_relative_to(AIRCRAFT_DIR) else "jsbsim package")
         console.print(table)
         return 0
-    from sitl.flight_test import measure  # the flight tests take a few seconds
+    from modpilot.sitl.flight_test import measure  # the flight tests take a few seconds
 
     names = args.report or ["uav_type1", "uav_type2"]
     figures = [measure(name) for name in names]
@@ -375,8 +375,8 @@ def _sample(state) -> dict[str, float]:
 
 
 def _cmd_train(args: argparse.Namespace, console: Console) -> int:
-    from training.config import TrainConfig
-    from training.train import train
+    from modpilot.training.config import TrainConfig
+    from modpilot.training.train import train
 
     cfg = TrainConfig(
         algo=args.algo, aircraft=args.aircraft, missions=list(args.mission), run_dir=args.run_dir, seed=args.seed,
@@ -402,7 +402,7 @@ def _ms(value: float | None) -> str:
 def _cmd_ship(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from training.ship import ship_module
+    from modpilot.training.ship import ship_module
 
     notes = Path(args.notes).read_text() if args.notes else ""
     from .progress import episode_progress
@@ -415,7 +415,7 @@ def _cmd_ship(args: argparse.Namespace, console: Console) -> int:
 
 
 def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
-    from sitl.vehicle import Vehicle, VehicleConfig
+    from modpilot.sitl.vehicle import Vehicle, VehicleConfig
 
     cfg = VehicleConfig(aircraft=args.aircraft, scenario=args.scenario, seed=args.seed, noise_scale=args.noise,
                         alt_offset_ft=args.alt_offset_ft, speed=args.speed, lockstep=args.lockstep,
@@ -437,8 +437,8 @@ def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
 
 
 def _cmd_companion(args: argparse.Namespace, console: Console) -> int:
-    from companion.modules import graph_from_folders, load_graph
-    from companion.runner import Companion, CompanionConfig, CompanionError
+    from modpilot.companion.modules import graph_from_folders, load_graph
+    from modpilot.companion.runner import Companion, CompanionConfig, CompanionError
 
     from .demo import shipped_graph
 
@@ -484,7 +484,7 @@ def _cmd_companion(args: argparse.Namespace, console: Console) -> int:
 def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from training.plots import blocks_markdown, episode_blocks, first_sustained_success, read_episodes, score_curves
+    from modpilot.training.plots import blocks_markdown, episode_blocks, first_sustained_success, read_episodes, score_curves
 
     run = Path(args.run_dir).expanduser()
     csv_path = run / "episodes.csv"
@@ -510,8 +510,8 @@ def _cmd_curve(args: argparse.Namespace, console: Console) -> int:
 def _cmd_experiment(args: argparse.Namespace, console: Console) -> int:
     from pathlib import Path
 
-    from training.experiments import check_plan, load_plan
-    from training.sweep import LocalBackend, Sweep
+    from modpilot.training.experiments import check_plan, load_plan
+    from modpilot.training.sweep import LocalBackend, Sweep
 
     if args.seeds < 1:
         raise ValueError(f"--seeds {args.seeds}: expected >= 1")
@@ -531,7 +531,7 @@ def _cmd_experiment(args: argparse.Namespace, console: Console) -> int:
         f"output {out}")
     if args.backend == "ray":
         try:
-            from training.ray_backend import RayBackend
+            from modpilot.training.ray_backend import RayBackend
         except ImportError as exc:
             raise ValueError(f"--backend ray needs Ray: pip install 'modpilot[cluster]' ({exc})") from None
         backend = RayBackend(args.ray_address, workers=args.workers, log=log)

@@ -82,7 +82,7 @@ def _check_episodes(args) -> None:
 
 
 def cmd_eval(args: argparse.Namespace, console: Console) -> int:
-    from training.evaluate import evaluate
+    from modpilot.training.evaluate import evaluate
 
     from .progress import episode_progress
 
@@ -93,7 +93,7 @@ def cmd_eval(args: argparse.Namespace, console: Console) -> int:
                           on_episode=on_episode, missions=args.mission, scenario=args.scenario,
                           aircraft=args.aircraft, after_success_s=args.after_success_s)
     if args.save_trajectories:
-        from companion.contract import module_name
+        from modpilot.companion.contract import module_name
 
         from .records import save_flight
 
@@ -134,9 +134,9 @@ def cmd_eval(args: argparse.Namespace, console: Console) -> int:
 def cmd_suite(args: argparse.Namespace, console: Console) -> int:
     from dataclasses import replace
 
-    from companion.modules import load_graph
-    from training.suite import load_suite, markdown_table, table_columns, format_cell
-    from training.suite_runner import PilotSet, as_json, run_suite
+    from modpilot.companion.modules import load_graph
+    from modpilot.training.suite import load_suite, markdown_table, table_columns, format_cell
+    from modpilot.training.suite_runner import PilotSet, as_json, run_suite
 
     from .progress import episode_progress
 
@@ -158,7 +158,7 @@ def cmd_suite(args: argparse.Namespace, console: Console) -> int:
         result = run_suite(suite, pilot_set, seed=args.seed, workers=args.workers,
                            on_progress=lambda name, row: on_episode(row))
     if args.out:
-        from training.suite_plots import suite_chart
+        from modpilot.training.suite_plots import suite_chart
 
         out = Path(args.out).expanduser()
         out.mkdir(parents=True, exist_ok=True)
@@ -198,7 +198,7 @@ def _markdown(result: dict, markdown_table) -> str:
 
 
 def cmd_suite_compare(args: argparse.Namespace, console: Console) -> int:
-    from training.suite import compare_markdown
+    from modpilot.training.suite import compare_markdown
 
     results = []
     for d in args.dirs:
@@ -208,7 +208,7 @@ def cmd_suite_compare(args: argparse.Namespace, console: Console) -> int:
         results.append(json.loads(path.read_text()))
     print(compare_markdown(results))
     if args.png:
-        from training.suite_plots import suite_chart
+        from modpilot.training.suite_plots import suite_chart
 
         suite_chart(results, args.png, title=args.title)
     return 0

@@ -30,14 +30,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from companion.status import LISTEN_HOST, default_endpoint
-from mavlink_defs.identity import RUN_ID_MAX, check_run_id, ports
-from mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.companion.status import LISTEN_HOST, default_endpoint
+from modpilot.mavlink_defs.identity import RUN_ID_MAX, check_run_id, ports
+from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.modules import MODULES_DIR  # the shipped modules, in the checkout or the installed package
 
 from .monitor import ZenohWatcher
 
-REPO_DIR = Path(__file__).resolve().parent.parent
-MODULES_DIR = REPO_DIR / "modules"
 GRAPHS = {"uav_type1": MODULES_DIR / "type1.toml", "uav_type2": MODULES_DIR / "type2.toml"}
 M_TO_FT = 1.0 / 0.3048
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from training.plots import PHASE_COLOURS, _save, draw_trajectory_3d, plt
+from modpilot.training.plots import PHASE_COLOURS, _save, draw_trajectory_3d, plt
 
 from .records import Flight
 

@@ -22,14 +22,14 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from companion.geometry import relative_geometry
-from companion.status import default_endpoint
-from mavlink_defs import modpilot as default_dialect
-from mavlink_defs.framing import pack
-from mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, GCS_COMPID, GCS_SYSID, OWN_SYSID,
+from modpilot.companion.geometry import relative_geometry
+from modpilot.companion.status import default_endpoint
+from modpilot.mavlink_defs import modpilot as default_dialect
+from modpilot.mavlink_defs.framing import pack
+from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, GCS_COMPID, GCS_SYSID, OWN_SYSID,
                                    TARGET_COMPID, TARGET_SYSID, custom_modes, ports)
-from mavlink_defs.port_holder import PortInUse, describe_holder
-from sitl.tlog import TlogWriter
+from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.sitl.tlog import TlogWriter
 
 VEHICLE_SOURCES = ((OWN_SYSID, AUTOPILOT_COMPID), (TARGET_SYSID, TARGET_COMPID))  # whose sequence gaps count as lost
 LOST_AFTER_S = 3.0  # no packet for this long: the stream is lost
@@ -355,7 +355,7 @@ class MonitorConfig:
 class GroundStation:
     def __init__(self, cfg: MonitorConfig, dialect=None):
         if dialect is None:
-            from mavlink_defs import modpilot as dialect
+            from modpilot.mavlink_defs import modpilot as dialect
         if cfg.listen_port is not None and len(cfg.instances) != 1:
             raise ValueError(f"--listen takes one vehicle's stream; got instances {cfg.instances}")
         if len(set(cfg.instances)) != len(cfg.instances) or any(i < 0 for i in cfg.instances):

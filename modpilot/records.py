@@ -26,9 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-from companion.geometry import relative_geometry
-from mavlink_defs.manual_control import manual_control_to_stick
-from sitl.tlog import read_tlog
+from modpilot.companion.geometry import relative_geometry
+from modpilot.mavlink_defs.manual_control import manual_control_to_stick
+from modpilot.sitl.tlog import read_tlog
 
 FORMAT = "modpilot-flight-1"
 OWN_SYSID, TARGET_SYSID = 1, 2

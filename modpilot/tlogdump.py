@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from sitl.tlog import read_tlog
+from modpilot.sitl.tlog import read_tlog
 
 
 def _line(stamp_s: float, msg) -> str:

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from collections import Counter
 
-from mavlink_defs.identity import OWN_SYSID
-from mavlink_defs.manual_control import StickCommand, manual_control_to_stick
+from modpilot.mavlink_defs.identity import OWN_SYSID
+from modpilot.mavlink_defs.manual_control import StickCommand, manual_control_to_stick
 
 from .failsafe import failsafe_controls, failsafe_due
 from .fdm import Controls, TrimResult

@@ -24,7 +24,7 @@ os.environ.setdefault("JSBSIM_DEBUG", "0")  # before the first FGFDMExec: no ban
 
 import jsbsim  # noqa: E402
 
-from aircraft import AIRCRAFT_DIR  # noqa: E402
+from modpilot.aircraft import AIRCRAFT_DIR  # noqa: E402
 
 from .atmosphere import Atmosphere, enter_air_mass, gust_nodes, start_turbulence, still_air  # noqa: E402
 from .errors import (  # noqa: E402
@@ -38,7 +38,17 @@ from .state import FT_TO_M, M_TO_FT, AircraftState  # noqa: E402
 
 FRAME_RATE_HZ = 120
 _LIBC = ctypes.CDLL(None)
-JSBSIM_ROOT = Path(jsbsim.get_default_root_dir())
+
+
+def _jsbsim_root() -> Path:
+    """The jsbsim wheel's data folder (aircraft/, engine/, systems/): beside its module."""
+    try:
+        return Path(jsbsim.get_default_root_dir())
+    except OSError:  # jsbsim looks for itself in site.getsitepackages(): not there when on a .pth path
+        return Path(jsbsim.__file__).resolve().parent
+
+
+JSBSIM_ROOT = _jsbsim_root()
 
 
 # --------------------------------------------------------------------------- catalogue

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from typing import Callable
 
-from mavlink_defs.framing import pack
-from mavlink_defs.identity import AUTOPILOT_COMPID
+from modpilot.mavlink_defs.framing import pack
+from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID
 
 from .streams import ALWAYS_SENT, DEFAULT_RATES_HZ, StreamSchedule
 from .udp import UdpLink

@@ -45,7 +45,7 @@ def read_tlog(path: str | Path, dialect=None):
     so a damaged packet costs only itself; messages the dialect does not know are skipped.
     """
     if dialect is None:
-        from mavlink_defs import modpilot as dialect
+        from modpilot.mavlink_defs import modpilot as dialect
     data = Path(path).read_bytes()
     parser = dialect.MAVLink(None)
     parser.robust_parsing = True

@@ -20,7 +20,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 
-from mavlink_defs.framing import pack
+from modpilot.mavlink_defs.framing import pack
 
 MAVLINK_IFLAG_SIGNED = 0x01
 SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01, the MAVLink signing clock's origin (10 us units)

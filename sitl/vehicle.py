@@ -42,10 +42,10 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from mavlink_defs import modpilot as default_dialect
-from mavlink_defs.identity import (AUTOPILOT_COMPID, OWN_SYSID, TARGET_SYSID, check_run_id, custom_modes, ports,
+from modpilot.mavlink_defs import modpilot as default_dialect
+from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, OWN_SYSID, TARGET_SYSID, check_run_id, custom_modes, ports,
                                    sitl_lock_port)
-from mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 
 from .control import ControlInput
 from .loop import Pacer

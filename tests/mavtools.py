@@ -15,9 +15,9 @@ import sys
 import time
 from pathlib import Path
 
-from mavlink_defs import modpilot as mavlink2  # our dialect (common.xml + modpilot messages)
-from mavlink_defs.framing import pack
-from mavlink_defs.identity import ports
+from modpilot.mavlink_defs import modpilot as mavlink2  # our dialect (common.xml + modpilot messages)
+from modpilot.mavlink_defs.framing import pack
+from modpilot.mavlink_defs.identity import ports
 
 _next_instance = [int(os.environ.get("MODPILOT_TEST_INSTANCE_BASE", "20"))]
 

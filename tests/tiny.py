@@ -1,5 +1,5 @@
 """A small module trained for real in seconds: for tests of the mechanics, not of skill."""
-from training.train import TrainConfig, train
+from modpilot.training.train import TrainConfig, train
 
 
 def tiny_module(folder, mission: str = "track", env_steps: int = 400):

@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
-from companion.missions import load_mission
+from modpilot.companion.missions import load_mission
 
 from .rewards import REWARD_VARIANTS
 
@@ -66,6 +67,15 @@ class TrainConfig:
             raise ValueError(f"stop_at={self.stop_at!r}: expected a success share in (0, 1]")
         if self.stop_at is not None and not self.eval_every:
             raise ValueError("stop_at needs evaluations: give eval_every (env steps) too")
+        for name in ("init_from", "residual_over", "imitate"):  # a shipped module by name: its folder
+            value = getattr(self, name)
+            if value and not Path(value).expanduser().exists():
+                from modpilot.companion.contract import resolve_module
+
+                try:
+                    setattr(self, name, str(resolve_module(value)))
+                except ValueError:
+                    pass  # not a shipped module either: the check of that option says so
         if self.residual_over and self.imitate:
             raise ValueError("residual_over and imitate: a residual starts from its base already; choose one")
         if self.imitate and self.init_from:

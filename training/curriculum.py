@@ -35,7 +35,7 @@ from pathlib import Path
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from companion.missions import Curriculum
+from modpilot.companion.missions import Curriculum
 
 
 @dataclass

@@ -53,14 +53,14 @@ from typing import Any, Sequence
 import gymnasium as gym
 import numpy as np
 
-from companion.action import ACTION_HIGH, ACTION_LOW, action_to_stick
-from companion.geometry import relative_geometry
-from companion.missions import CRASH, SUCCESS, TIMEOUT, Mission, load_mission
-from companion.observation import CLIP, OBSERVATION_SIZE, ObservationStack, state_vector
-from companion.sequence import MissionSequence
-from mavlink_defs.manual_control import StickCommand
-from sitl import Controls, NonFiniteStateError, Scenario, World, load_scenario
-from sitl.state import FT_TO_M
+from modpilot.companion.action import ACTION_HIGH, ACTION_LOW, action_to_stick
+from modpilot.companion.geometry import relative_geometry
+from modpilot.companion.missions import CRASH, SUCCESS, TIMEOUT, Mission, load_mission
+from modpilot.companion.observation import CLIP, OBSERVATION_SIZE, ObservationStack, state_vector
+from modpilot.companion.sequence import MissionSequence
+from modpilot.mavlink_defs.manual_control import StickCommand
+from modpilot.sitl import Controls, NonFiniteStateError, Scenario, World, load_scenario
+from modpilot.sitl.state import FT_TO_M
 
 from .curriculum import Algorithm2
 from .rewards import episode_reward, score_step

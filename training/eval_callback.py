@@ -29,8 +29,8 @@ from statistics import median
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from companion.actor import ACTOR_FILE, export_actor
-from companion.contract import MODEL_FILE, Contract, write_contract
+from modpilot.companion.actor import ACTOR_FILE, export_actor
+from modpilot.companion.contract import MODEL_FILE, Contract, write_contract
 
 from .algorithms import PLAIN_ACTOR
 from .env import MissionEnv

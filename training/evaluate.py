@@ -26,12 +26,12 @@ from typing import Sequence
 
 import numpy as np
 
-from companion.contract import Contract
-from companion.missions import REASONS, Mission, load_mission
-from companion.modules import ModularPilot, ModuleSpec
-from companion.policy import load_pilot
-from mavlink_defs.manual_control import StickCommand
-from sitl import Scenario
+from modpilot.companion.contract import Contract
+from modpilot.companion.missions import REASONS, Mission, load_mission
+from modpilot.companion.modules import ModularPilot, ModuleSpec
+from modpilot.companion.policy import load_pilot
+from modpilot.mavlink_defs.manual_control import StickCommand
+from modpilot.sitl import Scenario
 
 from .env import MissionEnv
 from .modules import ModuleError

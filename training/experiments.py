@@ -33,14 +33,15 @@ import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from companion.missions import load_mission
+from modpilot.companion.missions import load_mission
+from modpilot.modules import MODULES_DIR
 
 from .evaluate import DEFAULT_NOISE_SCALE, evaluate
 from .plots import read_episodes, score_curves, score_spread, trajectory_3d
 from .train import TrainConfig, train
 
 PLAN_FILE = Path(__file__).resolve().parent / "experiments.toml"
-PROJECT_DIR = Path(__file__).resolve().parents[1]  # where modules/ (the shipped modules) lives
+PROJECT_DIR = MODULES_DIR.parent  # "modules/paper/module1" in the plan: the shipped modules, checkout or package
 KINDS = ("train", "connected", "test")
 TRAJECTORY_SEED = 424_242  # the start the Figure 16/18 plots fly from
 

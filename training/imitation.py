@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from companion.policy import load_pilot
+from modpilot.companion.policy import load_pilot
 
 SQUASH_EDGE = 0.999  # demo actions at the box's edge: atanh(+-1) is infinite
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from companion.contract import (  # noqa: F401  (re-exported: training's view of the contract)
+from modpilot.companion.contract import (  # noqa: F401  (re-exported: training's view of the contract)
     CONTRACT_FILE,
     MODEL_FILE,
     Contract,

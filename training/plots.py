@@ -11,7 +11,7 @@ matplotlib.use("Agg")  # no display on the project's machines
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from companion.geometry import ned_offset_m  # noqa: E402
+from modpilot.companion.geometry import ned_offset_m  # noqa: E402
 
 PHASE_COLOURS = ("#7fc8f8", "#1f4e9c", "#2a9d8f", "#e9c46a")  # light blue = Module #1, blue = #2
 

@@ -13,9 +13,9 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from companion.action import ACTION_HIGH, ACTION_LOW
-from companion.policy import load_pilot
-from companion.residual import ResidualPilot, write_residual
+from modpilot.companion.action import ACTION_HIGH, ACTION_LOW
+from modpilot.companion.policy import load_pilot
+from modpilot.companion.residual import ResidualPilot, write_residual
 
 from .env import MissionEnv
 

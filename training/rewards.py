@@ -56,8 +56,8 @@ from __future__ import annotations
 
 import math
 
-from companion.geometry import Geometry, wrap_pi
-from companion.missions import SUCCESS, TIMEOUT, Mission
+from modpilot.companion.geometry import Geometry, wrap_pi
+from modpilot.companion.missions import SUCCESS, TIMEOUT, Mission
 
 REWARD_VARIANTS = ("paper", "finish", "task")
 CLOSING_SPEED_BOUND_MPS = 300.0  # bounds |D_{t-1} - D_t| / dt for r_max

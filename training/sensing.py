@@ -16,8 +16,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from sitl.state import AircraftState
-from sitl.target import offset_lat_lon_deg
+from modpilot.sitl.state import AircraftState
+from modpilot.sitl.target import offset_lat_lon_deg
 
 
 @dataclass(frozen=True)

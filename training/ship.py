@@ -13,9 +13,9 @@ import json
 import shutil
 from pathlib import Path
 
-from companion.actor import ACTOR_FILE, Actor, export_actor
-from companion.contract import CONTRACT_FILE, MODEL_FILE, ModuleError, read_contract
-from companion.residual import RESIDUAL_FILE, read_residual
+from modpilot.companion.actor import ACTOR_FILE, Actor, export_actor
+from modpilot.companion.contract import CONTRACT_FILE, MODEL_FILE, ModuleError, read_contract
+from modpilot.companion.residual import RESIDUAL_FILE, read_residual
 
 from .evaluate import DEFAULT_NOISE_SCALE, EvalReport, evaluate
 from .plots import blocks_markdown, episode_blocks, read_episodes, score_curves
@@ -58,7 +58,7 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     rows = read_episodes(episodes_csv) if episodes_csv.exists() else []
     if rows:
         shutil.copyfile(episodes_csv, out / "episodes.csv")
-        from companion.missions import load_mission
+        from modpilot.companion.missions import load_mission
 
         r_s = sum(load_mission(m).curriculum.success_score for m in contract.missions)
         score_curves({out.name: episodes_csv}, out / "training_curve.png",

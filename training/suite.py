@@ -43,8 +43,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from companion.missions import REASONS, load_mission
-from sitl.scenario import parse_scenario, scenario_data
+from modpilot.companion.missions import REASONS, load_mission
+from modpilot.sitl.scenario import parse_scenario, scenario_data
 
 from .sensing import SensorModel
 

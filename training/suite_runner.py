@@ -14,14 +14,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from companion.policy import load_pilot
+from modpilot.companion.policy import load_pilot
+from modpilot.modules import MODULES_DIR
 
 from .env import MissionEnv
 from .evaluate import default_aircraft, fly_episode, json_safe, phase_pilots, pilot_kinds
 from .modules import ModuleError
 from .suite import Condition, Progress, Suite, condition_aircraft, overall, seeds_of, summarise
 
-BASELINE_DIR = Path(__file__).resolve().parent.parent / "modules" / "baseline"
+BASELINE_DIR = MODULES_DIR / "baseline"
 BASELINES = ("pursuit", "hands-off")
 
 
@@ -62,7 +63,7 @@ def pilots_for(pilot_set: PilotSet, condition: Condition) -> list | None:
     if pilot_set.baseline == "pursuit":
         return [load_pilot(BASELINE_DIR / f"pursuit-{k}") for k in kinds]
     if pilot_set.baseline == "hands-off":
-        from companion.guidance import HandsOff
+        from modpilot.companion.guidance import HandsOff
 
         return [HandsOff() for _ in kinds]
     pilots = _module_pilots(pilot_set)

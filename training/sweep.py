@@ -10,7 +10,7 @@ resumes from the run's last checkpoint (``modpilot train``'s own resume).
 
 Backends:
 
-* ``LocalBackend(workers)``: each run is a child process ``python -m training.sweep``,
+* ``LocalBackend(workers)``: each run is a child process ``python -m modpilot.training.sweep``,
   ``workers`` at a time (two on a 2-core machine), one torch thread each.
 * ``training.ray_backend.RayBackend``: each run is a Ray task with the CPUs it needs; Ray
   retries tasks whose worker died. The only module that imports Ray.
@@ -100,7 +100,7 @@ class LocalBackend:
         folder = run_folder(Path(spec.out), spec.id, spec.seed)
         folder.mkdir(parents=True, exist_ok=True)
         log = open(folder / "worker.log", "a")
-        args = [sys.executable, "-m", "training.sweep", "--id", spec.id, "--seed", str(spec.seed),
+        args = [sys.executable, "-m", "modpilot.training.sweep", "--id", spec.id, "--seed", str(spec.seed),
                 "--profile", spec.profile, "--out", spec.out, "--torch-threads", str(spec.torch_threads)]
         if spec.plan_file:
             args += ["--plan", spec.plan_file]
@@ -216,7 +216,7 @@ class Sweep:
 
 def main(argv: list[str] | None = None) -> int:
     """A local worker: run one (experiment, seed) and exit 0 when its result.json is written."""
-    p = argparse.ArgumentParser(prog="python -m training.sweep", description=main.__doc__)
+    p = argparse.ArgumentParser(prog="python -m modpilot.training.sweep", description=main.__doc__)
     p.add_argument("--id", required=True)
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--profile", required=True)

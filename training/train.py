@@ -35,8 +35,8 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.monitor import Monitor
 
-from companion.actor import ACTOR_FILE, export_actor
-from companion.missions import load_mission
+from modpilot.companion.actor import ACTOR_FILE, export_actor
+from modpilot.companion.missions import load_mission
 
 from .curriculum import Algorithm2, CurriculumCallback
 from .env import MissionEnv

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from companion.actor import ACTOR_FILE, read_actor
+from modpilot.companion.actor import ACTOR_FILE, read_actor
 
 from .algorithms import PLAIN_ACTOR
 from .config import TrainConfig

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_code
+from modpilot.mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_code
 
 
 @dataclass

@@ -3,8 +3,8 @@ import math
 
 import pytest
 
-from sitl import FlightDynamics
-from sitl.flight_test import hold, measure, response, stall_and_impact
+from modpilot.sitl import FlightDynamics
+from modpilot.sitl.flight_test import hold, measure, response, stall_and_impact
 
 TYPES = ["uav_type1", "uav_type2"]
 

@@ -1,6 +1,6 @@
 import pytest
 
-from companion.action import (StickCommand, action_to_stick, manual_control_to_stick, stick_to_action,
+from modpilot.companion.action import (StickCommand, action_to_stick, manual_control_to_stick, stick_to_action,
                               stick_to_manual_control)
 
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import zenoh
 
-from companion.missions import load_mission
-from companion.policy import Policy
-from companion.status import default_endpoint, make_config
+from modpilot.companion.missions import load_mission
+from modpilot.companion.policy import Policy
+from modpilot.companion.status import default_endpoint, make_config
 from tests.mavtools import SitlProcess, fresh_instance
-from training.env import MissionEnv
+from modpilot.training.env import MissionEnv
 from tests.tiny import tiny_module
 
 pytestmark = pytest.mark.slow

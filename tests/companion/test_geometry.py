@@ -4,8 +4,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from companion.geometry import ned_offset_m, relative_geometry, wrap_pi
-from sitl.target import offset_lat_lon_deg
+from modpilot.companion.geometry import ned_offset_m, relative_geometry, wrap_pi
+from modpilot.sitl.target import offset_lat_lon_deg
 
 LAT0, LON0, ALT0 = 4.5, 3.5, 7620.0
 

@@ -8,18 +8,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.contract import ModuleError
-from companion.estimation import TargetTrack
-from companion.guidance import (
+from modpilot.companion.contract import ModuleError
+from modpilot.companion.estimation import TargetTrack
+from modpilot.companion.guidance import (
     DEFAULT_GAINS,
     GuidanceGains,
     GuidancePilot,
     HandsOff,
     load_guidance,
 )
-from companion.modules import load_graph
-from companion.observation import HISTORY, INDEX, SCALES, STATE_SIZE, ObservationStack
-from companion.policy import Policy, load_pilot
+from modpilot.companion.modules import load_graph
+from modpilot.companion.observation import HISTORY, INDEX, SCALES, STATE_SIZE, ObservationStack
+from modpilot.companion.policy import Policy, load_pilot
 
 ROOT = Path(__file__).resolve().parents[2]
 BASELINE = ROOT / "modules" / "baseline"
@@ -181,7 +181,7 @@ speed_fps = 300.0
 
 
 def fly(tmp_path, pilot, mission: str, aircraft: str = "uav_type1", **scenario) -> tuple[dict, object]:
-    from training.env import MissionEnv
+    from modpilot.training.env import MissionEnv
 
     path = tmp_path / "scenario.toml"
     path.write_text(SCENARIO.format(**scenario))
@@ -206,7 +206,7 @@ def test_guidance_tracks_a_target_and_holds_it(tmp_path, manoeuvre, aircraft):
 
 
 def test_hands_off_flies_straight_and_level(tmp_path):
-    from training.env import MissionEnv
+    from modpilot.training.env import MissionEnv
 
     path = tmp_path / "scenario.toml"
     path.write_text(SCENARIO.format(range_km=30.0, bearing_deg=0.0, manoeuvre='kind = "straight"'))

@@ -27,9 +27,9 @@ def flood(port: int, count: int, limit_s: float, rate_hz: float, start_when: str
     127.0.0.1:``port`` at ``rate_hz`` (stop after ``limit_s``, started or not), from one socket
     of this process: random bytes, real frames with one bit flipped, truncated frames, and
     valid frames that claim to be the own-ship autopilot and the target."""
-    from mavlink_defs import modpilot as dialect
-    from mavlink_defs.framing import pack
-    from mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID
+    from modpilot.mavlink_defs import modpilot as dialect
+    from modpilot.mavlink_defs.framing import pack
+    from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID
 
     rng = random.Random(seed)
     own = dialect.MAVLink(None, srcSystem=OWN_SYSID, srcComponent=AUTOPILOT_COMPID)

@@ -9,11 +9,11 @@ import time
 
 import pytest
 
-from companion.link import NoVehicle, VehicleLink
-from mavlink_defs import modpilot as dialect
-from mavlink_defs.framing import pack
-from mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID
-from mavlink_defs.port_holder import PortInUse
+from modpilot.companion.link import NoVehicle, VehicleLink
+from modpilot.mavlink_defs import modpilot as dialect
+from modpilot.mavlink_defs.framing import pack
+from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID
+from modpilot.mavlink_defs.port_holder import PortInUse
 
 
 def _free_udp_port() -> int:

@@ -2,8 +2,8 @@ import math
 
 import pytest
 
-from companion.geometry import Geometry
-from companion.missions import CRASH, NEAR_MISS, OVERTAKE, SUCCESS, TIMEOUT, MissionError, load_mission
+from modpilot.companion.geometry import Geometry
+from modpilot.companion.missions import CRASH, NEAR_MISS, OVERTAKE, SUCCESS, TIMEOUT, MissionError, load_mission
 
 
 def geom(D_km=5.0, dz_m=0.0, AA_deg=10.0, bearing_deg=0.0, HCA_deg=0.0):

@@ -4,10 +4,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from companion.geometry import relative_geometry
-from companion.observation import (INDEX, OBSERVATION_SIZE, STATE_SIZE, ObservationStack, body_velocity,
+from modpilot.companion.geometry import relative_geometry
+from modpilot.companion.observation import (INDEX, OBSERVATION_SIZE, STATE_SIZE, ObservationStack, body_velocity,
                                    state_vector)
-from sitl import Controls, World
+from modpilot.sitl import Controls, World
 
 
 @pytest.mark.parametrize("phi, theta, psi", [(0.0, 0.0, 0.0), (0.3, -0.1, 2.0), (-0.8, 0.4, 5.5)])
@@ -61,7 +61,7 @@ def test_stack_keeps_the_last_five_oldest_first():
 
 
 def test_moving_the_reference_re_expresses_the_history():
-    from companion.observation import INDEX, SCALES, ObservationStack
+    from modpilot.companion.observation import INDEX, SCALES, ObservationStack
 
     stack = ObservationStack()
     frame = np.zeros(20)

@@ -5,12 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.geometry import Geometry
-from companion.missions import CRASH, SUCCESS, load_mission
-from companion.policy import load_pilot
-from companion.sequence import MissionSequence
-from training.env import MissionEnv
-from training.evaluate import evaluate, fly_episode
+from modpilot.companion.geometry import Geometry
+from modpilot.companion.missions import CRASH, SUCCESS, load_mission
+from modpilot.companion.policy import load_pilot
+from modpilot.companion.sequence import MissionSequence
+from modpilot.training.env import MissionEnv
+from modpilot.training.evaluate import evaluate, fly_episode
 
 ROOT = Path(__file__).resolve().parents[2]
 BASELINE = ROOT / "modules" / "baseline"

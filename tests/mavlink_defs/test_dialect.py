@@ -5,13 +5,13 @@ from pathlib import Path
 import pymavlink
 import pytest
 
-from mavlink_defs import modpilot as dialect
-from mavlink_defs.generate import OUTPUT, XML, generate
+from modpilot.mavlink_defs import modpilot as dialect
+from modpilot.mavlink_defs.generate import OUTPUT, XML, generate
 
 
 def test_the_committed_module_is_what_mavgen_generates(tmp_path):
     fresh = generate(tmp_path / "modpilot.py")
-    assert fresh.read_text() == OUTPUT.read_text(), "run: python -m mavlink_defs.generate"
+    assert fresh.read_text() == OUTPUT.read_text(), "run: python -m modpilot.mavlink_defs.generate"
 
 
 def test_our_message_ids_collide_with_no_shipped_dialect():

@@ -1,7 +1,7 @@
 import pytest
 
-from mavlink_defs import modpilot as dialect
-from mavlink_defs.identity import INSTANCES, InstanceError, custom_modes, ports
+from modpilot.mavlink_defs import modpilot as dialect
+from modpilot.mavlink_defs.identity import INSTANCES, InstanceError, custom_modes, ports
 
 
 def test_no_port_of_any_role_of_any_instance_equals_another():

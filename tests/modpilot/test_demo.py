@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from mavlink_defs.identity import ports
+from modpilot.mavlink_defs.identity import ports
 
 import matplotlib.image
 import pytest

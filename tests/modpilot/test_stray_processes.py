@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from mavlink_defs.identity import ports
+from modpilot.mavlink_defs.identity import ports
 from tests.mavtools import SitlProcess
 
 pytestmark = pytest.mark.slow

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from mavlink_defs import modpilot as mavlink2
-from mavlink_defs.framing import pack
+from modpilot.mavlink_defs import modpilot as mavlink2
+from modpilot.mavlink_defs.framing import pack
 from modpilot.cli import _parser, main, make_console
 from modpilot.records import read_flight, save_flight
-from training.experiments import load_plan
+from modpilot.training.experiments import load_plan
 
 ROOT = Path(__file__).resolve().parents[2]
 START_UNIX_S = 1_700_000_000.25  # 2023-11-14T22:13:20.25Z: the tlog's first stamp
@@ -163,7 +163,7 @@ def test_profile_help_lists_every_profile_of_the_plan():
 # -- 7: training-curve ----------------------------------------------------------------------------------------------
 
 def test_training_curve_of_a_run_without_a_finished_episode_says_so(tmp_path):
-    from training.train import EPISODE_FIELDS
+    from modpilot.training.train import EPISODE_FIELDS
 
     (tmp_path / "episodes.csv").write_text(",".join(EPISODE_FIELDS) + "\n")
     r = run("training-curve", str(tmp_path))

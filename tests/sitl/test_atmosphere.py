@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from sitl import Controls, Gusts, World, parse_scenario, scenario_data
-from sitl.atmosphere import KT_TO_MPS, air_velocity_mps
-from sitl.state import FT_TO_M
+from modpilot.sitl import Controls, Gusts, World, parse_scenario, scenario_data
+from modpilot.sitl.atmosphere import KT_TO_MPS, air_velocity_mps
+from modpilot.sitl.state import FT_TO_M
 
 
 def world(atmosphere=None, aircraft="uav_type1"):

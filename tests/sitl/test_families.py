@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from companion.geometry import ned_offset_m
-from sitl import Controls, Target, World, load_scenario, parse_scenario, scenario_data
-from sitl.state import FT_TO_M
-from sitl.vehicle import Vehicle, VehicleConfig
+from modpilot.companion.geometry import ned_offset_m
+from modpilot.sitl import Controls, Target, World, load_scenario, parse_scenario, scenario_data
+from modpilot.sitl.state import FT_TO_M
+from modpilot.sitl.vehicle import Vehicle, VehicleConfig
 from tests.mavtools import fresh_instance
 
 FAMILIES = ("approach-any", "track-any", "approach+track-any")

@@ -3,10 +3,10 @@ import os
 
 import pytest
 
-from sitl import (AircraftLoadError, Controls, FlightDynamics, InitialConditionError,
+from modpilot.sitl import (AircraftLoadError, Controls, FlightDynamics, InitialConditionError,
                   InitialConditions, NonFiniteStateError, UnknownAircraftError, available_aircraft)
-from sitl.flight_test import cruise_start
-from sitl.state import FT_TO_M
+from modpilot.sitl.flight_test import cruise_start
+from modpilot.sitl.state import FT_TO_M
 
 
 def test_catalogue_has_ours_first_and_the_packages_models():

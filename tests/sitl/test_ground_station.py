@@ -12,9 +12,9 @@ import time
 
 import pytest
 
-from mavlink_defs import modpilot as mav
-from mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_code, sitl_lock_port
-from sitl.services.protocol_version import CRC_EXTRA, MSG_ID as PROTOCOL_VERSION_ID, decode_payload
+from modpilot.mavlink_defs import modpilot as mav
+from modpilot.mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_code, sitl_lock_port
+from modpilot.sitl.services.protocol_version import CRC_EXTRA, MSG_ID as PROTOCOL_VERSION_ID, decode_payload
 
 from tests.mavtools import MavPeer, SitlProcess, fresh_instance
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from sitl import Controls, Manoeuvre, Target, World
+from modpilot.sitl import Controls, Manoeuvre, Target, World
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "paper_golden.json").read_text())
 TOL = 1e-9

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from companion.geometry import ned_offset_m, relative_geometry
-from sitl import ScenarioError, Segment, Target, World, load_scenario, parse_scenario, scenario_data
-from sitl.state import FT_TO_M
+from modpilot.companion.geometry import ned_offset_m, relative_geometry
+from modpilot.sitl import ScenarioError, Segment, Target, World, load_scenario, parse_scenario, scenario_data
+from modpilot.sitl.state import FT_TO_M
 
 
 def base(**target):

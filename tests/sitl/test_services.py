@@ -4,16 +4,16 @@ from collections import Counter
 
 import pytest
 
-from mavlink_defs import modpilot as mav
-from mavlink_defs.identity import AIRCRAFT_PARAM, INSTANCES, RUN_ID_PARAM, aircraft_code, ports, sitl_lock_port
-from sitl.control import ControlInput
-from sitl.failsafe import failsafe_controls, failsafe_due
-from sitl.fdm import TrimResult
-from sitl.loop import Pacer
-from sitl.services import CommandService, MissionService, ParameterService, timesync_reply, vehicle_parameters
-from sitl.services.protocol_version import CRC_EXTRA, MSG_ID, decode_payload, protocol_version
-from sitl.state import AircraftState
-from sitl.streams import DEFAULT_RATES_HZ, StreamSchedule, stream_ids
+from modpilot.mavlink_defs import modpilot as mav
+from modpilot.mavlink_defs.identity import AIRCRAFT_PARAM, INSTANCES, RUN_ID_PARAM, aircraft_code, ports, sitl_lock_port
+from modpilot.sitl.control import ControlInput
+from modpilot.sitl.failsafe import failsafe_controls, failsafe_due
+from modpilot.sitl.fdm import TrimResult
+from modpilot.sitl.loop import Pacer
+from modpilot.sitl.services import CommandService, MissionService, ParameterService, timesync_reply, vehicle_parameters
+from modpilot.sitl.services.protocol_version import CRC_EXTRA, MSG_ID, decode_payload, protocol_version
+from modpilot.sitl.state import AircraftState
+from modpilot.sitl.streams import DEFAULT_RATES_HZ, StreamSchedule, stream_ids
 
 GCS = (255, 190)
 TRIM = TrimResult(throttle_norm=0.62, pitch_trim_norm=0.0, alpha_rad=0.03, theta_rad=0.03)

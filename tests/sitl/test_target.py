@@ -2,9 +2,9 @@ import math
 
 import pytest
 
-from companion.geometry import ned_offset_m
-from sitl import Envelope, Manoeuvre, ScenarioError, Segment, Target
-from sitl.state import FT_TO_M
+from modpilot.companion.geometry import ned_offset_m
+from modpilot.sitl import Envelope, Manoeuvre, ScenarioError, Segment, Target
+from modpilot.sitl.state import FT_TO_M
 
 
 def fly(target, seconds, dt=0.2):

@@ -10,7 +10,7 @@ from collections import Counter
 
 import pytest
 from pymavlink import mavutil
-from mavlink_defs import modpilot as mav
+from modpilot.mavlink_defs import modpilot as mav
 
 from tests.mavtools import MavPeer, SitlProcess
 

@@ -2,9 +2,9 @@ import math
 
 import pytest
 
-from companion.geometry import relative_geometry
-from sitl import Controls, ScenarioError, World, load_scenario
-from sitl.state import FT_TO_M
+from modpilot.companion.geometry import relative_geometry
+from modpilot.sitl import Controls, ScenarioError, World, load_scenario
+from modpilot.sitl.state import FT_TO_M
 
 
 def fly(world, seed, noise_scale, steps=150, aileron=0.0):

@@ -4,12 +4,12 @@ import json
 import numpy as np
 import pytest
 
-from companion.policy import load_pilot
-from training.algorithms import algorithm_class
-from training.config import TrainConfig
-from training.env import MissionEnv
-from training.modules import load_model
-from training.train import train
+from modpilot.companion.policy import load_pilot
+from modpilot.training.algorithms import algorithm_class
+from modpilot.training.config import TrainConfig
+from modpilot.training.env import MissionEnv
+from modpilot.training.modules import load_model
+from modpilot.training.train import train
 
 TINY = dict(aircraft="uav_type1", missions=["track"], net_arch=[32, 32], learning_starts=100, batch_size=64,
             buffer_size=5_000, train_freq=4, checkpoint_every=500, env_steps=400)

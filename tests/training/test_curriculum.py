@@ -1,7 +1,7 @@
 import pytest
 
-from companion.missions import load_mission
-from training.curriculum import Algorithm2, CurriculumState
+from modpilot.companion.missions import load_mission
+from modpilot.training.curriculum import Algorithm2, CurriculumState
 
 
 def run(algo, scores):

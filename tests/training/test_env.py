@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from stable_baselines3.common.env_checker import check_env
 
-from companion.missions import load_mission
-from training.env import MissionEnv
+from modpilot.companion.missions import load_mission
+from modpilot.training.env import MissionEnv
 
 
 def hands_off(env):
@@ -70,7 +70,7 @@ def test_a_mission_variant_combines_as_its_kind():
 
 def test_a_chain_sees_x_y_from_where_its_mission_began(tmp_path):
     """reference='mission': at the handover x, y restart from the UAV's position (as the companion)."""
-    from companion.observation import INDEX
+    from modpilot.companion.observation import INDEX
 
     easy = tmp_path / "approach-easy.toml"  # succeeds at once: the handover comes on step 1
     easy.write_text(open(load_mission("approach").source).read().replace("distance_km = 8.0", "distance_km = 100.0"))
@@ -124,7 +124,7 @@ def test_task_reward_failure_costs_more_early_than_late():
 
 
 def test_a_sensor_family_draws_each_episodes_telemetry_from_its_seed():
-    from training.sensing import LINK_GRADE, SensorFamily, SensorModel
+    from modpilot.training.sensing import LINK_GRADE, SensorFamily, SensorModel
 
     family = SensorFamily()
     drawn = [family.draw(np.random.default_rng(s)) for s in range(200)]

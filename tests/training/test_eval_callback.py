@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from training.config import TrainConfig
-from training.eval_callback import EVAL_SEED
-from training.train import train
+from modpilot.training.config import TrainConfig
+from modpilot.training.eval_callback import EVAL_SEED
+from modpilot.training.train import train
 
 TINY = dict(aircraft="uav_type1", net_arch=[32, 32], learning_starts=100, batch_size=64, buffer_size=20_000,
             train_freq=4, checkpoint_every=500)

@@ -1,6 +1,6 @@
 import pytest
 
-from training.evaluate import evaluate
+from modpilot.training.evaluate import evaluate
 from tests.tiny import tiny_module
 
 

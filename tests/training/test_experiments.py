@@ -3,8 +3,8 @@ import json
 
 import pytest
 
-from training.experiments import ExperimentError, load_plan, order, run_experiments
-from training.plots import score_curves
+from modpilot.training.experiments import ExperimentError, load_plan, order, run_experiments
+from modpilot.training.plots import score_curves
 
 
 def test_dependencies_come_first_and_unknown_ids_are_errors():
@@ -59,7 +59,7 @@ def test_a_profile_can_adopt_a_finished_training_run(tmp_path):
 
 
 def test_first_sustained_success_finds_the_first_good_window(tmp_path):
-    from training.plots import first_sustained_success
+    from modpilot.training.plots import first_sustained_success
 
     csv = tmp_path / "e.csv"
     pattern = [False] * 10 + [True, False] * 10 + [True] * 18 + [False] * 2 + [True] * 5

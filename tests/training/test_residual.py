@@ -4,12 +4,12 @@ import json
 import numpy as np
 import pytest
 
-from companion.policy import load_pilot
-from companion.residual import ResidualPilot
-from training.config import TrainConfig
-from training.env import MissionEnv
-from training.evaluate import evaluate
-from training.train import train
+from modpilot.companion.policy import load_pilot
+from modpilot.companion.residual import ResidualPilot
+from modpilot.training.config import TrainConfig
+from modpilot.training.env import MissionEnv
+from modpilot.training.evaluate import evaluate
+from modpilot.training.train import train
 
 BASE = "modules/baseline/pursuit-track"
 

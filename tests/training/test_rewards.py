@@ -2,9 +2,9 @@ import math
 
 import pytest
 
-from companion.geometry import Geometry
-from companion.missions import CRASH, SUCCESS, TIMEOUT, load_mission
-from training.rewards import episode_reward, max_step_reward, step_reward
+from modpilot.companion.geometry import Geometry
+from modpilot.companion.missions import CRASH, SUCCESS, TIMEOUT, load_mission
+from modpilot.training.rewards import episode_reward, max_step_reward, step_reward
 
 
 def geom(D_m=5000.0, dz_m=0.0, AA_deg=0.0, HCA_deg=0.0, bearing_deg=0.0, elevation_deg=0.0):
@@ -59,8 +59,8 @@ def test_a_variant_can_override_step_weights_from_the_mission_file():
 
 
 # --------------------------------------------------------------------------- the task variant
-from companion.missions import FAILURES, NEAR_MISS, OVERTAKE  # noqa: E402
-from training.rewards import aim_distance_m, failure_penalty, score_step, task_step_bounds  # noqa: E402
+from modpilot.companion.missions import FAILURES, NEAR_MISS, OVERTAKE  # noqa: E402
+from modpilot.training.rewards import aim_distance_m, failure_penalty, score_step, task_step_bounds  # noqa: E402
 
 
 @pytest.mark.parametrize("name", ["track-hold", "approach-hold"])

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from companion.observation import STATE_SIZE
-from training.env import MissionEnv
-from training.sensing import SensorModel
+from modpilot.companion.observation import STATE_SIZE
+from modpilot.training.env import MissionEnv
+from modpilot.training.sensing import SensorModel
 
 
 def fly(env, steps=30, seed=3):

@@ -1,7 +1,7 @@
 """Shipping a module: the actor alone, its card, its evaluation."""
 import json
 
-from companion.policy import Policy
+from modpilot.companion.policy import Policy
 from modpilot.cli import main
 from tests.tiny import tiny_module
 

@@ -4,8 +4,8 @@ import json
 import pytest
 
 from modpilot.cli import main
-from training.suite import SuiteError, load_suite
-from training.suite_runner import PilotSet, run_suite
+from modpilot.training.suite import SuiteError, load_suite
+from modpilot.training.suite_runner import PilotSet, run_suite
 
 TINY = """
 name = "tiny"

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from companion.missions import load_mission
-from training.sweep import LocalBackend, RunKey, Sweep, attempts
+from modpilot.companion.missions import load_mission
+from modpilot.training.sweep import LocalBackend, RunKey, Sweep, attempts
 
 pytestmark = pytest.mark.slow
 ray = pytest.importorskip("ray", reason="the cluster extra: pip install -e '.[cluster]'")

@@ -3,8 +3,8 @@ from pathlib import Path
 
 import pytest
 
-from training.experiments import PLAN_FILE
-from training.sweep import LocalBackend, RunFailed, RunSpec, attempts
+from modpilot.training.experiments import PLAN_FILE
+from modpilot.training.sweep import LocalBackend, RunFailed, RunSpec, attempts
 
 
 def test_a_configuration_error_in_a_worker_fails_the_run_at_once_with_its_reason(tmp_path):

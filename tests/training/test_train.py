@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from companion.missions import load_mission
-from training.modules import ModuleError, check_contract, load_model, read_contract
-from training.train import EPISODE_FIELDS, TrainConfig, train
+from modpilot.companion.missions import load_mission
+from modpilot.training.modules import ModuleError, check_contract, load_model, read_contract
+from modpilot.training.train import EPISODE_FIELDS, TrainConfig, train
 
 TINY = dict(aircraft="uav_type1", missions=["track"], net_arch=[32, 32], learning_starts=100,
             batch_size=64, buffer_size=5_000, train_freq=4, checkpoint_every=500)

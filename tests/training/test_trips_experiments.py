@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from training.experiments import (
+from modpilot.training.experiments import (
     PLAN_FILE,
     ExperimentError,
     check_plan,

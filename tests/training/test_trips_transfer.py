@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from training.modules import ModuleError, read_contract
-from training.train import TrainConfig, train
+from modpilot.training.modules import ModuleError, read_contract
+from modpilot.training.train import TrainConfig, train
 
 SHIPPED = Path(__file__).resolve().parents[2] / "modules" / "paper" / "module2"  # actor.pt, no model.zip
 
