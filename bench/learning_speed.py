@@ -82,6 +82,23 @@ def _summary(run: Path) -> dict:
             "curve": [(float(r["cpu_minutes"]), float(r["success"])) for r in evaluations]}
 
 
+def _adopted(spec: str) -> dict:
+    """CANDIDATE:SEED:RUN_DIR -> that run's result, as if the bench had run it (no peak memory known)."""
+    try:
+        candidate, seed, run = spec.split(":", 2)
+        seed = int(seed)
+    except ValueError:
+        raise SystemExit(f"--adopt {spec!r}: expected CANDIDATE:SEED:RUN_DIR") from None
+    if candidate not in CANDIDATES:
+        raise SystemExit(f"--adopt {spec!r}: unknown candidate {candidate!r}; expected one of {sorted(CANDIDATES)}")
+    run_dir = Path(run).expanduser()
+    if not (run_dir / "evaluations.csv").is_file():
+        raise SystemExit(f"--adopt {spec!r}: {run_dir} has no evaluations.csv (a run with --eval-every)")
+    summary = _summary(run_dir)
+    return {"candidate": candidate, "seed": seed, "exit": 0, "wall_s": None, "peak_rss_mb": None,
+            "adopted": str(run_dir), **summary}
+
+
 def _table(results: list[dict], cap: float) -> str:
     by = {}
     for r in results:
@@ -91,12 +108,15 @@ def _table(results: list[dict], cap: float) -> str:
              "|---|---|---|---|---|---|---|"]
     for name, runs in by.items():
         minutes = [r["cpu_minutes_to_target"] for r in runs]
-        shown = ", ".join(f"{m:.1f}" if m is not None else f"> {cap:g}" for m in minutes)
+        # a run that never reached the target: "> the CPU-minutes it ran" (its last evaluation), at most the cap
+        shown = ", ".join(f"{m:.1f}" if m is not None else
+                          f"> {min(cap, r['curve'][-1][0]) if r['curve'] else cap:g}" for m, r in zip(minutes, runs))
         med = _median_minutes(runs, cap)
         ratio = f"{base / med:.2f}x" if base and med and all(m is not None for m in minutes) else "–"
         best = max((r["best_success"] or 0.0) for r in runs)
         lines.append(f"| {name} | {len(runs)} | {med:.1f} ({shown}) | {ratio} | {best:.0%} | "
-                     f"{median(r['env_steps_per_s'] for r in runs):.0f} | {max(r['peak_rss_mb'] for r in runs):.0f} |")
+                     f"{median(r['env_steps_per_s'] for r in runs):.0f} | "
+                     f"{max((r['peak_rss_mb'] or 0) for r in runs) or '–'} |")
     return "\n".join(lines)
 
 
@@ -118,7 +138,7 @@ def _plot(results: list[dict], path: Path) -> None:
         colour = colours.setdefault(r["candidate"], f"C{len(colours)}")
         if r["curve"]:
             x, y = zip(*r["curve"])
-            ax.plot(x, y, color=colour, alpha=0.8, label=r["candidate"] if r["seed"] == min(
+            ax.plot(x, y, color=colour, alpha=0.8, marker="o", markersize=3, label=r["candidate"] if r["seed"] == min(
                 q["seed"] for q in results if q["candidate"] == r["candidate"]) else None)
     ax.axhline(TARGET_SUCCESS, color="k", linestyle=":", linewidth=1)
     ax.set_xlabel("CPU-minutes (wall x processes)")
@@ -138,6 +158,9 @@ def main() -> int:
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--parallel", type=int, default=2, help="runs at a time (default: %(default)s, the cores)")
     p.add_argument("--out", default="~/modpilot-runs/learning-speed")
+    p.add_argument("--adopt", nargs="+", default=[], metavar="CANDIDATE:SEED:RUN_DIR",
+                   help="count a `modpilot train` run made elsewhere with the candidate's settings (same mission, "
+                   "reward and evaluation seeds) as that candidate's seed: its evaluations.csv is read, nothing runs")
     args = p.parse_args()
     out = Path(args.out).expanduser()
     out.mkdir(parents=True, exist_ok=True)
@@ -145,6 +168,7 @@ def main() -> int:
     with ThreadPoolExecutor(max_workers=args.parallel) as pool:
         results = list(pool.map(lambda job: _run(job[0], job[1], out, args.cap_minutes, args.eval_every,
                                                  args.eval_episodes), jobs))
+    results += [_adopted(spec) for spec in args.adopt]
     print(_table(results, args.cap_minutes))
     _plot(results, out / "curves.png")
     (out / "results.json").write_text(json.dumps(results, indent=2))

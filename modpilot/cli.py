@@ -156,6 +156,11 @@ def _parser() -> argparse.ArgumentParser:
     sh.add_argument("--seed", type=int, default=10_000, help="first evaluation seed (default: %(default)s)")
     sh.add_argument("--noise", type=float, default=10.0, help="start-noise scale N (default: %(default)s)")
     sh.add_argument("--notes", metavar="FILE", help="Markdown appended to the card under 'Notes'")
+    sh.add_argument("--snapshot", choices=("module", "best"), default="module",
+                    help="RUN_DIR/module (the run's last state) or RUN_DIR/best (its best evaluation during training, "
+                    "--eval-every) (default: %(default)s)")
+    sh.add_argument("--suite", metavar="DIR", help="a `modpilot suite --out` folder: its table and picture go into "
+                    "the card")
 
     v = sub.add_parser("sitl", help="run the SITL vehicle: the simulated world over MAVLink",
                        description="Run the simulated world as a MAVLink vehicle: own-ship sysid 1, target "
@@ -409,7 +414,8 @@ def _cmd_ship(args: argparse.Namespace, console: Console) -> int:
 
     with episode_progress(args.episodes, f"evaluating {Path(args.out).name}") as on_episode:
         out = ship_module(args.run_dir, args.out, title=args.title, episodes=args.episodes, seed=args.seed,
-                          noise_scale=args.noise, notes=notes, on_episode=on_episode)
+                          noise_scale=args.noise, notes=notes, on_episode=on_episode, snapshot=args.snapshot,
+                          suite_dir=args.suite)
     console.print(f"shipped {out}: {', '.join(sorted(p.name for p in out.iterdir()))}", highlight=False)
     return 0
 

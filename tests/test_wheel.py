@@ -1,12 +1,14 @@
 """The built wheel is complete: installed outside the checkout, it flies the shipped modules.
 
-The wheel is built from the checkout (no build isolation: this venv's setuptools), installed
+The wheel is built from the checkout as pip builds it (an isolated build with the
+setuptools pyproject.toml asks for), installed
 with no dependencies into a fresh venv in a temporary folder whose dependencies come from
 this venv's site-packages (a .pth path: torch and the rest are not installed twice), and
 run from a folder that is not the checkout. Slow: a demo flight.
 """
 import json
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -23,8 +25,11 @@ EXPECTED_TOP = {"modpilot"}  # the only import name the wheel may install
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wheel")
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation",
-                            "-w", str(tmp / "dist"), "-q"], capture_output=True, text=True, timeout=600, cwd=tmp)
+    source = tmp / "source"  # a copy: setuptools writes build/ and *.egg-info beside the sources
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(".venv", ".git", "build", "dist", "*.egg-info",
+                                                                "__pycache__", ".pytest_cache"))
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-w", str(tmp / "dist"),
+                            "-q"], capture_output=True, text=True, timeout=600, cwd=tmp)
     assert build.returncode == 0, build.stdout + build.stderr
     warnings = [ln for ln in (build.stdout + build.stderr).splitlines() if "Warning" in ln or "deprecated" in ln]
     wheel = next((tmp / "dist").glob("modpilot-*.whl"))

@@ -10,6 +10,7 @@ Replay buffers, checkpoints and TensorBoard logs stay in the run folder.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -69,11 +70,11 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     suite_md = ""
     if suite_dir is not None:
         suite_dir = Path(suite_dir).expanduser()
-        for name in ("suite.md", "suite.json", "suite.png"):
+        for name in ("suite.md", "suite.png"):  # the table and picture; suite.json (every flight, MBs) stays there
             if not (suite_dir / name).is_file():
                 raise ModuleError(f"{suite_dir}: no {name}; expected a `modpilot suite --out` folder")
             shutil.copyfile(suite_dir / name, out / name)
-        suite_md = (suite_dir / "suite.md").read_text()
+        suite_md = re.sub(r"^# (.*)$", r"**\1**", (suite_dir / "suite.md").read_text(), count=1, flags=re.M)
     selection = json.loads((out / "selection.json").read_text()) if (out / "selection.json").is_file() else None
     (out / "MODEL_CARD.md").write_text(model_card(out.name, title, contract, report,
                                                   out / "episodes.csv" if rows else None, notes, str(out),

@@ -242,8 +242,8 @@ def test_a_stalled_lockstep_flight_ends_with_its_reason_within_seconds(tmp_path)
     assert statuses[-1]["phase"] == "stopped" and statuses[-1]["reason"] == stalled[0]["reason"]
 
 
-@pytest.mark.parametrize("aircraft, modules", [("uav_type1", ["module1", "module2"]),
-                                               ("uav_type2", ["module3", "module4"])])
+@pytest.mark.parametrize("aircraft, modules", [("uav_type1", ["type1-approach", "type1-track"]),
+                                               ("uav_type2", ["type2-approach", "type2-track"])])
 def test_without_modules_the_companion_flies_the_shipped_graph_of_the_vehicles_aircraft(aircraft, modules, tmp_path):
     summary = tmp_path / "companion.json"
     with SitlProcess(tmp_path, "--aircraft", aircraft, "--scenario", "track", "--lockstep") as sitl:
@@ -253,7 +253,7 @@ def test_without_modules_the_companion_flies_the_shipped_graph_of_the_vehicles_a
     snap = json.loads(summary.read_text())
     assert snap["aircraft"] == aircraft and snap["decisions"] == 5, out + err
     assert snap["events"][0]["event"] == "started" and snap["events"][0]["modules"] == modules
-    assert f"flew {aircraft}'s shipped modules: {modules[0]} (approach) -> {modules[1]} (track)" in out
+    assert f"flew {aircraft}'s shipped modules: {modules[0]} (approach-hold) -> {modules[1]} (track-hold)" in out
 
 
 def test_a_vehicle_whose_aircraft_has_no_shipped_modules_is_refused(tmp_path):
