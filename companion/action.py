@@ -23,6 +23,7 @@ import numpy as np
 
 from modpilot.mavlink_defs.manual_control import (  # noqa: F401  (the wire half of the one mapping)
     StickCommand,
+    clip,
     manual_control_to_stick,
     stick_to_manual_control,
 )
@@ -33,15 +34,11 @@ ACTION_HIGH = np.array([1.0, 1.0, 1.0, 1.0], dtype=np.float32)
 ACTION_NAMES = ("s_x", "s_y", "tau", "rho")
 
 
-def _clip(value: float, low: float, high: float) -> float:
-    return low if value < low else high if value > high else float(value)
-
-
 def action_to_stick(action: Sequence[float]) -> StickCommand:
     """(s_x, s_y, tau, rho) -> stick command, clipped to the ranges above."""
-    s_x, s_y, tau, rho = action
-    return StickCommand(aileron_norm=_clip(s_x, -1.0, 1.0), elevator_norm=_clip(s_y, -1.0, 1.0),
-                        rudder_norm=_clip(rho, -1.0, 1.0), throttle_norm=_clip(tau, 0.0, 1.0))
+    s_x, s_y, tau, rho = (float(a) for a in action)
+    return StickCommand(aileron_norm=clip(s_x, -1.0, 1.0), elevator_norm=clip(s_y, -1.0, 1.0),
+                        rudder_norm=clip(rho, -1.0, 1.0), throttle_norm=clip(tau, 0.0, 1.0))
 
 
 def stick_to_action(stick: StickCommand) -> np.ndarray:

@@ -35,6 +35,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from modpilot.mavlink_defs.manual_control import clip
+
 from .contract import Contract, ModuleError, check_contract, module_name, read_contract
 from .estimation import Picture, TargetTrack, course
 from .geometry import wrap_pi
@@ -75,10 +77,6 @@ def _collision_course(to_aim: np.ndarray, aim_vel: np.ndarray, speed: float, fal
 def _density_ratio(alt_m: float) -> float:
     """ISA density / sea level (troposphere; constant-temperature layer above 11 km not modelled)."""
     return (1.0 - ISA_LAPSE * min(alt_m, 11000.0)) ** ISA_EXPONENT
-
-
-def _clip(value: float, low: float, high: float) -> float:
-    return low if value < low else min(value, high)
 
 
 class GuidancePilot:
@@ -127,10 +125,10 @@ class GuidancePilot:
             self._side = 1.0 if aspect >= 0.0 else -1.0
         if aspect * self._side < 0.0:
             aspect += 2.0 * math.pi * self._side
-        around = _clip((abs(aspect) - math.radians(g.direct_aspect_deg))
+        around = clip((abs(aspect) - math.radians(g.direct_aspect_deg))
                        / math.radians(g.around_aspect_deg - g.direct_aspect_deg), 0.0, 1.0)
         # The aim point: on the tail (the target itself in close), or on the go-around circle.
-        tail = _clip(range_h - g.pursuit_range_m, 0.0, g.standoff_m)
+        tail = clip(range_h - g.pursuit_range_m, 0.0, g.standoff_m)
         radius = (1.0 - around) * tail + around * g.clear_range_m
         polar = course_t + math.pi + self._side * max(0.0, abs(aspect) - math.radians(g.sweep_deg)) * around
         offset = radius * np.array([math.cos(polar), math.sin(polar)])  # target -> aim point
@@ -145,16 +143,16 @@ class GuidancePilot:
         # Speed schedule on the 3-D range; no more closure than idle braking can stop by stop_range_m.
         receding = float(pic.target_vel @ rel_h) / max(range_h, 1.0)  # target speed away along the LOS
         brake = math.sqrt(2.0 * g.brake_decel_mps2 * max(0.0, pic.distance - g.stop_range_m))
-        closure = min(_clip(g.range_gain_per_s * (pic.distance - g.desired_range_m),
+        closure = min(clip(g.range_gain_per_s * (pic.distance - g.desired_range_m),
                             -g.opening_max_mps, g.closure_max_mps), brake)
-        speed = _clip((1.0 - around) * (receding + closure) + around * g.cruise_speed_mps,
+        speed = clip((1.0 - around) * (receding + closure) + around * g.cruise_speed_mps,
                       g.speed_min_mps, g.speed_max_mps)
         alpha_excess = math.degrees(pic.alpha) - g.alpha_soft_deg  # in level flight alpha is known, wind or not
         if alpha_excess > 0.0:
             speed = max(speed, pic.speed + g.alpha_speed_gain_mps_deg * alpha_excess)
         # Bank limit: more than the base where matching the target's own turn needs it.
         match = math.atan(pic.speed * abs(pic.target_rate) / G_MPS2) * g.bank_turn_margin
-        bank_limit = _clip(match, math.radians(g.bank_max_deg), math.radians(g.bank_hard_max_deg))
+        bank_limit = clip(match, math.radians(g.bank_max_deg), math.radians(g.bank_hard_max_deg))
         # A speed surplus: store it as height (up to trade_height_max_m: a climb slows at once,
         # idle only at ~0.3 m/s^2). Weave when the tail chase to come (V - target speed) closes
         # faster than the braking curve -- a target crossing the line of sight recedes slowly now,
@@ -165,7 +163,7 @@ class GuidancePilot:
         if around < 0.5 and pic.speed > speed:
             climb_offset = min(g.trade_height_max_m, (pic.speed ** 2 - speed ** 2) / (2.0 * G_MPS2))
         if around < 0.5 and surplus > g.weave_margin_mps:
-            cos_offset = _clip((receding + brake) / pic.speed, math.cos(math.radians(g.weave_max_deg)), 1.0)
+            cos_offset = clip((receding + brake) / pic.speed, math.cos(math.radians(g.weave_max_deg)), 1.0)
             if abs(pic.target_rate) > math.radians(g.weave_turn_rate_deg_s):
                 self._weave = -1.0 if pic.target_rate > 0.0 else 1.0  # outside its turn: lag, never cut inside
             elif self._weave == 0.0:
@@ -184,23 +182,23 @@ class GuidancePilot:
         scale = self._control_scale(pic)
         # Lateral: heading -> heading rate -> coordinated bank -> aileron.
         rate_max = math.radians(g.heading_rate_max_deg_s)
-        rate_cmd = _clip(g.heading_gain_per_s * wrap_pi(cmd.heading - pic.psi) + cmd.los_rate, -rate_max, rate_max)
-        bank_cmd = _clip(math.atan(pic.speed * rate_cmd / G_MPS2), -cmd.bank_limit, cmd.bank_limit)
+        rate_cmd = clip(g.heading_gain_per_s * wrap_pi(cmd.heading - pic.psi) + cmd.los_rate, -rate_max, rate_max)
+        bank_cmd = clip(math.atan(pic.speed * rate_cmd / G_MPS2), -cmd.bank_limit, cmd.bank_limit)
         bank_err = bank_cmd - pic.phi
-        self._i_bank = _clip(self._i_bank + g.bank_i_per_s * bank_err * dt, -0.1, 0.1)
+        self._i_bank = clip(self._i_bank + g.bank_i_per_s * bank_err * dt, -0.1, 0.1)
         s_x = (g.bank_p * bank_err - g.roll_rate_d * pic.p + self._i_bank) * scale
         # Vertical: altitude error -> flight-path angle -> pitch -> elevator (+ = nose down).
         path_max = math.radians(g.path_angle_max_deg)
         climb_cmd = pic.target_climb + g.altitude_gain_per_s * (pic.rel[2] + cmd.climb_offset)
-        path_cmd = _clip(math.asin(_clip(climb_cmd / pic.speed, -1.0, 1.0)), -path_max, path_max)
+        path_cmd = clip(math.asin(clip(climb_cmd / pic.speed, -1.0, 1.0)), -path_max, path_max)
         path_err = path_cmd - pic.gamma
-        self._i_path = _clip(self._i_path + g.path_i_per_s * path_err * dt, -path_max, path_max)
+        self._i_path = clip(self._i_path + g.path_i_per_s * path_err * dt, -path_max, path_max)
         cos_phi = math.cos(pic.phi)
         pitch_cmd = path_cmd + pic.alpha * cos_phi + g.path_p * path_err + self._i_path
         pitch_cmd = min(pitch_cmd, pic.gamma + math.radians(g.alpha_max_deg) * cos_phi)  # alpha limit
         pitch_err = pitch_cmd - pic.theta
         turn_q = G_MPS2 * math.sin(pic.phi) ** 2 / max(cos_phi, 0.3) / pic.speed  # a level turn's pitch rate
-        self._i_pitch = _clip(self._i_pitch + g.pitch_i_per_s * pitch_err * dt, -0.3, 0.3)
+        self._i_pitch = clip(self._i_pitch + g.pitch_i_per_s * pitch_err * dt, -0.3, 0.3)
         s_y = -(g.pitch_p * pitch_err - g.pitch_rate_d * (pic.q - turn_q) + self._i_pitch) * scale
         # Yaw damper: sideslip to zero (v > 0: nose left of the wind -> right pedal), damp yaw rate
         # about a coordinated turn's.
@@ -212,16 +210,16 @@ class GuidancePilot:
         base = self.trim_throttle + g.throttle_climb_ff * path_cmd
         tau = base + g.speed_p * speed_err + self._i_speed
         if 0.0 < tau < 1.0 or (tau >= 1.0) != (speed_err > 0.0):
-            self._i_speed = _clip(self._i_speed + g.speed_i_per_s * speed_err * dt, -1.0, 1.0)
-        return np.array([_clip(s_x, -1.0, 1.0), _clip(s_y, -1.0, 1.0), _clip(tau, 0.0, 1.0),
-                         _clip(rho, -1.0, 1.0)], dtype=np.float32)
+            self._i_speed = clip(self._i_speed + g.speed_i_per_s * speed_err * dt, -1.0, 1.0)
+        return np.array([clip(s_x, -1.0, 1.0), clip(s_y, -1.0, 1.0), clip(tau, 0.0, 1.0),
+                         clip(rho, -1.0, 1.0)], dtype=np.float32)
 
     def _control_scale(self, pic: Picture) -> float:
         """Surface effectiveness goes with dynamic pressure: gains scale by q_ref / q."""
         g = self.gains
         q_ratio = _density_ratio(pic.alt) * pic.speed ** 2 / (_density_ratio(g.reference_alt_m)
                                                              * g.reference_speed_mps ** 2)
-        return _clip(1.0 / max(q_ratio, 1e-3), 0.5, 4.0)
+        return clip(1.0 / max(q_ratio, 1e-3), 0.5, 4.0)
 
 
 class HandsOff:

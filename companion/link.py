@@ -5,11 +5,12 @@ talks to one vehicle: the source address of the first HEARTBEAT from the own-shi
 (``identity.OWN_SYSID`` / ``AUTOPILOT_COMPID``). From then on only that address is heard:
 datagrams from any other socket (junk, a spoofer, a second SITL) are counted and dropped, so
 they can neither feed the picture nor redirect our MANUAL_CONTROL. Each datagram is parsed
-on its own (a fresh parser state per datagram, as ``sitl.udp`` does): a truncated or
+on its own (``mavlink_defs.framing.DatagramParser``, as ``sitl.udp`` does): a truncated or
 corrupted frame is one bad datagram and cannot swallow the next one.
 
 It keeps the latest picture of the own-ship and the target (``TARGET_SYSID``, the SITL's
-kinematic target) from GLOBAL_POSITION_INT and ATTITUDE, plus HOME_POSITION, and knows how
+kinematic target) from GLOBAL_POSITION_INT and ATTITUDE, plus HOME_POSITION (decoded into SI by
+``mavlink_defs.telemetry``, where the SITL encodes them), and knows how
 old each part is; ``read_param`` asks the vehicle one parameter (PARAM_REQUEST_READ ->
 PARAM_VALUE). The companion identifies as ``OWN_SYSID`` / ``COMPANION_COMPID``
 (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID).
@@ -23,13 +24,15 @@ import socket
 import time
 from dataclasses import dataclass
 
-from modpilot.mavlink_defs.framing import pack
-from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, OWN_SYSID, TARGET_COMPID, TARGET_SYSID,
-                                   ports)
+from modpilot.mavlink_defs.framing import DatagramParser, pack
+from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, OWN_SYSID, TARGET_COMPID,
+                                            TARGET_SYSID, ports)
 from modpilot.mavlink_defs.manual_control import StickCommand, stick_to_manual_control
+from modpilot.mavlink_defs.modes import NO_CUSTOM_MODE
 from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.signing import sign_outgoing
+from modpilot.mavlink_defs.telemetry import decode_attitude, decode_global_position_int, decode_home_position
 
-SIGNING_EPOCH_S = 1_420_070_400
 MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot hold the loop in one poll
 RECEIVE_BUFFER_BYTES = 1 << 20  # room for bursts (best effort: the kernel may cap it)
 PARAM_RETRY_S = 0.5  # PARAM_REQUEST_READ is sent again this often until PARAM_VALUE comes
@@ -100,12 +103,10 @@ class VehicleLink:
         except OSError:
             pass
         self.sock.setblocking(False)
-        self.decoder = self._fresh_decoder()
+        self.parser = DatagramParser(dialect)  # counts the bad parts by reason; LinkCounters.bad sums them
         self.encoder = dialect.MAVLink(None, srcSystem=OWN_SYSID, srcComponent=COMPANION_COMPID)
         if signing_key is not None:
-            self.encoder.signing.secret_key = signing_key
-            self.encoder.signing.sign_outgoing = True
-            self.encoder.signing.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+            sign_outgoing(self.encoder, signing_key)
         self.vehicle_addr: tuple[str, int] | None = None  # where the own-ship's first HEARTBEAT came from
         self.own, self.target = Track(), Track()
         self.home: tuple[float, float, float] | None = None
@@ -154,30 +155,10 @@ class VehicleLink:
         return out
 
     def _parse(self, data: bytes) -> list:
-        """The valid messages of one datagram. UDP carries whole frames: the parser starts afresh
-        for each datagram, so a truncated frame cannot swallow the bytes of the next one."""
-        d = self.decoder
-        d.buf, d.buf_index, d.expected_length = bytearray(), 0, self.d.HEADER_LEN_V1 + 2
-        good = []
-        try:
-            msg = d.parse_char(data)
-            while msg is not None:
-                if msg.get_type() == "BAD_DATA" or msg.get_type().startswith("UNKNOWN"):
-                    self.counters.bad += 1
-                else:
-                    good.append(msg)
-                msg = d.parse_char(b"")
-            if d.buf_len() > 0:  # the start of a frame that never ends: truncated, or a length bit flipped
-                self.counters.bad += 1
-        except Exception:  # a frame pymavlink cannot decode: one bad datagram, a fresh parser
-            self.counters.bad += 1
-            self.decoder = self._fresh_decoder()
+        """The valid messages of one datagram (parsed on its own); its bad parts are counted."""
+        good, bad = self.parser.parse(data)
+        self.counters.bad += bad
         return good
-
-    def _fresh_decoder(self):
-        decoder = self.d.MAVLink(None)
-        decoder.robust_parsing = True  # bad bytes come back as BAD_DATA instead of raising
-        return decoder
 
     def _update(self, msg) -> None:
         kind, source, now = msg.get_type(), _source(msg), time.monotonic()
@@ -188,17 +169,18 @@ class VehicleLink:
             return
         if kind == "HEARTBEAT":
             track.heartbeat_wall = now
-        elif kind == "GLOBAL_POSITION_INT":  # lat/lon 1e-7 deg, alt mm, vx/vy/vz cm/s
-            track.lat_deg, track.lon_deg, track.alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
-            track.vn_mps, track.ve_mps, track.vd_mps = msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01
-            track.position_ms, track.position_wall = msg.time_boot_ms, now
-        elif kind == "ATTITUDE":  # rad, rad/s
-            track.phi_rad, track.theta_rad = msg.roll, msg.pitch
-            track.psi_rad = msg.yaw % (2 * math.pi)
-            track.p_rps, track.q_rps, track.r_rps = msg.rollspeed, msg.pitchspeed, msg.yawspeed
-            track.attitude_ms, track.attitude_wall = msg.time_boot_ms, now
-        elif kind == "HOME_POSITION" and track is self.own:  # latitude/longitude 1e-7 deg, altitude mm
-            self.home = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        elif kind == "GLOBAL_POSITION_INT":
+            p = decode_global_position_int(msg)
+            track.lat_deg, track.lon_deg, track.alt_m = p.lat_deg, p.lon_deg, p.alt_m
+            track.vn_mps, track.ve_mps, track.vd_mps = p.vn_mps, p.ve_mps, p.vd_mps
+            track.position_ms, track.position_wall = p.time_boot_ms, now
+        elif kind == "ATTITUDE":
+            a = decode_attitude(msg)
+            track.phi_rad, track.theta_rad, track.psi_rad = a.phi_rad, a.theta_rad, a.psi_rad
+            track.p_rps, track.q_rps, track.r_rps = a.p_rps, a.q_rps, a.r_rps
+            track.attitude_ms, track.attitude_wall = a.time_boot_ms, now
+        elif kind == "HOME_POSITION" and track is self.own:
+            self.home = tuple(decode_home_position(msg))
         elif kind == "PARAM_VALUE" and track is self.own:  # param_id: char[16], NUL-padded
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
             self.params[name.rstrip("\x00")] = float(msg.param_value)
@@ -267,8 +249,9 @@ class VehicleLink:
 
     def send_heartbeat(self, system_status: int) -> None:
         d = self.d
-        self._send(d.MAVLink_heartbeat_message(d.MAV_TYPE_ONBOARD_CONTROLLER, d.MAV_AUTOPILOT_INVALID, 0, 0,
-                                               system_status, 3))
+        self._send(d.MAVLink_heartbeat_message(d.MAV_TYPE_ONBOARD_CONTROLLER, d.MAV_AUTOPILOT_INVALID, base_mode=0,
+                                               custom_mode=NO_CUSTOM_MODE, system_status=system_status,
+                                               mavlink_version=3))
 
     def send_manual_control(self, stick: StickCommand) -> None:
         x, y, z, r = stick_to_manual_control(stick)  # the one tested mapping

@@ -28,11 +28,10 @@ from modpilot.mavlink_defs.manual_control import StickCommand
 from .action import action_to_stick
 from .contract import ModuleError, module_name, read_contract, resolve_module  # noqa: F401  (module_name: re-exported)
 from .geometry import Geometry, relative_geometry
-from .missions import CRASH, NEAR_MISS, OVERTAKE, SUCCESS, TIMEOUT, Mission, load_mission
+from .missions import SUCCESS, Mission, load_mission
 from .observation import STATE_SIZE, ObservationStack, state_vector
 from .sequence import MissionSequence
 
-TERMINATION_CODES = {None: 0, SUCCESS: 1, CRASH: 2, OVERTAKE: 3, TIMEOUT: 4, NEAR_MISS: 5}  # MODPILOT_TERMINATION
 
 
 @dataclass(frozen=True)

@@ -34,18 +34,19 @@ import statistics
 import time
 from collections import deque
 from dataclasses import dataclass
-from pathlib import Path
 
 from modpilot.mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_from_code, check_run_id
+from modpilot.mavlink_defs.modes import Phase, termination_code
+from modpilot.mavlink_defs.signing import read_signing_key
 
 from .link import NoVehicle, VehicleLink
-from .modules import TERMINATION_CODES, ModularPilot, ModuleSpec
+from .missions import SUCCESS
+from .modules import ModularPilot, ModuleSpec
 from .policy import load_pilot
 from .status import StatusPublisher
 
-PHASE_WAITING, PHASE_FLYING, PHASE_SUCCEEDED, PHASE_FAILED, PHASE_LINK_LOST = range(5)
-PHASE_NAMES = {PHASE_WAITING: "waiting", PHASE_FLYING: "flying", PHASE_SUCCEEDED: "succeeded",
-               PHASE_FAILED: "failed", PHASE_LINK_LOST: "link_lost"}
+# The mission phase is our dialect's MODPILOT_PHASE (mavlink_defs.modes.Phase): sent as
+# MODPILOT_MODULE_STATUS.mission_phase, and by its label ("link_lost") in the zenoh status.
 STOPPED = "stopped"  # the zenoh status's phase after a CompanionError (MAVLink: MODPILOT_PHASE_LINK_LOST)
 
 
@@ -113,9 +114,7 @@ class Companion:
             raise ValueError("no modules: give specs, or graph_for(aircraft) to choose them by the vehicle's aircraft")
         self.cfg, self.d = cfg, dialect
         self.graph_for = graph_for
-        key = Path(cfg.signing_key_file).read_bytes() if cfg.signing_key_file else None
-        if key is not None and len(key) != 32:
-            raise ValueError(f"signing key {cfg.signing_key_file}: expected 32 bytes, got {len(key)}")
+        key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
         # the ports first: a stray process holding them is reported before seconds of loading
         self.link = VehicleLink(dialect, cfg.instance, signing_key=key)
         self.status = StatusPublisher(cfg.vehicle, cfg.instance, cfg.zenoh_config) if cfg.zenoh else None
@@ -130,7 +129,7 @@ class Companion:
             raise
         self.aircraft: str | None = None  # what the vehicle reports, when asked (MP_AIRCRAFT)
         self.reason: str | None = None  # why the companion stopped, after a CompanionError
-        self.phase = PHASE_WAITING
+        self.mission_phase = Phase.WAITING
         self.stick = None
         self.link_lost = False
         self.latencies_s: deque[float] = deque(maxlen=100_000)
@@ -165,7 +164,7 @@ class Companion:
         g = pilot.geometry if pilot else None
         lat = sorted(self.latencies_s)
         return {
-            "vehicle": self.cfg.vehicle, "phase": STOPPED if self.reason else PHASE_NAMES[self.phase],
+            "vehicle": self.cfg.vehicle, "phase": STOPPED if self.reason else self.mission_phase.label,
             "reason": self.reason, "aircraft": self.aircraft,
             "active_module": pilot.spec.name if pilot else None, "module_index": pilot.active if pilot else None,
             "handovers": pilot.handovers if pilot else 0, "mission": pilot.spec.mission.name if pilot else None,
@@ -192,8 +191,8 @@ class Companion:
         self.link.send_module_status(max(0, self.link.own.attitude_ms), g.distance_m if g else math.nan,
                                      math.degrees(g.aspect_angle_rad) if g else math.nan,
                                      math.degrees(g.heading_cross_angle_rad) if g else math.nan,
-                                     self.pilot.handovers, self.pilot.phase_steps, self.pilot.active, self.phase,
-                                     TERMINATION_CODES[self.pilot.termination], self.pilot.spec.name)
+                                     self.pilot.handovers, self.pilot.phase_steps, self.pilot.active,
+                                     self.mission_phase, termination_code(self.pilot.termination), self.pilot.spec.name)
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> int:
@@ -213,7 +212,7 @@ class Companion:
             self.link.wait_ready(max(1.0, connect_deadline - time.monotonic()))
             self._waiting = False
             self.link.request_streams()  # what we do not read, the vehicle need not send us
-            self.phase = PHASE_FLYING
+            self.mission_phase = Phase.FLYING
             self._event("started", modules=[s.name for s in self.pilot.specs])
             return self._loop()
         except _StopWaiting:
@@ -221,7 +220,7 @@ class Companion:
         except (CompanionError, NoVehicle) as exc:
             self._waiting = False
             self.reason = str(exc)
-            self.phase = PHASE_LINK_LOST if isinstance(exc, FlightStalled) else self.phase
+            self.mission_phase = Phase.LINK_LOST if isinstance(exc, FlightStalled) else self.mission_phase
             self._event("stalled" if isinstance(exc, FlightStalled) else "no_vehicle" if isinstance(exc, NoVehicle)
                         else "refused", reason=self.reason)
             if self.link.vehicle_addr is not None:
@@ -297,10 +296,10 @@ class Companion:
             stale_s = max(self.cfg.stale_s, LOCKSTEP_STALE_S) if self.cfg.lockstep else self.cfg.stale_s
             stale = not waiting_for_us and (own.age_s(now) > stale_s or tgt.age_s(now) > stale_s)
             if stale and not self.link_lost and ended_at is None:
-                self.link_lost, self.phase = True, PHASE_LINK_LOST
+                self.link_lost, self.mission_phase = True, Phase.LINK_LOST
                 self._event("link_lost", own_age_s=_age(own), target_age_s=_age(tgt))
             elif not stale and self.link_lost:
-                self.link_lost, self.phase = False, PHASE_FLYING
+                self.link_lost, self.mission_phase = False, Phase.FLYING
                 self._event("link_regained")
                 next_decision_ms = max(next_decision_ms, min(own.attitude_ms, own.position_ms))
             picture_ms = self._picture_ms()
@@ -321,11 +320,11 @@ class Companion:
                     next_command = time.monotonic() + 1.0 / self.cfg.command_hz
                 if self.pilot.done:
                     ended_at = time.monotonic()
-                    self.phase = PHASE_SUCCEEDED if self.pilot.termination == "success" else PHASE_FAILED
+                    self.mission_phase = Phase.SUCCEEDED if self.pilot.termination == SUCCESS else Phase.FAILED
                     self._module_status()
-                    self.link.send_statustext(self.d.MAV_SEVERITY_INFO if self.phase == PHASE_SUCCEEDED
+                    self.link.send_statustext(self.d.MAV_SEVERITY_INFO if self.mission_phase == Phase.SUCCEEDED
                                               else self.d.MAV_SEVERITY_WARNING,
-                                              f"mission {PHASE_NAMES[self.phase]}: {self.pilot.termination}")
+                                              f"mission {self.mission_phase.label}: {self.pilot.termination}")
                 if self.cfg.max_decisions is not None and self.pilot.decisions >= self.cfg.max_decisions:
                     ended_at = ended_at or time.monotonic()
             now = time.monotonic()

@@ -4,8 +4,20 @@
   Python module mavgen generates from it (``python -m modpilot.mavlink_defs.generate``; committed,
   and a test checks it is what mavgen makes). Use it by passing it in:
   ``from mavlink_defs import modpilot as dialect`` -- never ``mavutil.set_dialect``.
-* ``manual_control``: stick commands <-> MANUAL_CONTROL (x, y, z, r).
-* ``framing.pack``: a message's bytes with the sender's sequence number advanced.
+* ``identity``: who is who (sysids, compids, ``BROADCAST``), ``ports(instance)``, the SITL's
+  lock port, the vehicle's own parameters (MP_AIRCRAFT, MP_RUN_ID).
+* ``modes``: our dialect's enums as Python enums -- HEARTBEAT ``CustomMode``, mission ``Phase``,
+  ``Termination`` (built from the dialect, so no side restates a number).
+* ``manual_control``: stick commands <-> MANUAL_CONTROL (x, y, z, r), and the one ``clip``.
+* ``telemetry``: GLOBAL_POSITION_INT, ATTITUDE, HOME_POSITION <-> SI, encode and decode side by side.
+* ``framing``: ``pack`` (a message's bytes with the sender's sequence number advanced) and
+  ``DatagramParser`` (one datagram parsed on its own, bad parts counted by reason).
+* ``signing``: the signing key file, the signing clock's epoch, signature checks.
+* ``tlog``: the .tlog writer and reader (the SITL and the monitor write, records read).
+* ``port_holder``: who holds a busy port, for the error message.
+
+Every side (sitl, companion, training, the ``modpilot`` tools) imports these and copies none;
+``tests/mavlink_defs/test_no_literals.py`` fails on a sysid, port or mode number written elsewhere.
 
 ``DEFS_DIR`` is the folder that holds the XML definitions.
 """

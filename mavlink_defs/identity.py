@@ -22,6 +22,7 @@ TARGET_COMPID = 1
 COMPANION_COMPID = 191
 GCS_SYSID = 255
 GCS_COMPID = 190
+BROADCAST = 0  # target_system / target_component 0: every system / every component (common.xml)
 
 INSTANCES = range(100)
 PORT_STRIDE = 20

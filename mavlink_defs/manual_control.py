@@ -32,14 +32,17 @@ class StickCommand(NamedTuple):
     throttle_norm: float
 
 
-def _clip(value: float, low: float, high: float) -> float:
-    return low if value < low else high if value > high else float(value)
+def clip(value: float, low: float, high: float) -> float:
+    """``value`` held to ``low .. high`` (the one clip of the stick ranges, used on both sides; NaN stays NaN)."""
+    return low if value < low else high if value > high else value
 
 
 def stick_to_manual_control(stick: StickCommand) -> tuple[int, int, int, int]:
     """MANUAL_CONTROL (x, y, z, r) for a stick command (values clipped to the field ranges)."""
-    return (round(_clip(stick.elevator_norm, -1, 1) * 1000), round(_clip(stick.aileron_norm, -1, 1) * 1000),
-            round(_clip(stick.throttle_norm, 0, 1) * 1000), round(_clip(stick.rudder_norm, -1, 1) * 1000))
+    return (round(clip(float(stick.elevator_norm), -1, 1) * 1000),
+            round(clip(float(stick.aileron_norm), -1, 1) * 1000),
+            round(clip(float(stick.throttle_norm), 0, 1) * 1000),
+            round(clip(float(stick.rudder_norm), -1, 1) * 1000))
 
 
 def manual_control_to_stick(x: int, y: int, z: int, r: int, last: StickCommand | None = None

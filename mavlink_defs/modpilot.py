@@ -365,8 +365,10 @@ MODPILOT_CUSTOM_MODE_COMPANION = 0
 enums["MODPILOT_CUSTOM_MODE"][0] = EnumEntry("MODPILOT_CUSTOM_MODE_COMPANION", """The companion's MANUAL_CONTROL flies it.""")
 MODPILOT_CUSTOM_MODE_FAILSAFE = 1
 enums["MODPILOT_CUSTOM_MODE"][1] = EnumEntry("MODPILOT_CUSTOM_MODE_FAILSAFE", """No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level at trim throttle.""")
-MODPILOT_CUSTOM_MODE_ENUM_END = 2
-enums["MODPILOT_CUSTOM_MODE"][2] = EnumEntry("MODPILOT_CUSTOM_MODE_ENUM_END", """""")
+MODPILOT_CUSTOM_MODE_TARGET = 2
+enums["MODPILOT_CUSTOM_MODE"][2] = EnumEntry("MODPILOT_CUSTOM_MODE_TARGET", """The simulated target (sysid 2): it flies its scenario's script; nobody commands it.""")
+MODPILOT_CUSTOM_MODE_ENUM_END = 3
+enums["MODPILOT_CUSTOM_MODE"][3] = EnumEntry("MODPILOT_CUSTOM_MODE_ENUM_END", """""")
 
 # MODPILOT_PHASE
 enums["MODPILOT_PHASE"] = Enum()

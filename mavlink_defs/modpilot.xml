@@ -10,9 +10,10 @@
   <dialect>45</dialect>
   <enums>
     <enum name="MODPILOT_CUSTOM_MODE">
-      <description>The own-ship autopilot's HEARTBEAT custom_mode: who flies the vehicle.</description>
+      <description>The HEARTBEAT custom_mode of the vehicle's aircraft: who flies each.</description>
       <entry value="0" name="MODPILOT_CUSTOM_MODE_COMPANION"><description>The companion's MANUAL_CONTROL flies it.</description></entry>
       <entry value="1" name="MODPILOT_CUSTOM_MODE_FAILSAFE"><description>No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level at trim throttle.</description></entry>
+      <entry value="2" name="MODPILOT_CUSTOM_MODE_TARGET"><description>The simulated target (sysid 2): it flies its scenario's script; nobody commands it.</description></entry>
     </enum>
     <enum name="MODPILOT_PHASE">
       <description>Where the companion's mission stands.</description>

@@ -8,7 +8,8 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
-M_TO_FT = 1.0 / 0.3048
+from modpilot.sitl.state import M_TO_FT
+
 MPS_TO_KT = 1.943844
 EVENTS_SHOWN = 8
 

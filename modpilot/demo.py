@@ -34,11 +34,11 @@ from modpilot.companion.status import LISTEN_HOST, default_endpoint
 from modpilot.mavlink_defs.identity import RUN_ID_MAX, check_run_id, ports
 from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 from modpilot.modules import MODULES_DIR  # the shipped modules, in the checkout or the installed package
+from modpilot.sitl.state import M_TO_FT
 
 from .monitor import ZenohWatcher
 
 GRAPHS = {"uav_type1": MODULES_DIR / "type1.toml", "uav_type2": MODULES_DIR / "type2.toml"}
-M_TO_FT = 1.0 / 0.3048
 
 
 ERROR_EXIT = 2  # what `modpilot` exits with on an error (a child's reason is its last "error:" line)

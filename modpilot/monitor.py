@@ -24,18 +24,18 @@ from pathlib import Path
 
 from modpilot.companion.geometry import relative_geometry
 from modpilot.companion.status import default_endpoint
-from modpilot.mavlink_defs import modpilot as default_dialect
-from modpilot.mavlink_defs.framing import pack
+from modpilot.mavlink_defs.framing import DatagramParser, pack
 from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, GCS_COMPID, GCS_SYSID, OWN_SYSID,
-                                   TARGET_COMPID, TARGET_SYSID, custom_modes, ports)
+                                            TARGET_COMPID, TARGET_SYSID, ports)
+from modpilot.mavlink_defs.modes import NO_CUSTOM_MODE, CustomMode, enum_label
 from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
-from modpilot.sitl.tlog import TlogWriter
+from modpilot.mavlink_defs.telemetry import decode_attitude, decode_global_position_int
+from modpilot.mavlink_defs.tlog import TlogWriter
 
 VEHICLE_SOURCES = ((OWN_SYSID, AUTOPILOT_COMPID), (TARGET_SYSID, TARGET_COMPID))  # whose sequence gaps count as lost
 LOST_AFTER_S = 3.0  # no packet for this long: the stream is lost
 RATE_WINDOW_S = 5.0
 EVENT_LOG = 50
-CUSTOM_MODE_FAILSAFE = custom_modes(default_dialect)[1]  # MODPILOT_CUSTOM_MODE_FAILSAFE (sitl.vehicle sends it)
 
 
 def gcs_port(instance: int) -> int:
@@ -122,8 +122,7 @@ class MavlinkVehicle:
         except OSError:
             pass
         self.sock.setblocking(False)
-        self.decoder = dialect.MAVLink(None)
-        self.decoder.robust_parsing = True
+        self.parser = DatagramParser(dialect)
         self.encoder = dialect.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self.tlog = tlog
         self.on_event = on_event or (lambda *a, **k: None)
@@ -159,21 +158,13 @@ class MavlinkVehicle:
                 self.lost_reported = False
                 self.on_event(self.instance, "mavlink", "telemetry back")
             self.last_rx_wall = now
-            self.decoder.buf, self.decoder.buf_index = bytearray(), 0
-            self.decoder.expected_length = self.d.HEADER_LEN_V1 + 2
-            try:
-                messages = self.decoder.parse_buffer(data) or []
-            except Exception:
-                self.bad += 1
-                continue
+            messages, bad = self.parser.parse(data)  # each datagram on its own, as the SITL and companion do
+            self.bad += bad
             for msg in messages:
                 self._take(msg, now)
 
     def _take(self, msg, now: float) -> None:
         kind = msg.get_type()
-        if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
-            self.bad += 1
-            return
         self.received += 1
         if self.tlog is not None:
             self.tlog.write_now(bytes(msg.get_msgbuf()))
@@ -191,17 +182,18 @@ class MavlinkVehicle:
         if kind == "HEARTBEAT" and craft is not None:
             craft.heartbeat_wall = now
             if craft is self.own:
-                failsafe = msg.custom_mode == CUSTOM_MODE_FAILSAFE
+                failsafe = msg.custom_mode == CustomMode.FAILSAFE
                 if failsafe != self.failsafe:
                     self.on_event(self.instance, "mavlink", "failsafe engaged" if failsafe else "failsafe cleared")
                 self.failsafe, self.system_status = failsafe, msg.system_status
         elif kind == "GLOBAL_POSITION_INT" and craft is not None:
-            craft.lat_deg, craft.lon_deg, craft.alt_m = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt / 1000.0
-            craft.vn_mps, craft.ve_mps, craft.vd_mps = msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0
-            craft.time_boot_ms, craft.position_wall = msg.time_boot_ms, now
+            p = decode_global_position_int(msg)
+            craft.lat_deg, craft.lon_deg, craft.alt_m = p.lat_deg, p.lon_deg, p.alt_m
+            craft.vn_mps, craft.ve_mps, craft.vd_mps = p.vn_mps, p.ve_mps, p.vd_mps
+            craft.time_boot_ms, craft.position_wall = p.time_boot_ms, now
         elif kind == "ATTITUDE" and craft is not None:
-            craft.roll_deg, craft.pitch_deg = math.degrees(msg.roll), math.degrees(msg.pitch)
-            craft.heading_deg = math.degrees(msg.yaw) % 360.0
+            a = decode_attitude(msg)
+            craft.roll_deg, craft.pitch_deg, craft.heading_deg = a.roll_deg, a.pitch_deg, a.heading_deg
         elif kind == "VFR_HUD" and craft is self.own:
             craft.airspeed_mps, craft.groundspeed_mps = msg.airspeed, msg.groundspeed
             craft.climb_mps, craft.throttle_pct = msg.climb, float(msg.throttle)
@@ -209,8 +201,9 @@ class MavlinkVehicle:
             name = msg.module_name.rstrip("\x00") if isinstance(msg.module_name, str) else ""
             previous = self.module
             self.module = {"active_module": name, "module_index": msg.active_module,
-                           "handovers": msg.handover_count, "phase": _enum(self.d, "MODPILOT_PHASE", msg.mission_phase),
-                           "termination": _enum(self.d, "MODPILOT_TERMINATION", msg.last_termination),
+                           "handovers": msg.handover_count,
+                           "phase": enum_label(self.d, "MODPILOT_PHASE", msg.mission_phase),
+                           "termination": enum_label(self.d, "MODPILOT_TERMINATION", msg.last_termination),
                            "steps": msg.mission_steps, "wall": now}
             if previous is not None and previous["handovers"] != msg.handover_count:
                 self.on_event(self.instance, "mavlink", f"handover: {name} flying")
@@ -222,8 +215,9 @@ class MavlinkVehicle:
         """A ground station's HEARTBEAT to whoever sends the stream (MAV_TYPE_GCS)."""
         if self.peer is None:
             return
-        msg = self.d.MAVLink_heartbeat_message(self.d.MAV_TYPE_GCS, self.d.MAV_AUTOPILOT_INVALID, 0, 0,
-                                               self.d.MAV_STATE_ACTIVE, 3)
+        msg = self.d.MAVLink_heartbeat_message(self.d.MAV_TYPE_GCS, self.d.MAV_AUTOPILOT_INVALID, base_mode=0,
+                                               custom_mode=NO_CUSTOM_MODE, system_status=self.d.MAV_STATE_ACTIVE,
+                                               mavlink_version=3)
         try:
             self.sock.sendto(pack(msg, self.encoder), self.peer)
         except OSError:
@@ -249,11 +243,6 @@ class MavlinkVehicle:
 
     def close(self) -> None:
         self.sock.close()
-
-
-def _enum(dialect, name: str, value: int) -> str:
-    entry = dialect.enums.get(name, {}).get(value)
-    return entry.name.removeprefix(f"{name}_").lower() if entry is not None else str(value)
 
 
 class ZenohWatcher:

@@ -4,7 +4,8 @@ A *flight* is a list of samples (dicts, SI units and degrees, names as below) wi
 names of the modules that flew each phase and the events on the way. It is read from
 
 * a **tlog** (the SITL's ``--tlog``, the monitor's ``--record``, MAVProxy's log): own-ship
-  (sysid 1) and target (sysid 2) from GLOBAL_POSITION_INT, ATTITUDE and VFR_HUD, the
+  (``identity.OWN_SYSID``) and target (``TARGET_SYSID``) from GLOBAL_POSITION_INT, ATTITUDE
+  (decoded by ``mavlink_defs.telemetry``) and VFR_HUD, the
   controls from the MANUAL_CONTROL the vehicle received, the active module from
   MODPILOT_MODULE_STATUS and the events from STATUSTEXT;
 * a **flight JSON** (``{"label", "names", "events", "samples"}``) that evaluation
@@ -27,11 +28,12 @@ from pathlib import Path
 from typing import NamedTuple
 
 from modpilot.companion.geometry import relative_geometry
+from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID, TARGET_SYSID
 from modpilot.mavlink_defs.manual_control import manual_control_to_stick
-from modpilot.sitl.tlog import read_tlog
+from modpilot.mavlink_defs.telemetry import decode_attitude, decode_global_position_int
+from modpilot.mavlink_defs.tlog import read_tlog
 
 FORMAT = "modpilot-flight-1"
-OWN_SYSID, TARGET_SYSID = 1, 2
 
 
 class FlightFileError(ValueError):
@@ -161,18 +163,19 @@ def _from_tlog(path: Path) -> Flight:
     for stamp_s, msg in records:
         kind, src = msg.get_type(), msg.get_srcSystem()
         if kind == "GLOBAL_POSITION_INT":
-            fields = {"lat_deg": msg.lat * 1e-7, "lon_deg": msg.lon * 1e-7, "alt_m": msg.alt / 1000.0}
-            v = (msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0)
+            p = decode_global_position_int(msg)
+            fields = {"lat_deg": p.lat_deg, "lon_deg": p.lon_deg, "alt_m": p.alt_m}
+            v = (p.vn_mps, p.ve_mps, p.vd_mps)
             if src == TARGET_SYSID:
                 tgt.update(fields)
                 tgt_v = v
-                if msg.hdg != 65535 and "heading_deg" not in tgt:
-                    tgt["heading_deg"] = msg.hdg / 100.0
+                if not math.isnan(p.heading_deg) and "heading_deg" not in tgt:
+                    tgt["heading_deg"] = p.heading_deg
                 if samples and "own_lat_deg" in samples[-1] and round(samples[-1]["t_s"] * 1000) == msg.time_boot_ms:
                     # the target's report of the same instant came after the own-ship's: use it
                     samples[-1].update({f"tgt_{k}": val for k, val in tgt.items()})
                     add_geometry(samples[-1], own_v_of_last, tgt_v)
-            elif src == OWN_SYSID and msg.get_srcComponent() == 1:
+            elif src == OWN_SYSID and msg.get_srcComponent() == AUTOPILOT_COMPID:
                 own.update(fields)
                 own_v = v
                 if tgt:
@@ -185,8 +188,8 @@ def _from_tlog(path: Path) -> Flight:
                     samples.append(s)
                     own_v_of_last = own_v
         elif kind == "ATTITUDE":
-            att = {"roll_deg": math.degrees(msg.roll), "pitch_deg": math.degrees(msg.pitch),
-                   "heading_deg": math.degrees(msg.yaw) % 360.0}
+            a = decode_attitude(msg)
+            att = {"roll_deg": a.roll_deg, "pitch_deg": a.pitch_deg, "heading_deg": a.heading_deg}
             (tgt if src == TARGET_SYSID else own).update(att)
             if src == TARGET_SYSID and samples and round(samples[-1]["t_s"] * 1000) == msg.time_boot_ms:
                 samples[-1].update({f"tgt_{k}": val for k, val in att.items()})
@@ -206,8 +209,8 @@ def _from_tlog(path: Path) -> Flight:
             if not events or events[-1] != event:  # the vehicle logs a text once per link it sends it on
                 events.append(event)
     if not samples:
-        raise FlightFileError(f"{path}: a tlog without own-ship (sysid 1) and target (sysid 2) positions: "
-                              "nothing to draw")
+        raise FlightFileError(f"{path}: a tlog without own-ship (sysid {OWN_SYSID}) and target (sysid "
+                              f"{TARGET_SYSID}) positions: nothing to draw")
     module_names = [names.get(i, f"Module #{i + 1}") for i in range(max(names, default=1) + 1)]
     return Flight(samples=samples, names=module_names, events=events, label=path.stem, source=str(path),
                   start_unix_s=start_unix_s)

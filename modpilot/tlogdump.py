@@ -3,7 +3,7 @@
 pymavlink's ``mavlogdump.py`` knows only pymavlink's own dialects: our messages (ids
 45100-45199, e.g. MODPILOT_MODULE_STATUS) come out as ``UNKNOWN_45100``. This prints one
 line per message as mavlogdump does (local time, then the message), or one JSON object per
-line, from ``sitl.tlog.read_tlog`` with our dialect passed in.
+line, from ``mavlink_defs.tlog.read_tlog`` with our dialect passed in.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from modpilot.sitl.tlog import read_tlog
+from modpilot.mavlink_defs.tlog import read_tlog
 
 
 def _line(stamp_s: float, msg) -> str:

@@ -8,6 +8,8 @@ MODPILOT_CUSTOM_MODE_FAILSAFE) and a STATUSTEXT.
 """
 from __future__ import annotations
 
+from modpilot.mavlink_defs.manual_control import clip
+
 from .fdm import Controls, TrimResult
 from .state import AircraftState
 
@@ -17,10 +19,6 @@ EPS_S = 1e-9  # sim times are sums of ticks: compare with a margin below one tic
 ROLL_GAIN, ROLL_RATE_GAIN = 1.5, 0.5
 PITCH_GAIN, PITCH_RATE_GAIN = 2.0, 1.0
 YAW_RATE_GAIN = 0.5
-
-
-def _clip(v: float) -> float:
-    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
 
 
 def failsafe_due(sim_s: float, last_control_s: float, timeout_s: float) -> bool:
@@ -35,6 +33,7 @@ def failsafe_controls(own: AircraftState, trim: TrimResult) -> Controls:
     nose above trim (theta > trim) -> elevator > 0 (stick forward, nose down);
     yawing right (r > 0) -> rudder < 0.
     """
-    return Controls(aileron_norm=_clip(-ROLL_GAIN * own.phi_rad - ROLL_RATE_GAIN * own.p_rps),
-                    elevator_norm=_clip(PITCH_GAIN * (own.theta_rad - trim.theta_rad) + PITCH_RATE_GAIN * own.q_rps),
-                    rudder_norm=_clip(-YAW_RATE_GAIN * own.r_rps), throttle_norm=trim.throttle_norm)
+    return Controls(aileron_norm=clip(-ROLL_GAIN * own.phi_rad - ROLL_RATE_GAIN * own.p_rps, -1.0, 1.0),
+                    elevator_norm=clip(PITCH_GAIN * (own.theta_rad - trim.theta_rad) + PITCH_RATE_GAIN * own.q_rps,
+                                       -1.0, 1.0),
+                    rudder_norm=clip(-YAW_RATE_GAIN * own.r_rps, -1.0, 1.0), throttle_norm=trim.throttle_norm)

@@ -1,5 +1,7 @@
-"""MAVLink telemetry messages built from the world's state: SI -> MAVLink units, once, here.
+"""MAVLink telemetry messages built from the world's state: SI -> MAVLink units, once.
 
+The messages the other side decodes (GLOBAL_POSITION_INT, ATTITUDE, HOME_POSITION) are encoded
+by ``mavlink_defs.telemetry``, beside their decoders; the rest here, with its unit helpers.
 MAVLink units (common.xml): positions in 1e-7 degrees, altitudes in mm, velocities in cm/s,
 headings in centidegrees 0..35999, attitude in radians (-pi..pi). Every time stamp
 (``time_boot_ms``, ``time_usec``) is sim time since the vehicle started.
@@ -8,31 +10,13 @@ from __future__ import annotations
 
 import math
 
+from modpilot.mavlink_defs.telemetry import (UINT16_MAX, cdeg, deg7, encode_attitude, encode_global_position_int,
+                                             encode_home_position, mm, ms, us)
+
 from .state import AircraftState
 from .target import radii_of_curvature_m
 
-UINT16_MAX = 65535
 ICAO_TARGET = 0xA0_00_02  # the target's (made-up) ICAO address, shown by ground stations
-
-
-def _ms(t_s: float) -> int:
-    return int(round(t_s * 1000))  # round, not floor: 64.6 s is 64600 ms, not 64599
-
-
-def _us(t_s: float) -> int:
-    return int(round(t_s * 1e6))
-
-
-def _deg7(deg: float) -> int:
-    return int(round(deg * 1e7))
-
-
-def _cdeg(rad: float) -> int:
-    return int(round(math.degrees(rad) * 100.0)) % 36000
-
-
-def _wrap_pi(rad: float) -> float:
-    return (rad + math.pi) % (2 * math.pi) - math.pi
 
 
 def local_ned_m(home_lat_deg: float, home_lon_deg: float, home_alt_m: float,
@@ -61,25 +45,21 @@ class TelemetryBuilder:
                                            custom_mode, system_status, 3)
 
     def global_position_int(self, t_s: float, s: AircraftState) -> object:
-        return self.d.MAVLink_global_position_int_message(
-            _ms(t_s), _deg7(s.lat_deg), _deg7(s.lon_deg), int(round(s.alt_m * 1000)),
-            int(round((s.alt_m - self.home.alt_m) * 1000)), int(round(s.vn_mps * 100)),
-            int(round(s.ve_mps * 100)), int(round(s.vd_mps * 100)), _cdeg(s.psi_rad))
+        return encode_global_position_int(self.d, t_s, s, self.home.alt_m)
 
     def attitude(self, t_s: float, s: AircraftState) -> object:
-        return self.d.MAVLink_attitude_message(_ms(t_s), s.phi_rad, s.theta_rad, _wrap_pi(s.psi_rad),
-                                               s.p_rps, s.q_rps, s.r_rps)
+        return encode_attitude(self.d, t_s, s)
 
     def gps_raw_int(self, t_s: float, s: AircraftState) -> object:
         ground_speed = math.hypot(s.vn_mps, s.ve_mps)
-        cog = _cdeg(math.atan2(s.ve_mps, s.vn_mps)) if ground_speed > 0.1 else _cdeg(s.psi_rad)
+        cog = cdeg(math.atan2(s.ve_mps, s.vn_mps)) if ground_speed > 0.1 else cdeg(s.psi_rad)
         return self.d.MAVLink_gps_raw_int_message(
-            _us(t_s), self.d.GPS_FIX_TYPE_3D_FIX, _deg7(s.lat_deg), _deg7(s.lon_deg),
-            int(round(s.alt_m * 1000)), 80, 120, int(round(ground_speed * 100)), cog, 14)
+            us(t_s), self.d.GPS_FIX_TYPE_3D_FIX, deg7(s.lat_deg), deg7(s.lon_deg),
+            mm(s.alt_m), 80, 120, int(round(ground_speed * 100)), cog, 14)
 
     def local_position_ned(self, t_s: float, s: AircraftState) -> object:
         n, e, dn = local_ned_m(self.home.lat_deg, self.home.lon_deg, self.home.alt_m, s)
-        return self.d.MAVLink_local_position_ned_message(_ms(t_s), n, e, dn, s.vn_mps, s.ve_mps, s.vd_mps)
+        return self.d.MAVLink_local_position_ned_message(ms(t_s), n, e, dn, s.vn_mps, s.ve_mps, s.vd_mps)
 
     def vfr_hud(self, s: AircraftState, throttle_norm: float) -> object:
         # airspeed: true airspeed (the sim has no pitot model), m/s
@@ -96,21 +76,18 @@ class TelemetryBuilder:
                                             drop_rate_cpermille, errors_comm, 0, 0, 0, 0)
 
     def system_time(self, t_s: float) -> object:
-        return self.d.MAVLink_system_time_message(int(round((self.epoch_unix_s + t_s) * 1e6)), _ms(t_s))
+        return self.d.MAVLink_system_time_message(int(round((self.epoch_unix_s + t_s) * 1e6)), ms(t_s))
 
     def home_position(self, t_s: float) -> object:
-        h = self.home
-        return self.d.MAVLink_home_position_message(
-            _deg7(h.lat_deg), _deg7(h.lon_deg), int(round(h.alt_m * 1000)), 0.0, 0.0, 0.0,
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, _us(t_s))
+        return encode_home_position(self.d, t_s, self.home)
 
     def adsb_vehicle(self, s: AircraftState) -> object:
         d = self.d
         flags = (d.ADSB_FLAGS_VALID_COORDS | d.ADSB_FLAGS_VALID_ALTITUDE | d.ADSB_FLAGS_VALID_HEADING
                  | d.ADSB_FLAGS_VALID_VELOCITY | d.ADSB_FLAGS_VALID_CALLSIGN)
         return d.MAVLink_adsb_vehicle_message(
-            ICAO_TARGET, _deg7(s.lat_deg), _deg7(s.lon_deg), d.ADSB_ALTITUDE_TYPE_GEOMETRIC,
-            int(round(s.alt_m * 1000)), _cdeg(s.psi_rad), int(round(math.hypot(s.vn_mps, s.ve_mps) * 100)),
+            ICAO_TARGET, deg7(s.lat_deg), deg7(s.lon_deg), d.ADSB_ALTITUDE_TYPE_GEOMETRIC,
+            mm(s.alt_m), cdeg(s.psi_rad), int(round(math.hypot(s.vn_mps, s.ve_mps) * 100)),
             int(round(-s.vd_mps * 100)), b"TARGET", d.ADSB_EMITTER_TYPE_UAV, 0, flags, 0)
 
     # ------------------------------------------------------------------ replies

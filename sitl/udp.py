@@ -6,24 +6,24 @@ socket (only the peer's replies: a connected UDP socket filters the rest). Every
 datagram is decoded with the dialect passed in; nothing bad in it stops the vehicle: it is
 counted and dropped.
 
-Signing (MAVLink 2): when a key is given, incoming messages are verified here, not by
-pymavlink's parser -- pymavlink updates a stream's replay timestamp *before* checking the
-signature, so one forged frame with a future timestamp would lock out the real sender.
+Each datagram is parsed on its own (``mavlink_defs.framing.DatagramParser``, counting the bad
+parts by reason into the link's counters). Signing (MAVLink 2, ``mavlink_defs.signing``): when
+a key is given, incoming messages are verified here, not by pymavlink's parser -- pymavlink
+updates a stream's replay timestamp *before* checking the signature, so one forged frame with
+a future timestamp would lock out the real sender.
 We update the timestamp only after the signature checks out.
 """
 from __future__ import annotations
 
-import hashlib
 import socket
-import struct
 import time
 from collections import Counter
 from dataclasses import dataclass
 
-from modpilot.mavlink_defs.framing import pack
+from modpilot.mavlink_defs.framing import DatagramParser, pack
+from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID
+from modpilot.mavlink_defs.signing import check_signature, sign_outgoing
 
-MAVLINK_IFLAG_SIGNED = 0x01
-SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01, the MAVLink signing clock's origin (10 us units)
 MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot starve the streams
 
 
@@ -56,10 +56,9 @@ class UdpLink:
         self.bound_port = self.sock.getsockname()[1]
         self.peer = (endpoint.peer_host, endpoint.peer_port)
         self.reply_peer: tuple[str, int] | None = None
-        self.decoder = dialect.MAVLink(None)
-        self.decoder.robust_parsing = True
         self.key = signing_key
         self.counters: Counter[str] = Counter()
+        self.parser = DatagramParser(dialect, self.counters)  # bad_crc, bad_data, unknown_msgid, truncated
         self._replay: dict[tuple[int, int, int], int] = {}
         self._encoders: dict[tuple[int, int], object] = {}
         self.tlog = tlog
@@ -72,16 +71,14 @@ class UdpLink:
         if key not in self._encoders:
             mav = self.dialect.MAVLink(None, srcSystem=sysid, srcComponent=compid)
             if self.key is not None:
-                mav.signing.secret_key = self.key
-                mav.signing.sign_outgoing = True
-                mav.signing.timestamp = int((time.time() - SIGNING_EPOCH_S) * 1e5)
+                sign_outgoing(mav, self.key)
             self._encoders[key] = mav
         return self._encoders[key]
 
-    def pack(self, msg, sysid: int = 1, compid: int = 1) -> bytes:
+    def pack(self, msg, sysid: int = OWN_SYSID, compid: int = AUTOPILOT_COMPID) -> bytes:
         return pack(msg, self.encoder(sysid, compid))
 
-    def send(self, msg, sysid: int = 1, compid: int = 1, sim_time_s: float = 0.0) -> None:
+    def send(self, msg, sysid: int = OWN_SYSID, compid: int = AUTOPILOT_COMPID, sim_time_s: float = 0.0) -> None:
         self.send_bytes(self.pack(msg, sysid, compid), sim_time_s)
 
     @property
@@ -124,18 +121,7 @@ class UdpLink:
                 continue
             self.counters["datagrams"] += 1
             self.reply_peer = addr
-            # UDP carries whole frames: each datagram is parsed on its own, so that a
-            # truncated frame cannot swallow the bytes of the next datagram.
-            self.decoder.buf = bytearray()
-            self.decoder.buf_index = 0
-            self.decoder.expected_length = self.dialect.HEADER_LEN_V1 + 2
-            try:
-                messages = self.decoder.parse_buffer(data) or []
-            except Exception:  # the parser must never take the vehicle down
-                self.counters["bad_data"] += 1
-                self.decoder = self.dialect.MAVLink(None)
-                self.decoder.robust_parsing = True
-                continue
+            messages, _ = self.parser.parse(data)  # the bad parts are counted by reason
             for msg in messages:
                 if self._accept(msg):
                     good.append(msg)
@@ -144,36 +130,24 @@ class UdpLink:
         return good
 
     def _accept(self, msg) -> bool:
-        kind = msg.get_type()
-        if kind == "BAD_DATA":
-            reason = str(getattr(msg, "reason", ""))
-            self.counters["bad_crc" if "CRC" in reason else "bad_data"] += 1
-            return False
-        if kind.startswith("UNKNOWN"):
-            self.counters["unknown_msgid"] += 1
-            return False
-        if self.key is not None and kind != "HEARTBEAT" and not self._signature_ok(msg):
+        if self.key is not None and msg.get_type() != "HEARTBEAT" and not self._signature_ok(msg):
             return False
         self.counters["received"] += 1
         return True
 
     def _signature_ok(self, msg) -> bool:
-        buf = bytes(msg.get_msgbuf())
-        if len(buf) < 13 + 12 or buf[0] != 0xFD or not (buf[2] & MAVLINK_IFLAG_SIGNED):
+        signature = check_signature(self.key, bytes(msg.get_msgbuf()))
+        if signature is None:
             self.counters["unsigned"] += 1
             return False
-        link_id = buf[-13]
-        tlow, thigh = struct.unpack("<IH", buf[-12:-6])
-        timestamp = tlow + (thigh << 32)
-        digest = hashlib.sha256(self.key + buf[:-6]).digest()[:6]
-        if digest != buf[-6:]:
+        if not signature.valid:
             self.counters["bad_signature"] += 1
             return False
-        stream = (link_id, msg.get_srcSystem(), msg.get_srcComponent())
-        if timestamp <= self._replay.get(stream, -1):
+        stream = (signature.link_id, msg.get_srcSystem(), msg.get_srcComponent())
+        if signature.timestamp <= self._replay.get(stream, -1):
             self.counters["replayed"] += 1
             return False
-        self._replay[stream] = timestamp
+        self._replay[stream] = signature.timestamp
         return True
 
     def close(self) -> None:

@@ -21,7 +21,8 @@ on (one encoder per sysid), which halves the cost of the two default streams. A 
 whose peer port has no listener (the kernel answers "port unreachable") gets only its
 HEARTBEATs for the next second, then the full stream is tried again.
 
-Control: MANUAL_CONTROL from the configured sender (sysid 1 compid 191) with ``target`` 1,
+Control: MANUAL_CONTROL from the configured sender (by default the companion,
+``identity.OWN_SYSID`` / ``COMPANION_COMPID``) with ``target`` ``OWN_SYSID``,
 decoded by ``mavlink_defs.manual_control``. Failsafe (``sitl.failsafe``, real-time modes):
 no valid input for ``FS_TIMEOUT`` s of sim time -> wings level, pitch held at the trimmed
 attitude, trim throttle; HEARTBEAT system_status CRITICAL and a STATUSTEXT, both ways.
@@ -43,9 +44,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from modpilot.mavlink_defs import modpilot as default_dialect
-from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, OWN_SYSID, TARGET_SYSID, check_run_id, custom_modes, ports,
-                                   sitl_lock_port)
+from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, BROADCAST, COMPANION_COMPID, OWN_SYSID, TARGET_SYSID,
+                                            check_run_id, ports, sitl_lock_port)
+from modpilot.mavlink_defs.modes import CustomMode
 from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.signing import read_signing_key
+from modpilot.mavlink_defs.tlog import TlogWriter
 
 from .control import ControlInput
 from .loop import Pacer
@@ -57,13 +61,11 @@ from .services.protocol_version import MSG_ID as PROTOCOL_VERSION_ID
 from .state import FT_TO_M
 from .streams import DEFAULT_RATES_HZ, StreamSchedule, stream_ids
 from .telemetry import TelemetryBuilder
-from .tlog import TlogWriter
 from .udp import Endpoint, UdpLink
 from .world import World
 
 VERSION = (0, 1, 0)
-CUSTOM_MODE_COMPANION, CUSTOM_MODE_FAILSAFE = custom_modes(default_dialect)  # MODPILOT_CUSTOM_MODE
-ERROR_COUNTERS = ("bad_crc", "bad_data", "unknown_msgid", "unsigned", "bad_signature", "replayed")
+ERROR_COUNTERS = ("bad_crc", "bad_data", "unknown_msgid", "truncated", "unsigned", "bad_signature", "replayed")
 
 
 @dataclass
@@ -81,8 +83,8 @@ class VehicleConfig:
     tick_s: float = 1.0 / 40.0
     control_period_s: float = 0.2  # lockstep: sim time per MANUAL_CONTROL
     failsafe_timeout_s: float = 0.5
-    control_sysid: int = 1
-    control_compid: int = 191
+    control_sysid: int = OWN_SYSID  # who may fly the vehicle (MC_SYSID / MC_COMPID): the companion
+    control_compid: int = COMPANION_COMPID
     signing_key_file: str | None = None
     tlog: str | None = None
     status_file: str | None = None
@@ -97,13 +99,6 @@ class VehicleConfig:
             raise ValueError(f"failsafe_timeout_s={self.failsafe_timeout_s!r}: expected > 0")
         if self.run_id is not None:
             check_run_id(self.run_id)
-
-
-def read_signing_key(path: str) -> bytes:
-    key = Path(path).read_bytes()
-    if len(key) != 32:
-        raise ValueError(f"signing key {path}: expected exactly 32 bytes, got {len(key)}")
-    return key
 
 
 def hold_instance(cfg: VehicleConfig) -> socket.socket:
@@ -278,9 +273,9 @@ class Vehicle:
         if stream == "HEARTBEAT":
             failsafe = self.control.failsafe  # system_status and custom_mode say who flies
             status = self.d.MAV_STATE_CRITICAL if failsafe else self.d.MAV_STATE_ACTIVE
-            return tb.heartbeat(status, CUSTOM_MODE_FAILSAFE if failsafe else CUSTOM_MODE_COMPANION), OWN_SYSID
+            return tb.heartbeat(status, CustomMode.FAILSAFE if failsafe else CustomMode.COMPANION), OWN_SYSID
         if stream == "TARGET_HEARTBEAT":
-            return tb.heartbeat(self.d.MAV_STATE_ACTIVE, 0), TARGET_SYSID
+            return tb.heartbeat(self.d.MAV_STATE_ACTIVE, CustomMode.TARGET), TARGET_SYSID
         if stream == "TARGET_GLOBAL_POSITION_INT":
             return tb.global_position_int(t, tgt), TARGET_SYSID
         if stream == "TARGET_ATTITUDE":
@@ -330,14 +325,14 @@ class Vehicle:
         """Route one received message: to the own-ship's handlers, the target's, or nowhere (counted)."""
         kind = msg.get_type()
         target = getattr(msg, "target_system", getattr(msg, "target", None))
-        if kind != "HEARTBEAT" and target not in (None, 0, OWN_SYSID):
+        if kind != "HEARTBEAT" and target not in (None, BROADCAST, OWN_SYSID):
             if target == TARGET_SYSID and kind in self._target_kinds:
                 self._on_target(link, msg, kind)
             else:
                 link.counters["other_sysid"] += 1
             return
-        if getattr(msg, "target_component", 0) not in (0, AUTOPILOT_COMPID):
-            link.counters["other_component"] += 1  # e.g. the companion's (191): not ours to answer
+        if getattr(msg, "target_component", BROADCAST) not in (BROADCAST, AUTOPILOT_COMPID):
+            link.counters["other_component"] += 1  # e.g. the companion's (COMPANION_COMPID): not ours to answer
             return
         handler = self._handlers.get(kind)
         if handler is None:

@@ -106,8 +106,12 @@ def test_a_lockstep_flight_succeeds_through_a_flood_of_junk_and_spoofed_frames(t
                 if proc.poll() is None:
                     proc.kill()
                     proc.communicate()
-        status = sitl.status()
-    snap = json.loads(summary.read_text())
+        snap = json.loads(summary.read_text())
+        # the SITL writes its status file once a second: a lockstep flight can end in less
+        deadline = time.monotonic() + 5.0
+        while (status := sitl.status())["manual_control"] < snap["link"]["manual_control_sent"] \
+                and time.monotonic() < deadline:
+            time.sleep(0.2)
     sent = json.loads(flood_out.strip().splitlines()[-1])["sent"]
     assert companion.returncode == 0 and snap["phase"] == "succeeded", out + err
     assert snap["termination"] == "success" and snap["handovers"] == 1

@@ -4,7 +4,8 @@ writes and ``mavlogdump.py`` / ``mavutil.mavlink_connection(path)`` read.
 
 pymavlink's ``setup_logfile`` writes nothing on UDP links, hence this writer. Timestamps
 follow the sim clock (the wall-clock time at start plus sim time), so a replay shows the
-flight's own timing whatever the speed factor was.
+flight's own timing whatever the speed factor was. Part of the wire contract: the SITL
+(``--tlog``) and the monitor (``--record``) write it, flight records and ``modpilot tlog`` read it.
 """
 from __future__ import annotations
 
