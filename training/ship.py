@@ -82,6 +82,13 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     return out
 
 
+def _portable(command: str) -> str:
+    """The training command with this checkout's absolute paths (modules/, its folders) made relative."""
+    from modpilot.modules import MODULES_DIR
+
+    return command.replace(str(MODULES_DIR.parent) + "/", "")
+
+
 def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv: Path | None, notes: str,
                where: str = "", suite_md: str = "", selection: dict | None = None) -> str:
     h = contract.hyperparameters
@@ -99,6 +106,8 @@ def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv
         "## How it was trained",
         "",
         f"- command: `{contract.command}`",
+        *([f"- from a fresh clone (the checkout's own paths made relative): `{_portable(contract.command)}`"]
+          if _portable(contract.command) != contract.command else []),
         f"- seed {contract.seed}; {contract.env_steps:,} env steps; {contract.episodes} episodes; "
         f"{contract.wall_time_s / 60:.1f} min of wall time on {contract.machine}",
         f"- initialised from: {contract.init_from or 'scratch'}",
