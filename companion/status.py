@@ -13,14 +13,12 @@ subscribers connecting there would watch that process instead of us.
 """
 from __future__ import annotations
 
-import errno
 import json
-import socket
 import threading
 import time
 
 from modpilot.mavlink_defs.identity import ports
-from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.port_holder import require_free
 
 RETRY_S = 3.0
 
@@ -78,16 +76,8 @@ class StatusPublisher:
         (With a config file, the file says where to listen and zenoh reports what fails.)"""
         if self.config_file:
             return
-        port = ports(self.instance).zenoh
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # TIME_WAIT leftovers are not holders
-            try:
-                probe.bind((LISTEN_HOST, port))
-            except OSError as exc:
-                if exc.errno != errno.EADDRINUSE:
-                    raise
-                raise PortInUse(f"{describe_holder(LISTEN_HOST, port, 'tcp')}: the companion's zenoh status "
-                                "listens there (stop that process, or fly another --instance)") from None
+        require_free(LISTEN_HOST, ports(self.instance).zenoh, "tcp",
+                     "the companion's zenoh status listens there (stop that process, or fly another --instance)")
 
     def ensure(self) -> None:
         """Open the session if it is not open and a retry is due; never raises."""

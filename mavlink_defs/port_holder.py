@@ -7,7 +7,9 @@ just the port. Every program that binds a port (``modpilot sitl``, ``companion``
 """
 from __future__ import annotations
 
+import errno
 import os
+import socket
 from pathlib import Path
 
 
@@ -54,3 +56,21 @@ def describe_holder(host: str, port: int, proto: str = "udp") -> str:
         return f"{where} by another process"
     pid, cmd = who
     return f"{where} by pid {pid} ({cmd or '?'})"
+
+
+def require_free(host: str, port: int, proto: str, needed_for: str) -> None:
+    """Raise :class:`PortInUse` (naming the holder) if local ``port`` cannot be bound now.
+
+    A probe binds and closes at once; for TCP with SO_REUSEADDR, so that a socket left in
+    TIME_WAIT by a process that has gone is not taken for a holder. ``needed_for`` ends the
+    message (what the port is for, what to do)."""
+    kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
+    with socket.socket(socket.AF_INET, kind) as probe:
+        if kind == socket.SOCK_STREAM:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            if exc.errno != errno.EADDRINUSE:
+                raise
+            raise PortInUse(f"{describe_holder(host, port, proto)}: {needed_for}") from None

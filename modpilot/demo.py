@@ -17,13 +17,11 @@ vehicle, a stalled flight) ends the demo with that child's reason (:class:`Child
 """
 from __future__ import annotations
 
-import errno
 import json
 import math
 import os
 import random
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -32,7 +30,7 @@ from pathlib import Path
 
 from modpilot.companion.status import LISTEN_HOST, default_endpoint
 from modpilot.mavlink_defs.identity import RUN_ID_MAX, check_run_id, ports
-from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.port_holder import require_free
 from modpilot.modules import MODULES_DIR  # the shipped modules, in the checkout or the installed package
 from modpilot.sitl.state import M_TO_FT
 
@@ -175,17 +173,9 @@ class Demo:
     def _check_ports_free(self) -> None:
         """The companion's ports must be free: a stray companion there would be watched instead of ours."""
         p = ports(self.cfg.instance)
-        for proto, kind, port in (("udp", socket.SOCK_DGRAM, p.companion), ("tcp", socket.SOCK_STREAM, p.zenoh)):
-            with socket.socket(socket.AF_INET, kind) as probe:
-                if kind == socket.SOCK_STREAM:  # TIME_WAIT leftovers are not holders
-                    probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-                try:
-                    probe.bind((LISTEN_HOST, port))
-                except OSError as exc:
-                    if exc.errno != errno.EADDRINUSE:
-                        raise
-                    raise PortInUse(f"{describe_holder(LISTEN_HOST, port, proto)}: the demo's companion needs it "
-                                    f"(stop that process, or use another --instance)") from None
+        for proto, port in (("udp", p.companion), ("tcp", p.zenoh)):
+            require_free(LISTEN_HOST, port, proto,
+                         "the demo's companion needs it (stop that process, or use another --instance)")
 
     def _child_failed(self, name: str, proc: subprocess.Popen) -> ChildFailed:
         log = self.out / f"{name}.log"

@@ -107,31 +107,36 @@ def _pid_of(instance: int, command: str) -> int | None:
     return None
 
 
-def test_a_stalled_flight_ends_the_demo_with_its_reason_within_seconds(tmp_path):
-    inst = fresh_instance()
-    proc = demo(inst, tmp_path / "out", "--quiet")  # the full approach: minutes of flying left
-    tlog = tmp_path / "out" / "flight.tlog"
-    sitl_pid = None
+def _stop_a_child_mid_flight(proc, inst: int, tlog: Path, child: str) -> tuple[str, str, float]:
+    """SIGSTOP the demo's ``child`` ("sitl" or "companion") once the flight is under way; the
+    demo's (out, err) and the seconds it took to end after that. The child is always resumed."""
+    pid = None
     try:
         deadline = time.time() + 120
         while not (tlog.exists() and tlog.stat().st_size > 50_000) and time.time() < deadline:
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.2)
-        sitl_pid = _pid_of(inst, "sitl")
-        assert sitl_pid is not None, _processes_of(inst)
-        os.kill(sitl_pid, signal.SIGSTOP)  # mid-flight: the lockstep SITL answers nothing any more
+        pid = _pid_of(inst, child)
+        assert pid is not None, _processes_of(inst)
+        os.kill(pid, signal.SIGSTOP)  # mid-flight: it answers nothing any more
         stopped = time.monotonic()
         out, err = proc.communicate(timeout=120)
-        ended_s = time.monotonic() - stopped
+        return out, err, time.monotonic() - stopped
     finally:
-        if sitl_pid is not None:
+        if pid is not None:
             try:
-                os.kill(sitl_pid, signal.SIGCONT)
+                os.kill(pid, signal.SIGCONT)
             except ProcessLookupError:
                 pass
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+
+
+def test_a_stalled_flight_ends_the_demo_with_its_reason_within_seconds(tmp_path):
+    inst = fresh_instance()
+    proc = demo(inst, tmp_path / "out", "--quiet")  # the full approach: minutes of flying left
+    out, err, ended_s = _stop_a_child_mid_flight(proc, inst, tmp_path / "out" / "flight.tlog", "sitl")
     assert proc.returncode == 2, out + err
     assert ended_s < 30, ended_s  # the companion's 5 s stall timeout, then both stopped
     assert "error: the companion stopped: lockstep flight stalled: no new telemetry for" in err, err
@@ -143,28 +148,7 @@ def test_a_stalled_flight_ends_the_demo_with_its_reason_within_seconds(tmp_path)
 def test_a_hung_companion_ends_the_demo_by_its_own_stall_watchdog(tmp_path):
     inst = fresh_instance()
     proc = demo(inst, tmp_path / "out", "--quiet", "--stall-timeout", "4")
-    tlog = tmp_path / "out" / "flight.tlog"
-    companion_pid = None
-    try:
-        deadline = time.time() + 120
-        while not (tlog.exists() and tlog.stat().st_size > 50_000) and time.time() < deadline:
-            assert proc.poll() is None, proc.communicate()
-            time.sleep(0.2)
-        companion_pid = _pid_of(inst, "companion")
-        assert companion_pid is not None, _processes_of(inst)
-        os.kill(companion_pid, signal.SIGSTOP)  # the companion hangs: nobody reports, nothing advances
-        stopped = time.monotonic()
-        out, err = proc.communicate(timeout=120)
-        ended_s = time.monotonic() - stopped
-    finally:
-        if companion_pid is not None:
-            try:
-                os.kill(companion_pid, signal.SIGCONT)
-            except ProcessLookupError:
-                pass
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+    out, err, ended_s = _stop_a_child_mid_flight(proc, inst, tmp_path / "out" / "flight.tlog", "companion")
     assert proc.returncode == 2, out + err
     assert ended_s < 30, ended_s
     assert "error: the flight stalled: sim time" in err and "has not advanced for" in err, err
