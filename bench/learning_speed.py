@@ -7,12 +7,14 @@ Each candidate is a ``modpilot train`` configuration (the ``CANDIDATES`` table: 
 learning from the guidance baseline first, ...). Every (candidate, seed) trains on the
 sustained-tracking mission (``track-hold`` over ``track-any``, reward ``task``) with a
 deterministic evaluation on 50 fixed seeds every ``--eval-every`` env steps
-(``training.eval_callback``), stops at 90 % success or at the cap, and is run as its own
+(``training.eval_callback``), stops at 90 % success or at the CPU-minute cap, and is run as its own
 process, ``--parallel`` at a time (one torch thread each: the two cores of this machine).
 
-Printed per candidate, from the runs' ``evaluations.csv``: **CPU-minutes (wall x processes)
-until the evaluation first reaches 90 %** -- median and range over the seeds, "> cap" for a
-run that never did --, the best evaluation, env steps/s and peak memory, and the ratio of
+Printed per candidate, from the runs' ``evaluations.csv``: **CPU-minutes until the
+evaluation first reaches 90 %** -- the run process's own CPU time (user + system), which other
+work on the cores does not inflate (older runs: wall x processes); median and range over the
+seeds, "> cap" for a run that never did --, the best evaluation, env steps per CPU-second
+and peak memory, and the ratio of
 the median CPU-minutes against the baseline candidate (``sac``: SB3 SAC as shipped) measured
 in the same invocation. A learning-curve plot over CPU-minutes goes to ``OUT/curves.png``.
 Runs that finished are reused (their folder holds ``done.json``): rerun with more seeds or
@@ -46,9 +48,14 @@ CANDIDATES = {
     "residual": ["--residual-over", "modules/baseline/pursuit-track"],
     "tqc": ["--algo", "tqc"],
     "crossq": ["--algo", "crossq", "--learning-rate", "0.001", "--train-freq", "1"],
+    # SBX (JAX): needs `pip install sbx-rl` in the interpreter that runs this bench
+    "sbx-sac": ["--algo", "sbx-sac"],
+    "sbx-crossq": ["--algo", "sbx-crossq", "--learning-rate", "0.001", "--train-freq", "1"],
 }
-# Named in issue 14 and not yet runnable here: SBX SAC / CrossQ (JAX),
-# a longer decision period (action repeat), 2 env processes (SubprocVecEnv), a family curriculum.
+# Named in issue 14 and not run here (docs/training.md says why): a longer decision period
+# (action repeat), 2 env processes (SubprocVecEnv), a curriculum over the family's ranges.
+# One thread per run, for torch and for XLA (JAX) alike.
+THREAD_ENV = {"OMP_NUM_THREADS": "1", "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 
 
 def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: int, eval_episodes: int) -> dict:
@@ -56,13 +63,16 @@ def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: i
     done = run / "done.json"
     if done.exists():
         return json.loads(done.read_text())
-    cmd = [sys.executable, "-m", "modpilot.cli", "train", *BASE, *CANDIDATES[candidate], "--seed", str(seed),
-           "--run-dir", str(run), "--env-steps", "100000000", "--wall-minutes", str(cap_minutes),
+    flags = CANDIDATES[candidate]
+    # track-hold trains a residual over the guidance law by default (the winner): the others from scratch
+    learner = [] if "--residual-over" in flags else ["--from-scratch"]
+    cmd = [sys.executable, "-m", "modpilot.cli", "train", *BASE, *learner, *flags, "--seed", str(seed),
+           "--run-dir", str(run), "--env-steps", "100000000", "--cpu-minutes", str(cap_minutes),
            "--eval-every", str(eval_every), "--eval-episodes", str(eval_episodes), "--stop-at", str(TARGET_SUCCESS)]
     started = time.perf_counter()
     with open(out / f"{candidate}-s{seed}.log", "w") as log:
         process = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
-                                   env={**os.environ, "OMP_NUM_THREADS": "1"})
+                                   env={**os.environ, **THREAD_ENV})
         _, status, usage = os.wait4(process.pid, 0)
     result = {"candidate": candidate, "seed": seed, "exit": os.waitstatus_to_exitcode(status),
               "wall_s": round(time.perf_counter() - started, 1), "peak_rss_mb": round(usage.ru_maxrss / 1024, 1),
@@ -73,13 +83,19 @@ def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: i
 
 def _summary(run: Path) -> dict:
     evaluations = list(csv.DictReader((run / "evaluations.csv").open())) if (run / "evaluations.csv").exists() else []
-    reached = next((float(r["cpu_minutes"]) for r in evaluations if float(r["success"]) >= TARGET_SUCCESS), None)
+    # the CPU time the run's process used where recorded; older runs: wall x processes (an upper bound)
+    key = "process_cpu_minutes" if evaluations and evaluations[0].get("process_cpu_minutes") else "cpu_minutes"
+    reached = next((float(r[key]) for r in evaluations if float(r["success"]) >= TARGET_SUCCESS), None)
     progress = json.loads((run / "checkpoint" / "progress.json").read_text()) \
         if (run / "checkpoint" / "progress.json").exists() else {"env_steps": 0, "wall_s": 1.0}
     return {"cpu_minutes_to_target": reached,
             "best_success": max((float(r["success"]) for r in evaluations), default=None),
             "env_steps": progress["env_steps"], "env_steps_per_s": round(progress["env_steps"] / progress["wall_s"], 1),
-            "curve": [(float(r["cpu_minutes"]), float(r["success"])) for r in evaluations]}
+            # per second of the process's CPU (the evaluations' flights included) where recorded
+            "env_steps_per_cpu_s": round(progress["env_steps"] / progress["cpu_s"], 1) if progress.get("cpu_s") else None,
+            "cpu_measure": "process" if key == "process_cpu_minutes" else "wall x processes",
+            "curve": [(float(r[key]), float(r["success"])) for r in evaluations],
+            "crash_curve": [(float(r[key]), int(r["crash"]) / int(r["episodes"])) for r in evaluations]}
 
 
 def _adopted(spec: str) -> dict:
@@ -95,28 +111,43 @@ def _adopted(spec: str) -> dict:
     if not (run_dir / "evaluations.csv").is_file():
         raise SystemExit(f"--adopt {spec!r}: {run_dir} has no evaluations.csv (a run with --eval-every)")
     summary = _summary(run_dir)
-    return {"candidate": candidate, "seed": seed, "exit": 0, "wall_s": None, "peak_rss_mb": None,
-            "adopted": str(run_dir), **summary}
+    done = json.loads((run_dir / "done.json").read_text()) if (run_dir / "done.json").is_file() else {}
+    return {"candidate": candidate, "seed": seed, "exit": 0, "wall_s": done.get("wall_s"),
+            "peak_rss_mb": done.get("peak_rss_mb"), "adopted": str(run_dir), **summary}
 
 
 def _table(results: list[dict], cap: float) -> str:
     by = {}
     for r in results:
         by.setdefault(r["candidate"], []).append(r)
-    base = _median_minutes(by.get("sac", []), cap)
-    lines = ["| candidate | seeds | CPU-min to 90 % (median, range) | vs sac | best eval | env steps/s | peak MB |",
+    base_runs = by.get("sac", [])
+    base = _median_minutes(base_runs, cap)
+    base_reached = bool(base_runs) and sum(r["cpu_minutes_to_target"] is not None for r in base_runs) * 2 > len(base_runs)
+    lines = ["| candidate | seeds | CPU-min to 90 % (median; per seed) | vs sac | best eval | env steps per CPU-s | peak MB |",
              "|---|---|---|---|---|---|---|"]
     for name, runs in by.items():
         minutes = [r["cpu_minutes_to_target"] for r in runs]
-        # a run that never reached the target: "> the CPU-minutes it ran" (its last evaluation), at most the cap
+        # a run that never reached the target: "> the CPU-minutes of its last evaluation"
         shown = ", ".join(f"{m:.1f}" if m is not None else
                           f"> {min(cap, r['curve'][-1][0]) if r['curve'] else cap:g}" for m, r in zip(minutes, runs))
+        reached = sum(m is not None for m in minutes) * 2 > len(minutes)  # the median run reached it
         med = _median_minutes(runs, cap)
-        ratio = f"{base / med:.2f}x" if base and med and all(m is not None for m in minutes) else "–"
+        shown_median = f"{med:.1f}" if reached else f"never (> {cap:g} cap)"
+        if not reached or not base:
+            ratio = "–" if name != "sac" else "1"
+        else:  # against a baseline that never reached the target, the ratio is a lower bound
+            ratio = f"{base / med:.1f}x" if base_reached else f">= {base / med:.0f}x"
         best = max((r["best_success"] or 0.0) for r in runs)
-        lines.append(f"| {name} | {len(runs)} | {med:.1f} ({shown}) | {ratio} | {best:.0%} | "
-                     f"{median(r['env_steps_per_s'] for r in runs):.0f} | "
+        # a run stopped at its first evaluation (a step or two) has no training speed to show
+        steps = [r["env_steps_per_cpu_s"] or r["env_steps_per_s"] for r in runs if r["env_steps"] >= 100]
+        # † an older run measured in wall x processes (an upper bound on its CPU time)
+        mark = " †" if any(r.get("cpu_measure", "process") != "process" for r in runs) else ""
+        lines.append(f"| {name}{mark} | {len(runs)} | {shown_median} ({shown}) | {ratio} | {best:.0%} | "
+                     f"{f'{median(steps):.0f}' if steps else '– (no training step)'} | "
                      f"{max((r['peak_rss_mb'] or 0) for r in runs) or '–'} |")
+    if any(r.get("cpu_measure", "process") != "process" for r in results):
+        lines.append("\n† measured as wall x processes (a run from before process CPU time was recorded): "
+                     "an upper bound on its CPU time")
     return "\n".join(lines)
 
 
@@ -127,24 +158,30 @@ def _median_minutes(runs: list[dict], cap: float) -> float | None:
 
 
 def _plot(results: list[dict], path: Path) -> None:
+    """Success (the measure) and the share of evaluation flights ending in the ground (what a
+    learner from scratch learns first) over CPU-minutes, one line per run."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, (ax, ax_crash) = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
     colours = {}
     for r in results:
         colour = colours.setdefault(r["candidate"], f"C{len(colours)}")
-        if r["curve"]:
-            x, y = zip(*r["curve"])
-            ax.plot(x, y, color=colour, alpha=0.8, marker="o", markersize=3, label=r["candidate"] if r["seed"] == min(
-                q["seed"] for q in results if q["candidate"] == r["candidate"]) else None)
+        first = r["seed"] == min(q["seed"] for q in results if q["candidate"] == r["candidate"])
+        label = r["candidate"] + (" †" if r.get("cpu_measure", "process") != "process" else "")
+        for axis, key in ((ax, "curve"), (ax_crash, "crash_curve")):
+            if r.get(key):
+                x, y = zip(*r[key])
+                axis.plot(x, y, color=colour, alpha=0.8, marker="o", markersize=3, label=label if first else None)
     ax.axhline(TARGET_SUCCESS, color="k", linestyle=":", linewidth=1)
-    ax.set_xlabel("CPU-minutes (wall x processes)")
     ax.set_ylabel("success, 50 fixed evaluation seeds (track-hold)")
-    ax.set_ylim(0, 1)
-    ax.legend(fontsize=8)
+    ax_crash.set_ylabel("share of those flights ending in the ground")
+    for axis in (ax, ax_crash):
+        axis.set_xlabel("CPU-minutes (the run's process, user + system; †: wall x processes)")
+        axis.set_ylim(0, 1)
+    ax.legend(fontsize=8, loc="center right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -153,7 +190,8 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--candidates", nargs="+", default=["sac", "imitate"], choices=sorted(CANDIDATES))
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--cap-minutes", type=float, default=60.0, help="wall-clock cap per run (default: %(default)s)")
+    p.add_argument("--cap-minutes", type=float, default=60.0, help="CPU-minute cap per run (its process's CPU "
+                   "time, user + system; default: %(default)s)")
     p.add_argument("--eval-every", type=int, default=20_000, help="env steps (default: %(default)s)")
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--parallel", type=int, default=2, help="runs at a time (default: %(default)s, the cores)")

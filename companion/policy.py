@@ -41,11 +41,17 @@ def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | N
 
 
 def _sb3_class(algo: str):
-    """The SB3-style class that saved a module's model.zip (sb3-contrib for tqc / crossq)."""
+    """The SB3-style class that saved a module's model.zip (sb3-contrib for tqc / crossq, SBX for sbx-*)."""
     if algo == "sac":
         from stable_baselines3 import SAC
 
         return SAC
+    if algo in ("sbx-sac", "sbx-crossq"):
+        try:
+            import sbx
+        except ImportError as exc:
+            raise ModuleError(f"a {algo!r} module flies from model.zip through SBX (JAX): pip install sbx-rl") from exc
+        return sbx.SAC if algo == "sbx-sac" else sbx.CrossQ
     try:
         import sb3_contrib
     except ImportError as exc:
@@ -53,7 +59,7 @@ def _sb3_class(algo: str):
                           "pip install sb3-contrib") from exc
     classes = {"tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}
     if algo not in classes:
-        raise ModuleError(f"module learner {algo!r}: expected one of ['sac', 'tqc', 'crossq']")
+        raise ModuleError(f"module learner {algo!r}: expected one of ['sac', 'tqc', 'crossq', 'sbx-sac', 'sbx-crossq']")
     return classes[algo]
 
 
@@ -73,12 +79,15 @@ class Policy:
         self.last_inference_s = math.nan
         self._torch = torch
         self._actor = self._sb3 = None
+        self._jax = False
         try:
             if (self.folder / ACTOR_FILE).is_file():
                 self._actor = Actor(self.folder / ACTOR_FILE)
             elif (self.folder / MODEL_FILE).is_file():
                 self._sb3 = _sb3_class(self.contract.algo).load(self.folder / MODEL_FILE, device="cpu")
-                self._sb3.actor.eval()
+                self._jax = self.contract.algo.startswith("sbx-")  # a flax actor: SBX's own predict
+                if not self._jax:
+                    self._sb3.actor.eval()
             else:
                 raise ModuleError(f"module {self.folder} has neither {ACTOR_FILE} nor {MODEL_FILE}")
         except ModuleError:
@@ -96,6 +105,8 @@ class Policy:
         started = time.perf_counter()
         if self._actor is not None:
             action = self._actor.act(observation)
+        elif self._jax:
+            action = self._sb3.predict(observation, deterministic=True)[0]
         else:  # SB3's actor directly (what predict(deterministic=True) does, without its preprocessing)
             with self._torch.no_grad():
                 squashed = self._sb3.actor(self._torch.as_tensor(observation).unsqueeze(0), deterministic=True)

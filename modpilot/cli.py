@@ -70,13 +70,18 @@ def _parser() -> argparse.ArgumentParser:
                    help="print a row every S seconds of sim time (and the last one; default: %(default)s)")
     f.add_argument("--json", action="store_true", help="print the samples as JSON")
 
+    from modpilot.training.algorithms import ALGOS
     from modpilot.training.config import TrainConfig
 
     d = TrainConfig()
     t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
                        description="Train one module with SB3 SAC, Algorithm 2's curriculum and start "
                        "noise. Resumable: run the same command again to continue a killed run from its "
-                       "last checkpoint. The trained module is written to RUN_DIR/module.")
+                       "last checkpoint. The trained module is written to RUN_DIR/module. For the task's "
+                       "sustained missions (approach-hold, track-hold) the defaults are the learner that "
+                       "learned fastest per CPU-minute (docs/training.md): a residual over the guidance law "
+                       "(--residual-over baseline/pursuit-MISSION), --reward task, --eval-every 20000; "
+                       "--from-scratch trains plain SAC instead. The paper's missions keep plain SAC.")
     t.add_argument("--aircraft", default=d.aircraft, help="aircraft (default: %(default)s)")
     t.add_argument("--mission", nargs="+", default=d.missions, metavar="MISSION",
                    help="mission name(s) or .toml path(s); two in a row (approach track) train one "
@@ -91,19 +96,27 @@ def _parser() -> argparse.ArgumentParser:
     budget.add_argument("--episodes", type=int, help="budget in finished episodes (instead of --env-steps)")
     t.add_argument("--wall-minutes", type=float, metavar="MIN",
                    help="also stop after MIN minutes of wall-clock time (default: no limit)")
-    t.add_argument("--reward", choices=("paper", "finish", "task"), default=d.reward,
-                   help="reward variant (training.rewards: task for the sustained -hold missions; default: %(default)s)")
+    t.add_argument("--cpu-minutes", type=float, metavar="MIN",
+                   help="also stop after MIN minutes of the process's CPU time, user + system: a budget that "
+                   "other work on the cores does not shrink (default: no limit)")
+    t.add_argument("--reward", choices=("paper", "finish", "task"),
+                   help=f"reward variant (training.rewards; default: task for the sustained -hold missions, else "
+                   f"{d.reward})")
     t.add_argument("--no-curriculum", action="store_true", help="train at the final goal, no start noise")
     t.add_argument("--curriculum-counts", choices=("condition", "score"), default=d.curriculum_counts,
                    help="what grows the curriculum's success counter N (default: %(default)s)")
     t.add_argument("--init-from", metavar="MODULE", help="start from this module's weights (training.transfer): "
                    "a run's RUN/module gives actor and critics, a shipped module (modules/paper/module1) its "
                    "actor.pt with fresh critics; the networks must be as wide as --net-arch")
-    t.add_argument("--algo", choices=("sac", "tqc", "crossq"), default=d.algo,
-                   help="the learner: SB3 SAC, or sb3-contrib's TQC / CrossQ (training.algorithms; default: "
-                   "%(default)s)")
-    t.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a correction "
-                   "added to this module's command (e.g. modules/baseline/pursuit-track; companion.residual)")
+    t.add_argument("--algo", choices=ALGOS, default=d.algo,
+                   help="the learner: SB3 SAC, sb3-contrib's TQC / CrossQ, or SBX's (JAX) SAC / CrossQ when "
+                   "sbx-rl is installed (training.algorithms; default: %(default)s)")
+    learner = t.add_mutually_exclusive_group()
+    learner.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a "
+                         "correction added to this module's command (companion.residual; default: "
+                         "baseline/pursuit-approach / -track for approach-hold / track-hold, none otherwise)")
+    learner.add_argument("--from-scratch", action="store_true", help="no residual base even for a -hold mission: "
+                         "the network alone flies (plain SAC)")
     t.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale, metavar=("SX", "SY", "TAU", "RHO"),
                    help="--residual-over: the correction's authority per axis (default: %(default)s)")
     t.add_argument("--sensor-mix", action="store_true",
@@ -114,9 +127,9 @@ def _parser() -> argparse.ArgumentParser:
                    "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
     t.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
                    help="--imitate: the teacher's flights (default: %(default)s)")
-    t.add_argument("--eval-every", type=int, default=d.eval_every, metavar="STEPS",
+    t.add_argument("--eval-every", type=int, metavar="STEPS",
                    help="evaluate deterministically every STEPS env steps on fixed seeds; keeps RUN/best/ "
-                   "(default: %(default)s = never)")
+                   "(default: 20000 for the -hold missions, else 0 = never)")
     t.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help="flights per evaluation "
                    "(default: %(default)s)")
     t.add_argument("--stop-at", type=float, metavar="SHARE", help="stop once an evaluation's success reaches "
@@ -380,19 +393,26 @@ def _sample(state) -> dict[str, float]:
 
 
 def _cmd_train(args: argparse.Namespace, console: Console) -> int:
-    from modpilot.training.config import TrainConfig
+    from modpilot.training.config import TrainConfig, resolve_defaults
     from modpilot.training.train import train
 
+    chosen, taken = resolve_defaults(
+        list(args.mission), {"reward": args.reward, "residual_over": args.residual_over, "eval_every": args.eval_every},
+        own_start=bool(args.from_scratch or args.imitate or args.init_from))
+    if taken:  # said, not hidden: the run's config.json and card hold them too
+        console.print("defaults for " + " ".join(args.mission) + ": " + ", ".join(
+            f"--{k.replace('_', '-')} {v}" for k, v in taken.items()), markup=False, highlight=False)
     cfg = TrainConfig(
         algo=args.algo, aircraft=args.aircraft, missions=list(args.mission), run_dir=args.run_dir, seed=args.seed,
         env_steps=None if args.episodes else args.env_steps, episodes=args.episodes,
-        wall_minutes=args.wall_minutes, reward=args.reward, curriculum=not args.no_curriculum,
+        wall_minutes=args.wall_minutes, cpu_minutes=args.cpu_minutes, reward=chosen["reward"],
+        curriculum=not args.no_curriculum,
         curriculum_counts=args.curriculum_counts, init_from=args.init_from, net_arch=args.net_arch,
         train_freq=args.train_freq, gradient_steps=args.gradient_steps, batch_size=args.batch_size,
         learning_rate=args.learning_rate,
         learning_starts=args.learning_starts, buffer_size=args.buffer_size,
-        checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-        stop_at=args.stop_at, imitate=args.imitate, residual_over=args.residual_over,
+        checkpoint_every=args.checkpoint_every, eval_every=chosen["eval_every"], eval_episodes=args.eval_episodes,
+        stop_at=args.stop_at, imitate=args.imitate, residual_over=chosen["residual_over"],
         residual_scale=list(args.residual_scale), sensor_mix=args.sensor_mix, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)
     module = train(cfg, command="modpilot " + " ".join(sys.argv[1:]), progress_bar=not args.no_progress)
     console.print(f"module written to {module}", markup=False, highlight=False)

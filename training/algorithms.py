@@ -9,15 +9,21 @@ env, callbacks, checkpoints and transfer work alike:
 * ``crossq``: sb3-contrib's CrossQ (no target networks, batch-renormalised critics and
   actor, learning rate 1e-3 in its paper): its actor has batch renormalisation, which
   ``actor.pt`` does not hold, so a CrossQ module flies from ``model.zip`` (sb3-contrib on
-  board).
+  board);
+* ``sbx-sac``, ``sbx-crossq``: SBX, the JAX implementations of SAC and CrossQ by SB3's
+  maintainers (same API: callbacks, checkpoints and replay buffers work alike). JAX is a
+  large dependency (about 800 MB with flax, optax and a tensorflow-probability nightly): the
+  ``sbx`` extra (``pip install -e '.[sbx]'``), installed by neither the main nor the test set-up.
+  Their actors are flax networks: modules fly from ``model.zip`` with SBX on board.
 
 Which is fastest per CPU-minute on the tracking family is what ``bench/learning_speed.py``
 measures (docs/training.md).
 """
 from __future__ import annotations
 
-ALGOS = ("sac", "tqc", "crossq")
-PLAIN_ACTOR = {"sac": True, "tqc": True, "crossq": False}  # actor.pt can hold the actor
+ALGOS = ("sac", "tqc", "crossq", "sbx-sac", "sbx-crossq")
+PLAIN_ACTOR = {"sac": True, "tqc": True, "crossq": False,  # actor.pt can hold the actor
+               "sbx-sac": False, "sbx-crossq": False}
 
 
 def algorithm_class(name: str):
@@ -32,11 +38,17 @@ def algorithm_class(name: str):
         except ImportError as exc:
             raise ValueError(f"--algo {name} needs sb3-contrib: pip install 'modpilot[learners]'") from exc
         return sb3_contrib.TQC if name == "tqc" else sb3_contrib.CrossQ
+    if name in ("sbx-sac", "sbx-crossq"):
+        try:
+            import sbx
+        except ImportError as exc:
+            raise ValueError(f"--algo {name} needs SBX (JAX): pip install sbx-rl (or the sbx extra)") from exc
+        return sbx.SAC if name == "sbx-sac" else sbx.CrossQ
     raise ValueError(f"unknown learner {name!r}: expected one of {ALGOS}")
 
 
 def constructor_kwargs(name: str, kwargs: dict) -> dict:
     """SAC's keyword arguments adapted to learner ``name`` (CrossQ has no target networks: no tau)."""
-    if name == "crossq":
+    if name in ("crossq", "sbx-crossq"):
         return {k: v for k, v in kwargs.items() if k != "tau"}
     return kwargs

@@ -9,11 +9,43 @@ from modpilot.companion.missions import load_mission
 from .rewards import REWARD_VARIANTS
 
 
+# What `modpilot train` does for the task's sustained missions unless told otherwise: the
+# learner that won issue 14's measurement (docs/training.md, "Learning per CPU-minute") -- a
+# residual module over the classical guidance law, with the task reward and a deterministic
+# evaluation every 20k env steps (the best evaluated policy kept in RUN/best/). The paper's
+# missions (approach, track) keep the paper's method: plain SAC, reward `finish`.
+TASK_DEFAULTS = {
+    "approach-hold": {"reward": "task", "residual_over": "baseline/pursuit-approach", "eval_every": 20_000},
+    "track-hold": {"reward": "task", "residual_over": "baseline/pursuit-track", "eval_every": 20_000},
+}
+
+
+def mission_defaults(missions: list[str]) -> dict:
+    """The defaults for training ``missions``: TASK_DEFAULTS for one sustained mission, else none."""
+    if len(missions) != 1:
+        return {}
+    return dict(TASK_DEFAULTS.get(Path(missions[0]).stem, {}))
+
+
+def resolve_defaults(missions: list[str], given: dict, own_start: bool = False) -> tuple[dict, dict]:
+    """``given`` (reward, residual_over, eval_every: None where the user said nothing) completed:
+    the mission's default (TASK_DEFAULTS), else TrainConfig's. ``own_start``: the network starts
+    otherwise (--from-scratch, --imitate, --init-from), so no residual base. Returns the values
+    and those taken from the mission (to say them)."""
+    defaults = mission_defaults(missions)
+    if own_start:
+        defaults.pop("residual_over", None)
+    taken = {k: v for k, v in defaults.items() if given.get(k) is None}
+    plain = TrainConfig()
+    values = {k: v if v is not None else taken.get(k, getattr(plain, k)) for k, v in given.items()}
+    return values, taken
+
+
 @dataclass
 class TrainConfig:
     """Everything that defines a training run (saved as ``config.json``)."""
 
-    algo: str = "sac"  # the learner (training.algorithms): sac, tqc, crossq
+    algo: str = "sac"  # the learner (training.algorithms): sac, tqc, crossq, sbx-sac, sbx-crossq
     aircraft: str = "uav_type1"
     missions: list[str] = field(default_factory=lambda: ["track"])  # one, or a sequence
     run_dir: str = "~/modpilot-runs/module"
@@ -21,6 +53,7 @@ class TrainConfig:
     env_steps: int | None = 200_000  # budget in env steps ...
     episodes: int | None = None  # ... or in episodes (whichever is given; episodes wins)
     wall_minutes: float | None = None  # and/or stop after this much wall-clock time
+    cpu_minutes: float | None = None  # and/or after this much CPU time of the run's process (user + system)
     reward: str = "finish"  # "paper" or "finish" (training.rewards)
     curriculum: bool = True  # Algorithm 2
     curriculum_counts: str = "condition"  # what makes N grow: "condition" or "score" (>= R_s)
@@ -56,6 +89,9 @@ class TrainConfig:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
         if self.curriculum_counts not in ("condition", "score"):
             raise ValueError(f"curriculum_counts={self.curriculum_counts!r}: expected 'condition' or 'score'")
+        for name in ("wall_minutes", "cpu_minutes"):
+            if getattr(self, name) is not None and getattr(self, name) <= 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}: expected minutes > 0")
         if not self.env_steps and not self.episodes:
             raise ValueError("give a budget: env_steps or episodes")
         for m in self.missions:

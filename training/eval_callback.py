@@ -7,8 +7,9 @@ seeds of the run's missions and scenario (a family: the seeds draw the scenarios
 no curriculum and no start noise beyond the scenario's own draw, and:
 
 * logs ``eval/success``, ``eval/crash``, ... to TensorBoard and a row to
-  ``RUN/evaluations.csv`` (env steps, wall and CPU minutes = wall x processes, success,
-  failures, median time to success);
+  ``RUN/evaluations.csv`` (env steps, wall, CPU minutes = wall x processes, the CPU time
+  the process really used -- ``process_cpu_minutes``, user + system, the measure when other
+  work shares the cores --, success, failures, median time to success);
 * keeps the best evaluated policy in ``RUN/best/`` (model.zip, actor.pt, module.json with
   its evaluation), so a run that later degrades still ships its best;
 * stops training once success reaches ``stop_at`` (``modpilot train --stop-at 0.95``).
@@ -37,7 +38,7 @@ from .env import MissionEnv
 from .evaluate import fly_episode
 
 EVAL_SEED = 900_000
-EVAL_FIELDS = ("evaluation", "env_steps", "wall_s", "cpu_minutes", "episodes", "success", "crash", "overtake",
+EVAL_FIELDS = ("evaluation", "env_steps", "wall_s", "cpu_minutes", "process_cpu_minutes", "episodes", "success", "crash", "overtake",
                "near_miss", "timeout", "time_to_success_s", "best")
 
 
@@ -57,11 +58,13 @@ class ModelPilot:
 
 class EvalCallback(BaseCallback):
     def __init__(self, run: Path, aircraft: str, missions: list[str], reward: str, *, every_steps: int,
-                 episodes: int, stop_at: float | None, wall_s, processes: int = 1, contract: dict | None = None,
+                 episodes: int, stop_at: float | None, wall_s, cpu_s=None, processes: int = 1,
+                 contract: dict | None = None,
                  scenario: str | None = None, pilot_of=None, finish_module=None):
         super().__init__()
         self.run, self.aircraft, self.missions, self.reward = run, aircraft, missions, reward
         self.every, self.episodes, self.stop_at, self.wall_s = every_steps, episodes, stop_at, wall_s
+        self.cpu_s = cpu_s or (lambda: self.wall_s() * processes)
         self.processes, self.contract, self.scenario = processes, contract or {}, scenario
         self.pilot_of = pilot_of or ModelPilot  # model -> the pilot its module will be (a residual: base + it)
         self.finish_module = finish_module  # called on best/ after the actor is written
@@ -95,7 +98,8 @@ class EvalCallback(BaseCallback):
         times = [r["time_to_success_s"] for r in rows if r["success"]]
         wall = self.wall_s()
         row = {"evaluation": len(self.history) + 1, "env_steps": self.num_timesteps, "wall_s": round(wall, 1),
-               "cpu_minutes": round(wall * self.processes / 60.0, 2), "episodes": len(rows),
+               "cpu_minutes": round(wall * self.processes / 60.0, 2),
+               "process_cpu_minutes": round(self.cpu_s() / 60.0, 2), "episodes": len(rows),
                "success": round(success, 4),
                **{k: sum(r["reason"] == k for r in rows) for k in ("crash", "overtake", "near_miss", "timeout")},
                "time_to_success_s": round(median(times), 1) if times else math.nan,
@@ -134,8 +138,10 @@ def _read(path: Path) -> list[dict]:
 
 def _append(path: Path, row: dict) -> None:
     new = not path.exists()
+    # a run resumed from before a column existed keeps its file's header (the new column left out)
+    fields = EVAL_FIELDS if new else next(csv.reader(path.open(newline="")), list(EVAL_FIELDS))
     with path.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=EVAL_FIELDS)
+        writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         if new:
             writer.writeheader()
         writer.writerow(row)

@@ -127,7 +127,7 @@ def warm_critics(model, gradient_steps: int) -> None:
 
 def imitate(model, teacher_folder: str, make_env, episodes: int, seed: int, critic_steps: int = 5000) -> dict:
     """Collect, fill, clone, warm up; returns what was done (for the run's config and card)."""
-    started = time.perf_counter()
+    started, started_cpu = time.perf_counter(), time.process_time()
     demos = collect(teacher_folder, make_env, episodes, seed)
     print(f"imitation: {episodes} teacher flights ({demos.successes} successes), {len(demos.actions)} transitions",
           file=sys.stderr, flush=True)
@@ -136,4 +136,5 @@ def imitate(model, teacher_folder: str, make_env, episodes: int, seed: int, crit
     warm_critics(model, critic_steps)
     return {"teacher": str(teacher_folder), "episodes": episodes, "teacher_successes": demos.successes,
             "transitions": int(len(demos.actions)), "bc_nll": round(loss, 4), "critic_steps": critic_steps,
-            "seconds": round(time.perf_counter() - started, 1)}
+            "seconds": round(time.perf_counter() - started, 1),
+            "cpu_seconds": round(time.process_time() - started_cpu, 1)}

@@ -56,12 +56,13 @@ class EpisodeLog(BaseCallback):
     """Appends one CSV row per finished episode; stops at an episode budget."""
 
     def __init__(self, path: Path, start_episode: int, algorithm: Algorithm2 | None,
-                 max_episodes: int | None, wall_offset_s: float, max_wall_s: float | None = None):
+                 max_episodes: int | None, wall_offset_s: float, max_wall_s: float | None = None,
+                 cpu_offset_s: float = 0.0, max_cpu_s: float | None = None):
         super().__init__()
         self.path, self.episode = path, start_episode
         self.algorithm, self.max_episodes, self.max_wall_s = algorithm, max_episodes, max_wall_s
-        self.wall_offset_s = wall_offset_s
-        self.started = time.perf_counter()
+        self.wall_offset_s, self.cpu_offset_s, self.max_cpu_s = wall_offset_s, cpu_offset_s, max_cpu_s
+        self.started, self.started_cpu = time.perf_counter(), time.process_time()
 
     def _on_training_start(self) -> None:
         new = not self.path.exists()
@@ -84,10 +85,17 @@ class EpisodeLog(BaseCallback):
             self.logger.record("episode/success", float(info["success"]))
         if self.max_episodes is not None and self.episode >= self.max_episodes:
             return False
+        if self.max_cpu_s is not None and self.cpu_s() >= self.max_cpu_s:
+            return False
         return self.max_wall_s is None or self.wall_s() < self.max_wall_s
 
     def wall_s(self) -> float:
         return self.wall_offset_s + time.perf_counter() - self.started
+
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system, all threads) this run has used: unlike wall x processes, not
+        inflated when other work shares the cores."""
+        return self.cpu_offset_s + time.process_time() - self.started_cpu
 
     def _on_training_end(self) -> None:
         self.file.close()
@@ -138,7 +146,7 @@ class Checkpoint(BaseCallback):
         if self.algorithm is not None:
             self.algorithm.save(self.folder / "curriculum.json")
         progress = {"env_steps": self.num_timesteps, "episodes": self.log.episode,
-                    "wall_s": self.log.wall_s()}
+                    "wall_s": self.log.wall_s(), "cpu_s": self.log.cpu_s()}
         _atomic(self.folder / "progress.json", lambda p: Path(p).write_text(json.dumps(progress)))
 
 
@@ -180,7 +188,7 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
             raise ModuleError(f"corrupt run config {run / 'config.json'}: {exc}") from exc
         # a run saved before a field existed ran with that field's default
         saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
-        ignored = ("env_steps", "episodes", "wall_minutes", "missions_sha256")
+        ignored = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "missions_sha256")
         if {k: v for k, v in saved.items() if k not in ignored} != \
                 {k: v for k, v in asdict(cfg).items() if k not in ignored}:
             raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
@@ -195,7 +203,9 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
             shutil.rmtree(run, ignore_errors=True)
         raise
     log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
-                     None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0)
+                     None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0,
+                     cpu_offset_s=progress.get("cpu_s", progress["wall_s"]),  # older runs: wall as CPU
+                     max_cpu_s=None if cfg.cpu_minutes is None else cfg.cpu_minutes * 60.0)
     contract = dict(kind="residual" if cfg.residual_over else "sac", algo=cfg.algo, aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
                     command=command or shlex.join(sys.argv), seed=cfg.seed, init_from=cfg.init_from or cfg.imitate,
                     hyperparameters=_hyperparameters(cfg))
@@ -207,7 +217,7 @@ def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Pat
     evaluator = None
     if cfg.eval_every:
         evaluator = EvalCallback(run, cfg.aircraft, list(cfg.missions), cfg.reward, every_steps=cfg.eval_every,
-                                 episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=log.wall_s,
+                                 episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=log.wall_s, cpu_s=log.cpu_s,
                                  contract=contract, **residual_hooks)
     callbacks = CallbackList([StopOnSignal(), log, Checkpoint(ckpt, cfg.checkpoint_every, log, algorithm)]
                              + ([CurriculumCallback(algorithm)] if algorithm else [])
@@ -241,7 +251,7 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
 
     mission_last = load_mission(cfg.missions[-1])
     algorithm = None
-    progress = {"env_steps": 0, "episodes": 0, "wall_s": 0.0}
+    progress = {"env_steps": 0, "episodes": 0, "wall_s": 0.0, "cpu_s": 0.0}
     if cfg.curriculum:
         state = Algorithm2.load_state(ckpt / "curriculum.json") if resuming else None
         algorithm = Algorithm2(mission_last.curriculum, state, counts=cfg.curriculum_counts)
@@ -280,6 +290,7 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
                            cfg.demo_episodes, seed=cfg.seed * 1000 + 700_000, critic_steps=cfg.critic_warmup_steps)
             (run / "imitation.json").write_text(json.dumps(done, indent=2))
             progress["wall_s"] += done["seconds"]  # the teacher's flights and the cloning count as training time
+            progress["cpu_s"] += done.get("cpu_seconds", done["seconds"])
             model.learning_starts = 0  # the buffer holds the teacher's flights: learn from the first step
     return env, model, algorithm, progress
 

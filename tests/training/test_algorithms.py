@@ -15,8 +15,11 @@ TINY = dict(aircraft="uav_type1", missions=["track"], net_arch=[32, 32], learnin
             buffer_size=5_000, train_freq=4, checkpoint_every=500, env_steps=400)
 
 
-@pytest.mark.parametrize("algo, plain_actor", [("tqc", True), ("crossq", False)])
+@pytest.mark.parametrize("algo, plain_actor", [("tqc", True), ("crossq", False), ("sbx-sac", False),
+                                               ("sbx-crossq", False)])
 def test_a_contrib_learner_trains_and_its_module_flies(tmp_path, algo, plain_actor):
+    if algo.startswith("sbx-"):
+        pytest.importorskip("sbx", reason="SBX (JAX) is not a dependency: pip install sbx-rl to test it")
     module = train(TrainConfig(run_dir=str(tmp_path / algo), algo=algo, **TINY), command="test", progress_bar=False)
     contract = json.loads((module / "module.json").read_text())
     assert contract["algo"] == algo and contract["env_steps"] == 400
@@ -32,3 +35,14 @@ def test_a_contrib_learner_trains_and_its_module_flies(tmp_path, algo, plain_act
 def test_an_unknown_learner_is_refused(tmp_path):
     with pytest.raises(ValueError, match="algo"):
         train(TrainConfig(run_dir=str(tmp_path / "x"), algo="ppo", **TINY), progress_bar=False)
+
+
+def test_an_sbx_learner_without_sbx_is_refused_with_the_install_command(tmp_path):
+    try:
+        import sbx  # noqa: F401
+        pytest.skip("SBX is installed here")
+    except ImportError:
+        pass
+    with pytest.raises(ValueError, match="pip install sbx-rl"):
+        train(TrainConfig(run_dir=str(tmp_path / "x"), algo="sbx-sac", **TINY), progress_bar=False)
+    assert not (tmp_path / "x").exists()

@@ -24,11 +24,17 @@ def test_evaluations_are_logged_the_best_is_kept_and_stop_at_stops(tmp_path):
     assert [int(r["evaluation"]) for r in rows] == list(range(1, len(rows) + 1))
     assert all(int(b["env_steps"]) - int(a["env_steps"]) >= 300 for a, b in zip(rows, rows[1:]))
     assert all(int(r["episodes"]) == 1 for r in rows)
+    # CPU time the process used (user + system), the teacher's part included: grows, never above
+    # what two cores could give in the run's wall time
+    cpu = [float(r["process_cpu_minutes"]) for r in rows]
+    assert cpu == sorted(cpu) and cpu[0] > 0
+    assert all(c <= 2 * float(r["wall_s"]) / 60 + 0.01 for c, r in zip(cpu, rows))
     best = json.loads((run / "best" / "evaluation.json").read_text())
     assert best["success"] == max(float(r["success"]) for r in rows) and best["seeds"] == [EVAL_SEED, EVAL_SEED]
     assert (run / "best" / "actor.pt").stat().st_size > 0
     imitation = json.loads((run / "imitation.json").read_text())
     assert imitation["episodes"] == 1 and imitation["teacher_successes"] == 1 and imitation["transitions"] > 100
+    assert cpu[0] >= imitation["cpu_seconds"] / 60 - 0.01  # the imitation's CPU counts as training's
     progress = json.loads((run / "checkpoint" / "progress.json").read_text())
     if any(float(r["success"]) >= 1.0 for r in rows):  # --stop-at 1.0 reached: training stopped early
         assert progress["env_steps"] < 5_000

@@ -41,12 +41,25 @@ def test_run_folder_holds_the_module_the_csv_and_a_checkpoint(trained):
 def test_resume_continues_where_it_stopped(trained, tmp_path):
     run, _ = trained
     before = list(csv.DictReader((run / "episodes.csv").open()))
+    cpu_before = json.loads((run / "checkpoint" / "progress.json").read_text())["cpu_s"]
     module = train(TrainConfig(run_dir=str(run), env_steps=2_000, **TINY), command="test", progress_bar=False)
     contract = read_contract(module)
     assert contract.env_steps == 2_000
+    # the process's CPU time is carried over the resume (the measure of bench/learning_speed.py)
+    assert json.loads((run / "checkpoint" / "progress.json").read_text())["cpu_s"] > cpu_before > 0
     after = list(csv.DictReader((run / "episodes.csv").open()))
     assert after[: len(before)] == before  # nothing lost or redone
     assert int(after[-1]["env_steps"]) <= 2_000
+
+
+def test_a_cpu_minute_budget_stops_the_run_before_its_env_steps(tmp_path):
+    cfg = TrainConfig(run_dir=str(tmp_path / "run"), env_steps=100_000, cpu_minutes=0.1, **TINY)
+    module = train(cfg, command="test", progress_bar=False)
+    progress = json.loads((tmp_path / "run" / "checkpoint" / "progress.json").read_text())
+    assert 6.0 <= progress["cpu_s"] < 30.0 and progress["env_steps"] < 100_000
+    assert read_contract(module).env_steps == progress["env_steps"]
+    with pytest.raises(ValueError, match="minutes > 0"):
+        train(TrainConfig(run_dir=str(tmp_path / "bad"), cpu_minutes=0, **TINY), progress_bar=False)
 
 
 def test_resume_with_other_options_is_refused(trained):
