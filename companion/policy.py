@@ -40,27 +40,28 @@ def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | N
     return Policy(folder, aircraft=aircraft, mission=mission)
 
 
-def _sb3_class(algo: str):
-    """The SB3-style class that saved a module's model.zip (sb3-contrib for tqc / crossq, SBX for sbx-*)."""
-    if algo == "sac":
-        from stable_baselines3 import SAC
+# learner name (module.json "algo", `modpilot train --algo`) -> (package, class, pip name):
+# the one table of learners, used by training.algorithms too
+LEARNERS = {
+    "sac": ("stable_baselines3", "SAC", "stable-baselines3"),
+    "tqc": ("sb3_contrib", "TQC", "sb3-contrib"),
+    "crossq": ("sb3_contrib", "CrossQ", "sb3-contrib"),
+    "sbx-sac": ("sbx", "SAC", "sbx-rl"),  # JAX
+    "sbx-crossq": ("sbx", "CrossQ", "sbx-rl"),
+}
 
-        return SAC
-    if algo in ("sbx-sac", "sbx-crossq"):
-        try:
-            import sbx
-        except ImportError as exc:
-            raise ModuleError(f"a {algo!r} module flies from model.zip through SBX (JAX): pip install sbx-rl") from exc
-        return sbx.SAC if algo == "sbx-sac" else sbx.CrossQ
+
+def learner_class(algo: str):
+    """The SB3-style class of learner ``algo`` (what saved a module's model.zip); its library
+    is imported only here, when asked for."""
+    if algo not in LEARNERS:
+        raise ModuleError(f"unknown learner {algo!r}: expected one of {list(LEARNERS)}")
+    package, name, pip_name = LEARNERS[algo]
     try:
-        import sb3_contrib
+        library = __import__(package)
     except ImportError as exc:
-        raise ModuleError(f"a {algo!r} module without actor.pt flies from model.zip through sb3-contrib: "
-                          "pip install sb3-contrib") from exc
-    classes = {"tqc": sb3_contrib.TQC, "crossq": sb3_contrib.CrossQ}
-    if algo not in classes:
-        raise ModuleError(f"module learner {algo!r}: expected one of ['sac', 'tqc', 'crossq', 'sbx-sac', 'sbx-crossq']")
-    return classes[algo]
+        raise ModuleError(f"learner {algo!r} needs {pip_name}: pip install {pip_name}") from exc
+    return getattr(library, name)
 
 
 class Policy:
@@ -84,7 +85,7 @@ class Policy:
             if (self.folder / ACTOR_FILE).is_file():
                 self._actor = Actor(self.folder / ACTOR_FILE)
             elif (self.folder / MODEL_FILE).is_file():
-                self._sb3 = _sb3_class(self.contract.algo).load(self.folder / MODEL_FILE, device="cpu")
+                self._sb3 = learner_class(self.contract.algo).load(self.folder / MODEL_FILE, device="cpu")
                 self._jax = self.contract.algo.startswith("sbx-")  # a flax actor: SBX's own predict
                 if not self._jax:
                     self._sb3.actor.eval()

@@ -21,30 +21,16 @@ measures (docs/training.md).
 """
 from __future__ import annotations
 
-ALGOS = ("sac", "tqc", "crossq", "sbx-sac", "sbx-crossq")
+from modpilot.companion.policy import LEARNERS, learner_class
+
+ALGOS = tuple(LEARNERS)
 PLAIN_ACTOR = {"sac": True, "tqc": True, "crossq": False,  # actor.pt can hold the actor
                "sbx-sac": False, "sbx-crossq": False}
 
 
 def algorithm_class(name: str):
-    """The SB3-style class of learner ``name``."""
-    if name == "sac":
-        from stable_baselines3 import SAC
-
-        return SAC
-    if name in ("tqc", "crossq"):
-        try:
-            import sb3_contrib
-        except ImportError as exc:
-            raise ValueError(f"--algo {name} needs sb3-contrib: pip install 'modpilot[learners]'") from exc
-        return sb3_contrib.TQC if name == "tqc" else sb3_contrib.CrossQ
-    if name in ("sbx-sac", "sbx-crossq"):
-        try:
-            import sbx
-        except ImportError as exc:
-            raise ValueError(f"--algo {name} needs SBX (JAX): pip install sbx-rl (or the sbx extra)") from exc
-        return sbx.SAC if name == "sbx-sac" else sbx.CrossQ
-    raise ValueError(f"unknown learner {name!r}: expected one of {ALGOS}")
+    """The SB3-style class of learner ``name`` (``companion.policy.LEARNERS``: the one table)."""
+    return learner_class(name)
 
 
 def constructor_kwargs(name: str, kwargs: dict) -> dict:
