@@ -35,7 +35,7 @@ from statistics import median
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_SUCCESS = 0.9
-BASE = ["--mission", "track-hold", "--reward", "task", "--no-progress"]
+BASE = ["--reward", "task", "--no-progress"]
 # candidate -> extra `modpilot train` flags (SB3 SAC 256x256, train_freq 4 is the shipped default)
 CANDIDATES = {
     "sac": [],
@@ -44,13 +44,23 @@ CANDIDATES = {
     "sac-tf1": ["--train-freq", "1"],
     "sac-tf8-gs2": ["--train-freq", "8", "--gradient-steps", "2"],
     "sac-batch512": ["--batch-size", "512"],
-    "imitate": ["--imitate", "modules/baseline/pursuit-track", "--ent-coef", "auto_0.05"],
-    "residual": ["--residual-over", "modules/baseline/pursuit-track"],
+    "imitate": ["--imitate", "modules/baseline/pursuit-{kind}", "--ent-coef", "auto_0.05"],
+    "residual": ["--residual-over", "modules/baseline/pursuit-{kind}"],
     "tqc": ["--algo", "tqc"],
     "crossq": ["--algo", "crossq", "--learning-rate", "0.001", "--train-freq", "1"],
     # SBX (JAX): needs `pip install sbx-rl` in the interpreter that runs this bench
     "sbx-sac": ["--algo", "sbx-sac"],
     "sbx-crossq": ["--algo", "sbx-crossq", "--learning-rate", "0.001", "--train-freq", "1"],
+    # learned modules (training.dagger): a network over the ego-v1 features, the guidance law labelling
+    "dagger": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix"],
+    "dagger-perfect": ["--algo", "dagger", "--learning-rate", "0.001"],  # perfect telemetry in training
+    "dagger-128": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--net-arch", "128", "128"],
+    "dagger-512": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--net-arch", "512", "512"],
+    "dagger-beta0": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--dagger-beta", "0"],
+    # behaviour cloning with the same features: the teacher flies every flight (beta 1), no on-policy data
+    "bc": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--dagger-beta", "1"],
+    "dagger-stabilised": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--flight-mode",
+                          "stabilised", "--teacher", "modules/baseline/pursuit-{kind}-stabilised"],
 }
 # Named in issue 14 and not run here (docs/training.md says why): a longer decision period
 # (action repeat), 2 env processes (SubprocVecEnv), a curriculum over the family's ranges.
@@ -58,12 +68,14 @@ CANDIDATES = {
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 
 
-def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: int, eval_episodes: int) -> dict:
+def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: int, eval_episodes: int,
+         mission: str = "track-hold") -> dict:
     run = out / f"{candidate}-s{seed}"
     done = run / "done.json"
     if done.exists():
         return json.loads(done.read_text())
-    flags = CANDIDATES[candidate]
+    kind = mission.removesuffix("-hold")
+    flags = [f.format(kind=kind) for f in CANDIDATES[candidate]] + ["--mission", mission]
     # track-hold trains a residual over the guidance law by default (the winner): the others from scratch
     learner = [] if "--residual-over" in flags else ["--from-scratch"]
     cmd = [sys.executable, "-m", "modpilot.cli", "train", *BASE, *learner, *flags, "--seed", str(seed),
@@ -86,8 +98,9 @@ def _summary(run: Path) -> dict:
     # the CPU time the run's process used where recorded; older runs: wall x processes (an upper bound)
     key = "process_cpu_minutes" if evaluations and evaluations[0].get("process_cpu_minutes") else "cpu_minutes"
     reached = next((float(r[key]) for r in evaluations if float(r["success"]) >= TARGET_SUCCESS), None)
-    progress = json.loads((run / "checkpoint" / "progress.json").read_text()) \
-        if (run / "checkpoint" / "progress.json").exists() else {"env_steps": 0, "wall_s": 1.0}
+    # SB3 runs: checkpoint/progress.json; DAgger runs (training.dagger): checkpoint/state.json
+    saved = [run / "checkpoint" / name for name in ("progress.json", "state.json")]
+    progress = next((json.loads(p.read_text()) for p in saved if p.exists()), {"env_steps": 0, "wall_s": 1.0})
     return {"cpu_minutes_to_target": reached,
             "best_success": max((float(r["success"]) for r in evaluations), default=None),
             "env_steps": progress["env_steps"], "env_steps_per_s": round(progress["env_steps"] / progress["wall_s"], 1),
@@ -157,7 +170,7 @@ def _median_minutes(runs: list[dict], cap: float) -> float | None:
     return median(r["cpu_minutes_to_target"] if r["cpu_minutes_to_target"] is not None else cap for r in runs)
 
 
-def _plot(results: list[dict], path: Path) -> None:
+def _plot(results: list[dict], path: Path, mission: str = "track-hold") -> None:
     """Success (the measure) and the share of evaluation flights ending in the ground (what a
     learner from scratch learns first) over CPU-minutes, one line per run."""
     import matplotlib
@@ -176,7 +189,7 @@ def _plot(results: list[dict], path: Path) -> None:
                 x, y = zip(*r[key])
                 axis.plot(x, y, color=colour, alpha=0.8, marker="o", markersize=3, label=label if first else None)
     ax.axhline(TARGET_SUCCESS, color="k", linestyle=":", linewidth=1)
-    ax.set_ylabel("success, 50 fixed evaluation seeds (track-hold)")
+    ax.set_ylabel(f"success, fixed evaluation seeds ({mission})")
     ax_crash.set_ylabel("share of those flights ending in the ground")
     for axis in (ax, ax_crash):
         axis.set_xlabel("CPU-minutes (the run's process, user + system; †: wall x processes)")
@@ -194,6 +207,9 @@ def main() -> int:
                    "time, user + system; default: %(default)s)")
     p.add_argument("--eval-every", type=int, default=20_000, help="env steps (default: %(default)s)")
     p.add_argument("--eval-episodes", type=int, default=50)
+    p.add_argument("--mission", default="track-hold", choices=("track-hold", "approach-hold"),
+                   help="the family the candidates learn: tracking (track-any) or approach (approach-any); use "
+                   "one --out per mission (default: %(default)s)")
     p.add_argument("--parallel", type=int, default=2, help="runs at a time (default: %(default)s, the cores)")
     p.add_argument("--out", default="~/modpilot-runs/learning-speed")
     p.add_argument("--adopt", nargs="+", default=[], metavar="CANDIDATE:SEED:RUN_DIR",
@@ -205,10 +221,10 @@ def main() -> int:
     jobs = [(c, s) for c in args.candidates for s in args.seeds]
     with ThreadPoolExecutor(max_workers=args.parallel) as pool:
         results = list(pool.map(lambda job: _run(job[0], job[1], out, args.cap_minutes, args.eval_every,
-                                                 args.eval_episodes), jobs))
+                                                 args.eval_episodes, args.mission), jobs))
     results += [_adopted(spec) for spec in args.adopt]
     print(_table(results, args.cap_minutes))
-    _plot(results, out / "curves.png")
+    _plot(results, out / "curves.png", args.mission)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return 0
 

@@ -21,7 +21,11 @@ CONTRACT_FILE = "module.json"
 MODEL_FILE = "model.zip"
 # What flies a module: a trained SAC actor ("sac", the default of module.json files older than
 # this field) or a classical guidance law with its gains (``companion.guidance``).
-MODULE_KINDS = ("sac", "guidance", "residual")
+MODULE_KINDS = ("sac", "guidance", "residual", "learned")
+# The flight modes a module can fly in (its contract's ``flight_mode``): "manual" -- the paper's
+# direct stick, the vehicle's default; "stabilised" -- MANUAL_CONTROL x / y are pitch / roll
+# angle targets flown by the vehicle's inner loops (ArduPlane FBWA, PX4 Stabilized).
+FLIGHT_MODES = ("manual", "stabilised")
 ANY_AIRCRAFT = "any"  # a guidance module's aircraft: the law reads no airframe-specific input
 
 
@@ -48,6 +52,8 @@ class Contract:
     hyperparameters: dict = field(default_factory=dict)
     kind: str = "sac"
     algo: str = "sac"  # the learner that made a "sac"-kind module: sac, tqc, crossq (training.algorithms)
+    flight_mode: str = "manual"  # the vehicle mode the module flies in (FLIGHT_MODES)
+    features: str = ""  # a "learned" module's input: the feature set of companion.features ("" = the observation)
 
 
 def code_version() -> str:
@@ -124,7 +130,12 @@ def read_contract(folder: Path) -> Contract:
         hint = f" Did you mean {close[0]!r}?" if close else ""
         raise ModuleError(f"{path}: kind = {contract.kind!r} is not a module kind.{hint} Expected one of "
                           f"{MODULE_KINDS} ('sac': a trained actor, 'guidance': a guidance law, 'residual': a trained "
-                          "correction over a base module)")
+                          "correction over a base module, 'learned': a network over estimated features)")
+    if contract.flight_mode not in FLIGHT_MODES:
+        close = difflib.get_close_matches(str(contract.flight_mode), FLIGHT_MODES, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ModuleError(f"{path}: flight_mode = {contract.flight_mode!r} is not a flight mode.{hint} Expected one "
+                          f"of {FLIGHT_MODES}")
     return contract
 
 

@@ -24,6 +24,13 @@ measured results: ``docs/guidance.md``):
 * altitude error -> flight-path angle (+-5 deg) -> pitch; speed error -> throttle.
 * inner loops: bank -> aileron, pitch -> elevator (PID, gains scaled by dynamic pressure),
   sideslip and yaw-rate damper -> rudder.
+
+In the stabilised flight mode (a module whose contract says ``flight_mode = "stabilised"``,
+e.g. ``modules/baseline/pursuit-track-stabilised``) the law stops at the attitude it wants:
+s_x = bank command / the vehicle's roll limit, s_y = -pitch command / its pitch limit
+(``[stabilised]`` of guidance.toml: the limits the vehicle maps +-1 to, ``aircraft/*/
+stabilised.toml``), throttle as in manual, rudder 0 -- the vehicle's inner loops fly the
+attitude and coordinate the turn at the flight model's rate, out of the link's delay.
 """
 from __future__ import annotations
 
@@ -83,11 +90,17 @@ class GuidancePilot:
     """The pursuit law as a pilot: ``act(observation) -> (s_x, s_y, tau, rho)``."""
 
     def __init__(self, mode: str, gains: GuidanceGains | None = None, agent_step_s: float = 0.2,
-                 name: str = "guidance", contract: Contract | None = None):
+                 name: str = "guidance", contract: Contract | None = None,
+                 attitude_limits_deg: tuple[float, float] | None = None):
         if mode not in ("approach", "track"):
             raise ModuleError(f"guidance mode {mode!r}: expected 'approach' or 'track'")
         self.mode, self.gains, self.step_s, self.name = mode, gains or DEFAULT_GAINS[mode], agent_step_s, name
         self.contract = contract or _contract(mode)
+        self.flight_mode = self.contract.flight_mode
+        if self.flight_mode == "stabilised" and attitude_limits_deg is None:
+            raise ModuleError(f"guidance module {name}: the stabilised mode needs the vehicle's roll and pitch "
+                              "limits ([stabilised] roll_limit_deg, pitch_limit_deg in guidance.toml)")
+        self._limits = tuple(math.radians(x) for x in attitude_limits_deg) if attitude_limits_deg else None
         self.last_inference_s = math.nan
         self.reset()
 
@@ -200,11 +213,15 @@ class GuidancePilot:
         turn_q = G_MPS2 * math.sin(pic.phi) ** 2 / max(cos_phi, 0.3) / pic.speed  # a level turn's pitch rate
         self._i_pitch = clip(self._i_pitch + g.pitch_i_per_s * pitch_err * dt, -0.3, 0.3)
         s_y = -(g.pitch_p * pitch_err - g.pitch_rate_d * (pic.q - turn_q) + self._i_pitch) * scale
+        if self._limits is not None:  # stabilised: the attitude itself, as a share of the vehicle's limits
+            s_x, s_y = bank_cmd / self._limits[0], -pitch_cmd / self._limits[1]
         # Yaw damper: sideslip to zero (v > 0: nose left of the wind -> right pedal), damp yaw rate
         # about a coordinated turn's.
         turn_r = G_MPS2 * math.sin(pic.phi) / pic.speed
         self._beta_steady += (pic.beta - self._beta_steady) * min(1.0, dt / g.sideslip_washout_s)
         rho = (g.sideslip_p * (pic.beta - self._beta_steady) - g.yaw_rate_d * (pic.r - turn_r)) * scale
+        if self._limits is not None:
+            rho = 0.0  # the vehicle coordinates the turn
         # Speed -> throttle: PI about the trim throttle, climb feed-forward; integrate only unsaturated.
         speed_err = cmd.speed - pic.speed
         base = self.trim_throttle + g.throttle_climb_ff * path_cmd
@@ -260,9 +277,18 @@ def load_guidance(folder: str | Path, aircraft: str | None = None, mission: str 
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ModuleError(f"guidance module {folder}: cannot read {GUIDANCE_FILE}: {exc}") from exc
-    unknown = sorted(set(data) - {"mode", "gains"})
+    unknown = sorted(set(data) - {"mode", "gains", "stabilised"})
     if unknown:
-        raise ModuleError(f"{path}: unknown field(s) {unknown}; expected 'mode' and a [gains] table")
+        raise ModuleError(f"{path}: unknown field(s) {unknown}; expected 'mode', a [gains] table and, for the "
+                          "stabilised flight mode, a [stabilised] table")
+    limits = None
+    if contract.flight_mode == "stabilised":
+        table = data.get("stabilised", {})
+        try:
+            limits = (float(table["roll_limit_deg"]), float(table["pitch_limit_deg"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModuleError(f"{path}: the stabilised flight mode needs [stabilised] roll_limit_deg and "
+                              f"pitch_limit_deg (the vehicle's limits, aircraft/*/stabilised.toml): {exc}") from exc
     mode = data.get("mode")
     if mode not in MODES:
         raise ModuleError(f"{path}: mode = {mode!r}: expected one of {MODES}")
@@ -280,4 +306,4 @@ def load_guidance(folder: str | Path, aircraft: str | None = None, mission: str 
         flown = mission or (contract.missions[0] if contract.missions else None)
         agent_step_s = load_mission(flown).agent_step_s if flown else 0.2
     gains = DEFAULT_GAINS[mode].updated(data.get("gains", {}), str(path))
-    return GuidancePilot(mode, gains, agent_step_s, module_name(folder), contract)
+    return GuidancePilot(mode, gains, agent_step_s, module_name(folder), contract, limits)

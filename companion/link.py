@@ -12,8 +12,9 @@ It keeps the latest picture of the own-ship and the target (``TARGET_SYSID``, th
 kinematic target) from GLOBAL_POSITION_INT and ATTITUDE, plus HOME_POSITION (decoded into SI by
 ``mavlink_defs.telemetry``, where the SITL encodes them), and knows how
 old each part is; ``read_param`` asks the vehicle one parameter (PARAM_REQUEST_READ ->
-PARAM_VALUE). The companion identifies as ``OWN_SYSID`` / ``COMPANION_COMPID``
-(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID).
+PARAM_VALUE); ``set_mode`` asks it for a flight mode (MAV_CMD_DO_SET_MODE -> COMMAND_ACK), and
+``vehicle_mode`` is the custom_mode its HEARTBEAT shows. The companion identifies as
+``OWN_SYSID`` / ``COMPANION_COMPID`` (MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID).
 """
 from __future__ import annotations
 
@@ -25,10 +26,10 @@ import time
 from dataclasses import dataclass
 
 from modpilot.mavlink_defs.framing import DatagramParser, pack
-from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, OWN_SYSID, TARGET_COMPID,
-                                            TARGET_SYSID, ports)
+from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, BROADCAST, COMPANION_COMPID, OWN_SYSID,
+                                            TARGET_COMPID, TARGET_SYSID, ports)
 from modpilot.mavlink_defs.manual_control import StickCommand, stick_to_manual_control
-from modpilot.mavlink_defs.modes import NO_CUSTOM_MODE
+from modpilot.mavlink_defs.modes import NO_CUSTOM_MODE, set_mode_params
 from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 from modpilot.mavlink_defs.signing import sign_outgoing
 from modpilot.mavlink_defs.telemetry import decode_attitude, decode_global_position_int, decode_home_position
@@ -36,6 +37,7 @@ from modpilot.mavlink_defs.telemetry import decode_attitude, decode_global_posit
 MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot hold the loop in one poll
 RECEIVE_BUFFER_BYTES = 1 << 20  # room for bursts (best effort: the kernel may cap it)
 PARAM_RETRY_S = 0.5  # PARAM_REQUEST_READ is sent again this often until PARAM_VALUE comes
+COMMAND_RETRY_S = 0.5  # a COMMAND_LONG is sent again this often (confirmation + 1) until its COMMAND_ACK comes
 
 
 class NoVehicle(TimeoutError):
@@ -111,6 +113,8 @@ class VehicleLink:
         self.own, self.target = Track(), Track()
         self.home: tuple[float, float, float] | None = None
         self.params: dict[str, float] = {}  # PARAM_VALUEs heard from the own-ship autopilot
+        self.acks: dict[int, int] = {}  # COMMAND_ACK to us: command -> MAV_RESULT (the latest)
+        self.vehicle_mode: int | None = None  # the own-ship HEARTBEAT's custom_mode (mavlink_defs.modes.CustomMode)
         self.counters = LinkCounters()
         self.last_receive_wall = -math.inf  # the last valid message from the vehicle (time.monotonic)
 
@@ -169,6 +173,8 @@ class VehicleLink:
             return
         if kind == "HEARTBEAT":
             track.heartbeat_wall = now
+            if track is self.own:
+                self.vehicle_mode = msg.custom_mode
         elif kind == "GLOBAL_POSITION_INT":
             p = decode_global_position_int(msg)
             track.lat_deg, track.lon_deg, track.alt_m = p.lat_deg, p.lon_deg, p.alt_m
@@ -181,6 +187,9 @@ class VehicleLink:
             track.attitude_ms, track.attitude_wall = a.time_boot_ms, now
         elif kind == "HOME_POSITION" and track is self.own:
             self.home = tuple(decode_home_position(msg))
+        elif kind == "COMMAND_ACK" and track is self.own and (msg.target_system, msg.target_component) in (
+                (OWN_SYSID, COMPANION_COMPID), (BROADCAST, BROADCAST)):  # ours, or from a sender that addresses none
+            self.acks[msg.command] = msg.result
         elif kind == "PARAM_VALUE" and track is self.own:  # param_id: char[16], NUL-padded
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
             self.params[name.rstrip("\x00")] = float(msg.param_value)
@@ -231,6 +240,29 @@ class VehicleLink:
                 next_request = now + PARAM_RETRY_S
             self.poll(min(0.05, max(0.0, deadline - now)))
         return self.params[name]
+
+    def set_mode(self, flight_mode: str, timeout_s: float) -> int | None:
+        """Ask the vehicle to fly in ``flight_mode`` ("manual", "stabilised"): MAV_CMD_DO_SET_MODE
+        (param1 base_mode MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 the mode's custom_mode), sent
+        again every COMMAND_RETRY_S with the confirmation counted up, until its COMMAND_ACK. The
+        MAV_RESULT of the ACK, or None without one in ``timeout_s``."""
+        if self.vehicle_addr is None:
+            raise NoVehicle(f"flight mode {flight_mode}: no vehicle yet (wait_vehicle first)")
+        base_mode, custom_mode = set_mode_params(flight_mode)
+        command = self.d.MAV_CMD_DO_SET_MODE
+        self.acks.pop(command, None)
+        deadline, next_send, confirmation = time.monotonic() + timeout_s, 0.0, 0
+        while command not in self.acks:
+            now = time.monotonic()
+            if now >= deadline:
+                return None
+            if now >= next_send:
+                self._send(self.d.MAVLink_command_long_message(OWN_SYSID, AUTOPILOT_COMPID, command,
+                                                               min(confirmation, 255), base_mode, custom_mode,
+                                                               0, 0, 0, 0, 0))
+                confirmation, next_send = confirmation + 1, now + COMMAND_RETRY_S
+            self.poll(min(0.05, max(0.0, deadline - now)))
+        return self.acks[command]
 
     # ------------------------------------------------------------------ output
     def _send(self, msg) -> None:

@@ -14,6 +14,10 @@ where the next module's mission begins (``companion.observation``: x, y referenc
 last module, crash, overtake, timeout -- is detected with ``companion.missions``, the same
 conditions training used (at the final goal G: no curriculum on board), by the same
 ``companion.sequence.MissionSequence`` the training env flies.
+
+Each module flies in the flight mode its contract names (``flight_mode``: "manual" or
+"stabilised"); ``ModularPilot.flight_mode`` is the active module's, which the companion sets on
+the vehicle before the module flies (and the evaluation on its env).
 """
 from __future__ import annotations
 
@@ -95,6 +99,13 @@ def graph_from_folders(folders: list[str | Path]) -> list[ModuleSpec]:
     return specs
 
 
+def flight_mode_of(pilot) -> str | None:
+    """The flight mode ``pilot`` flies in: its contract's ``flight_mode``; None for a pilot without a
+    contract (a model being trained, evaluated as it learns: it flies in the mode its env was given)."""
+    contract = getattr(pilot, "contract", None)
+    return None if contract is None else contract.flight_mode
+
+
 class ModularPilot:
     """Decides one action per agent step from the telemetry picture, handing over between modules.
 
@@ -153,6 +164,11 @@ class ModularPilot:
     @property
     def spec(self) -> ModuleSpec:
         return self.specs[self.active]
+
+    @property
+    def flight_mode(self) -> str | None:
+        """The active module's flight mode (its contract's); what the vehicle must fly its commands in."""
+        return flight_mode_of(self.policies[self.active])
 
     def decide(self, own, target, ref_lat_deg: float, ref_lon_deg: float) -> tuple[StickCommand | None, list[dict]]:
         """The stick command for this step (None once the mission has ended) and the events it caused."""

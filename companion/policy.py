@@ -33,6 +33,10 @@ def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | N
         from .guidance import load_guidance
 
         return load_guidance(folder, aircraft=aircraft, mission=mission)
+    if contract.kind == "learned":
+        from .learned import load_learned
+
+        return load_learned(folder, aircraft=aircraft, mission=mission, contract=contract)
     if contract.kind == "residual":
         from .residual import load_residual
 

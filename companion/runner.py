@@ -6,6 +6,13 @@ and telemetry, then every agent step (0.2 s of *vehicle* time, read from the tel
 goes out at ``command_hz`` (>= 20 Hz), the latest decision repeated between decisions; in
 lockstep exactly one per decision (each one advances the SITL by one agent step).
 
+Flight modes: before a module flies -- the first, and each one a handover gives the commands to
+-- the vehicle must fly in the module's contract ``flight_mode`` ("manual" or "stabilised"):
+the companion asks for it with MAV_CMD_DO_SET_MODE (``VehicleLink.set_mode``) and waits up to
+``mode_timeout_s`` for COMMAND_ACK ACCEPTED. A denial or no answer is :class:`ModeRefused`: that
+module does not fly, the companion stops with the reason (and MANUAL_CONTROL stops, so the
+vehicle's failsafe holds it). A handover to a module of the same mode sends nothing.
+
 Which vehicle: the first own-ship HEARTBEAT names it (``companion.link``: nobody else is
 heard after it). With ``expect_run_id`` its MP_RUN_ID parameter must be that id (a launcher
 such as ``modpilot demo`` gives the SITL and the companion the same one), else
@@ -36,7 +43,8 @@ from collections import deque
 from dataclasses import dataclass
 
 from modpilot.mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_from_code, check_run_id
-from modpilot.mavlink_defs.modes import Phase, termination_code
+from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE
+from modpilot.mavlink_defs.modes import Phase, enum_label, termination_code
 from modpilot.mavlink_defs.signing import read_signing_key
 
 from .link import NoVehicle, VehicleLink
@@ -62,6 +70,10 @@ class WrongVehicle(CompanionError):
 
 class FlightStalled(CompanionError):
     """A lockstep flight whose picture stopped advancing: the vehicle and we wait for each other."""
+
+
+class ModeRefused(CompanionError):
+    """The vehicle denied (or did not answer) the flight mode a module's contract needs: it does not fly."""
 
 
 class NoGraph(CompanionError):
@@ -91,13 +103,14 @@ class CompanionConfig:
     expect_run_id: int | None = None  # the vehicle's MP_RUN_ID must be this (None: any vehicle)
     param_timeout_s: float = 5.0  # wait this long for a PARAM_VALUE (MP_RUN_ID, MP_AIRCRAFT)
     stall_s: float = 5.0  # lockstep: no new picture for this long (wall time) ends the flight
+    mode_timeout_s: float = 3.0  # wait this long for the COMMAND_ACK of a MAV_CMD_DO_SET_MODE
 
     def validate(self) -> None:
         if self.command_hz < 20:
             raise ValueError(f"command_hz={self.command_hz!r}: MANUAL_CONTROL needs at least 20 Hz")
         if self.expect_run_id is not None:
             check_run_id(self.expect_run_id)
-        for name in ("stall_s", "param_timeout_s", "stale_s"):
+        for name in ("stall_s", "param_timeout_s", "stale_s", "mode_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}: expected > 0 s")
 
@@ -132,6 +145,7 @@ class Companion:
         self.mission_phase = Phase.WAITING
         self.stick = None
         self.link_lost = False
+        self.flight_mode: str | None = None  # the mode the vehicle acknowledged last (None: not asked yet)
         self.latencies_s: deque[float] = deque(maxlen=100_000)
         self.inference_s: deque[float] = deque(maxlen=100_000)
         self.events: list[dict] = []
@@ -169,7 +183,7 @@ class Companion:
             "active_module": pilot.spec.name if pilot else None, "module_index": pilot.active if pilot else None,
             "handovers": pilot.handovers if pilot else 0, "mission": pilot.spec.mission.name if pilot else None,
             "steps": pilot.phase_steps if pilot else 0, "decisions": pilot.decisions if pilot else 0,
-            "termination": pilot.termination if pilot else None,
+            "termination": pilot.termination if pilot else None, "flight_mode": self.flight_mode,
             "t_ms": own.attitude_ms, "alt_m": own.alt_m if math.isfinite(own.alt_m) else None,
             "D_m": g.distance_m if g else None,
             "AA_deg": math.degrees(g.aspect_angle_rad) if g else None,
@@ -212,8 +226,9 @@ class Companion:
             self.link.wait_ready(max(1.0, connect_deadline - time.monotonic()))
             self._waiting = False
             self.link.request_streams()  # what we do not read, the vehicle need not send us
+            self._fly_in_module_mode(report=False)  # before the first module flies: "started" says it
             self.mission_phase = Phase.FLYING
-            self._event("started", modules=[s.name for s in self.pilot.specs])
+            self._event("started", modules=[s.name for s in self.pilot.specs], flight_mode=self.flight_mode)
             return self._loop()
         except _StopWaiting:
             return 1  # stopped before the flight began: no mission flown
@@ -368,7 +383,26 @@ class Companion:
                 self._module_status()
                 self.link.send_statustext(self.d.MAV_SEVERITY_INFO, f"handover {e['from']} -> {e['to']}")
             self._event(kind, **e)
+        if stick is not None:
+            self._fly_in_module_mode()  # a handover to a module of another mode: before its first command
         self.stick = stick
+
+    def _fly_in_module_mode(self, report: bool = True) -> None:
+        """Set the vehicle to the active module's flight mode (nothing to send when it flies in it already);
+        ``report``: a ``flight_mode`` event when it changed."""
+        mode = self.pilot.flight_mode or DEFAULT_FLIGHT_MODE
+        if mode == self.flight_mode:
+            return
+        module, timeout_s = self.pilot.spec.name, self.cfg.mode_timeout_s
+        result = self.link.set_mode(mode, timeout_s)
+        if result != self.d.MAV_RESULT_ACCEPTED:
+            answer = (f"did not answer MAV_CMD_DO_SET_MODE within {timeout_s:g} s" if result is None else
+                      f"answered MAV_CMD_DO_SET_MODE with {enum_label(self.d, 'MAV_RESULT', result).upper()}")
+            raise ModeRefused(f"module {module} flies in the {mode} mode and the vehicle {answer} (expected "
+                              f"ACCEPTED): not flying it; the vehicle's failsafe holds it")
+        self.flight_mode = mode
+        if report:
+            self._event("flight_mode", module=module, mode=mode)
 
 
 def _age(track) -> float | None:

@@ -6,7 +6,10 @@
   ``from mavlink_defs import modpilot as dialect`` -- never ``mavutil.set_dialect``.
 * ``identity``: who is who (sysids, compids, ``BROADCAST``), ``ports(instance)``, the SITL's
   lock port, the vehicle's own parameters (MP_AIRCRAFT, MP_RUN_ID).
-* ``modes``: our dialect's enums as Python enums -- HEARTBEAT ``CustomMode``, mission ``Phase``,
+* ``flight_modes``: the names of the flight modes a pilot can select ("manual", "stabilised"),
+  dialect-free (the in-process world imports it).
+* ``modes``: our dialect's enums as Python enums -- HEARTBEAT ``CustomMode`` (and the selectable
+  ``FLIGHT_MODES`` -> CustomMode, the DO_SET_MODE encoding and its decoder), mission ``Phase``,
   ``Termination`` (built from the dialect, so no side restates a number).
 * ``manual_control``: stick commands <-> MANUAL_CONTROL (x, y, z, r), and the one ``clip``.
 * ``telemetry``: GLOBAL_POSITION_INT, ATTITUDE, HOME_POSITION <-> SI, encode and decode side by side.

@@ -51,8 +51,8 @@ def ports(instance: int) -> Ports:
 
 
 def custom_modes(dialect) -> tuple[int, int]:
-    """(companion in control, failsafe): the HEARTBEAT custom_mode values of our dialect."""
-    return dialect.MODPILOT_CUSTOM_MODE_COMPANION, dialect.MODPILOT_CUSTOM_MODE_FAILSAFE
+    """(the default mode MANUAL, failsafe): the HEARTBEAT custom_mode values of our dialect."""
+    return dialect.MODPILOT_CUSTOM_MODE_MANUAL, dialect.MODPILOT_CUSTOM_MODE_FAILSAFE
 
 
 # ---------------------------------------------------------------- what the vehicle says about itself

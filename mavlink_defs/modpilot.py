@@ -361,14 +361,16 @@ enums: Dict[str, Enum] = {}
 # MODPILOT_CUSTOM_MODE
 enums["MODPILOT_CUSTOM_MODE"] = Enum()
 enums["MODPILOT_CUSTOM_MODE"].bitmask = False
-MODPILOT_CUSTOM_MODE_COMPANION = 0
-enums["MODPILOT_CUSTOM_MODE"][0] = EnumEntry("MODPILOT_CUSTOM_MODE_COMPANION", """The companion's MANUAL_CONTROL flies it.""")
-MODPILOT_CUSTOM_MODE_FAILSAFE = 1
-enums["MODPILOT_CUSTOM_MODE"][1] = EnumEntry("MODPILOT_CUSTOM_MODE_FAILSAFE", """No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level at trim throttle.""")
-MODPILOT_CUSTOM_MODE_TARGET = 2
-enums["MODPILOT_CUSTOM_MODE"][2] = EnumEntry("MODPILOT_CUSTOM_MODE_TARGET", """The simulated target (sysid 2): it flies its scenario's script; nobody commands it.""")
-MODPILOT_CUSTOM_MODE_ENUM_END = 3
-enums["MODPILOT_CUSTOM_MODE"][3] = EnumEntry("MODPILOT_CUSTOM_MODE_ENUM_END", """""")
+MODPILOT_CUSTOM_MODE_MANUAL = 0
+enums["MODPILOT_CUSTOM_MODE"][0] = EnumEntry("MODPILOT_CUSTOM_MODE_MANUAL", """Direct stick (the default): MANUAL_CONTROL x / y / r move the elevator, aileron and rudder, z the throttle (ArduPlane MANUAL).""")
+MODPILOT_CUSTOM_MODE_FAILSAFE = 2
+enums["MODPILOT_CUSTOM_MODE"][2] = EnumEntry("MODPILOT_CUSTOM_MODE_FAILSAFE", """No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level, pitch at trim, trim throttle; not selectable (shown as ArduPlane STABILIZE, which levels the wings hands off).""")
+MODPILOT_CUSTOM_MODE_STABILISED = 5
+enums["MODPILOT_CUSTOM_MODE"][5] = EnumEntry("MODPILOT_CUSTOM_MODE_STABILISED", """Stabilised (ArduPlane FBWA, PX4 Stabilized): MANUAL_CONTROL y / x are roll / pitch angle targets within the aircraft's limits, z the throttle, r rudder added to the turn coordination; the vehicle's inner loops fly the surfaces.""")
+MODPILOT_CUSTOM_MODE_TARGET = 10
+enums["MODPILOT_CUSTOM_MODE"][10] = EnumEntry("MODPILOT_CUSTOM_MODE_TARGET", """The simulated target (sysid 2): it flies its scenario's script; nobody commands it (shown as ArduPlane AUTO).""")
+MODPILOT_CUSTOM_MODE_ENUM_END = 11
+enums["MODPILOT_CUSTOM_MODE"][11] = EnumEntry("MODPILOT_CUSTOM_MODE_ENUM_END", """""")
 
 # MODPILOT_PHASE
 enums["MODPILOT_PHASE"] = Enum()

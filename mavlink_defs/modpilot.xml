@@ -3,17 +3,18 @@
   modpilot's MAVLink dialect: MAVLink common.xml plus the companion's own messages.
   Message ids 45100-45199 are ours: none of common, ardupilotmega, or the other dialects
   that ship with pymavlink use them (checked by tests/mavlink_defs/test_dialect.py).
-  Regenerate the Python module with:  python -m mavlink_defs.generate
+  Regenerate the Python module with:  python -m modpilot.mavlink_defs.generate
 -->
 <mavlink>
   <include>common.xml</include>
   <dialect>45</dialect>
   <enums>
     <enum name="MODPILOT_CUSTOM_MODE">
-      <description>The HEARTBEAT custom_mode of the vehicle's aircraft: who flies each.</description>
-      <entry value="0" name="MODPILOT_CUSTOM_MODE_COMPANION"><description>The companion's MANUAL_CONTROL flies it.</description></entry>
-      <entry value="1" name="MODPILOT_CUSTOM_MODE_FAILSAFE"><description>No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level at trim throttle.</description></entry>
-      <entry value="2" name="MODPILOT_CUSTOM_MODE_TARGET"><description>The simulated target (sysid 2): it flies its scenario's script; nobody commands it.</description></entry>
+      <description>The HEARTBEAT custom_mode of the vehicle's aircraft: the flight mode in force (MANUAL, STABILISED: set with MAV_CMD_DO_SET_MODE or SET_MODE, base_mode MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), the failsafe, or the target's script. The numbers are ArduPlane's for the nearest mode, because ground stations show a MAV_TYPE_FIXED_WING's custom_mode by ArduPlane's table (MAVProxy, and QGroundControl's ArduPilot support): 0 MANUAL, 2 STABILIZE, 5 FBWA, 10 AUTO.</description>
+      <entry value="0" name="MODPILOT_CUSTOM_MODE_MANUAL"><description>Direct stick (the default): MANUAL_CONTROL x / y / r move the elevator, aileron and rudder, z the throttle (ArduPlane MANUAL).</description></entry>
+      <entry value="2" name="MODPILOT_CUSTOM_MODE_FAILSAFE"><description>No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level, pitch at trim, trim throttle; not selectable (shown as ArduPlane STABILIZE, which levels the wings hands off).</description></entry>
+      <entry value="5" name="MODPILOT_CUSTOM_MODE_STABILISED"><description>Stabilised (ArduPlane FBWA, PX4 Stabilized): MANUAL_CONTROL y / x are roll / pitch angle targets within the aircraft's limits, z the throttle, r rudder added to the turn coordination; the vehicle's inner loops fly the surfaces.</description></entry>
+      <entry value="10" name="MODPILOT_CUSTOM_MODE_TARGET"><description>The simulated target (sysid 2): it flies its scenario's script; nobody commands it (shown as ArduPlane AUTO).</description></entry>
     </enum>
     <enum name="MODPILOT_PHASE">
       <description>Where the companion's mission stands.</description>

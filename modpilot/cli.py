@@ -25,6 +25,7 @@ from rich.table import Table
 
 from modpilot.aircraft import AIRCRAFT_DIR
 from modpilot.companion.geometry import relative_geometry
+from modpilot.mavlink_defs.flight_modes import FLIGHT_MODE_NAMES
 from modpilot.sitl import Controls, SitlError, World, available_aircraft, available_scenarios
 from modpilot.sitl.state import M_TO_FT
 
@@ -70,8 +71,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="print a row every S seconds of sim time (and the last one; default: %(default)s)")
     f.add_argument("--json", action="store_true", help="print the samples as JSON")
 
+    from modpilot.companion.contract import FLIGHT_MODES
     from modpilot.training.algorithms import ALGOS
-    from modpilot.training.config import TrainConfig
+    from modpilot.training.config import DAGGER, TrainConfig
 
     d = TrainConfig()
     t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
@@ -108,9 +110,24 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--init-from", metavar="MODULE", help="start from this module's weights (training.transfer): "
                    "a run's RUN/module gives actor and critics, a shipped module (modules/paper/module1) its "
                    "actor.pt with fresh critics; the networks must be as wide as --net-arch")
-    t.add_argument("--algo", choices=ALGOS, default=d.algo,
+    t.add_argument("--algo", choices=ALGOS + (DAGGER,), default=d.algo,
                    help="the learner: SB3 SAC, sb3-contrib's TQC / CrossQ, or SBX's (JAX) SAC / CrossQ when "
-                   "sbx-rl is installed (training.algorithms; default: %(default)s)")
+                   "sbx-rl is installed (training.algorithms); dagger: a learned module (a network over estimated "
+                   "features, no guidance law in its loop) taught by a teacher on the states it visits "
+                   "(training.dagger) (default: %(default)s)")
+    dagger = t.add_argument_group("--algo dagger")
+    dagger.add_argument("--teacher", metavar="MODULE", help="the module whose actions label the student's states "
+                        "(default: baseline/pursuit-approach / -track, the guidance law of the mission's kind)")
+    dagger.add_argument("--dagger-episodes", type=int, default=d.dagger_episodes,
+                        help="flights per iteration (default: %(default)s)")
+    dagger.add_argument("--dagger-beta", type=float, default=d.dagger_beta,
+                        help="the teacher flies a flight with probability BETA ** iteration (default: %(default)s)")
+    dagger.add_argument("--dagger-gradient-steps", type=int, default=d.dagger_gradient_steps,
+                        help="supervised Adam steps per iteration over the aggregated data (default: %(default)s)")
+    dagger.add_argument("--features", default=d.features, help="the network's input, a feature set of "
+                        "companion.features (default: %(default)s)")
+    dagger.add_argument("--flight-mode", default=d.flight_mode, choices=FLIGHT_MODES,
+                        help="the vehicle mode the module flies in (default: %(default)s)")
     learner = t.add_mutually_exclusive_group()
     learner.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a "
                          "correction added to this module's command (companion.residual; default: "
@@ -208,6 +225,10 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--max-sim-s", type=float, help="stop after this much sim time")
     v.add_argument("--run-id", type=int, metavar="N", help="report run id N (1..16777215) as the read-only "
                    "parameter MP_RUN_ID, so a launcher's companion can tell its own vehicle from a stray one")
+    v.add_argument("--modes", nargs="+", choices=FLIGHT_MODE_NAMES, metavar="MODE",
+                   help=f"the flight modes it flies, of {', '.join(FLIGHT_MODE_NAMES)} (manual among them: it starts "
+                   "in it); others are DENIED to MAV_CMD_DO_SET_MODE (default: every mode the aircraft has: "
+                   "stabilised where it has an aircraft/<name>/stabilised.toml)")
 
     m = sub.add_parser("companion", help="fly the SITL (or a vehicle) with modular policies over MAVLink",
                        description="The on-board companion: reads the vehicle's and the target's telemetry on "
@@ -393,12 +414,15 @@ def _sample(state) -> dict[str, float]:
 
 
 def _cmd_train(args: argparse.Namespace, console: Console) -> int:
-    from modpilot.training.config import TrainConfig, resolve_defaults
+    from modpilot.training.config import DAGGER, TrainConfig, resolve_defaults
     from modpilot.training.train import train
 
+    dagger = args.algo == DAGGER
     chosen, taken = resolve_defaults(
         list(args.mission), {"reward": args.reward, "residual_over": args.residual_over, "eval_every": args.eval_every},
-        own_start=bool(args.from_scratch or args.imitate or args.init_from))
+        own_start=bool(args.from_scratch or args.imitate or args.init_from or dagger))
+    if dagger and args.eval_every is None:
+        chosen["eval_every"] = taken["eval_every"] = 10_000
     if taken:  # said, not hidden: the run's config.json and card hold them too
         console.print("defaults for " + " ".join(args.mission) + ": " + ", ".join(
             f"--{k.replace('_', '-')} {v}" for k, v in taken.items()), markup=False, highlight=False)
@@ -413,8 +437,19 @@ def _cmd_train(args: argparse.Namespace, console: Console) -> int:
         learning_starts=args.learning_starts, buffer_size=args.buffer_size,
         checkpoint_every=args.checkpoint_every, eval_every=chosen["eval_every"], eval_episodes=args.eval_episodes,
         stop_at=args.stop_at, imitate=args.imitate, residual_over=chosen["residual_over"],
-        residual_scale=list(args.residual_scale), sensor_mix=args.sensor_mix, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef)
-    module = train(cfg, command="modpilot " + " ".join(sys.argv[1:]), progress_bar=not args.no_progress)
+        residual_scale=list(args.residual_scale), sensor_mix=args.sensor_mix, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef,
+        teacher=args.teacher, dagger_episodes=args.dagger_episodes, dagger_beta=args.dagger_beta,
+        dagger_gradient_steps=args.dagger_gradient_steps, features=args.features, flight_mode=args.flight_mode)
+    command = "modpilot " + " ".join(sys.argv[1:])
+    if dagger:
+        from modpilot.training.dagger import train_dagger
+
+        module = train_dagger(cfg, command=command,
+                              log=lambda line: console.print(line, markup=False, highlight=False))
+        console.print(f"module written to {module}; the best evaluated student: {module.parent / 'best'}",
+                      markup=False, highlight=False)
+        return 0
+    module = train(cfg, command=command, progress_bar=not args.no_progress)
     console.print(f"module written to {module}", markup=False, highlight=False)
     return 0
 
@@ -448,7 +483,7 @@ def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
                         instance=args.instance, bind_host=args.bind, peer_host=args.peer,
                         failsafe_timeout_s=args.failsafe_timeout, signing_key_file=args.signing_key,
                         tlog=args.tlog, status_file=args.status_file, max_sim_s=args.max_sim_s,
-                        run_id=args.run_id)
+                        run_id=args.run_id, modes=tuple(args.modes) if args.modes else None)
     vehicle = Vehicle(cfg)  # PortInUse (an OSError) when a port is taken: main() prints one line, exit 2
     ports = {link.name: link.peer[1] for link in vehicle.links}
     console.print(f"modpilot SITL: {cfg.aircraft} · {cfg.scenario} · "

@@ -6,20 +6,24 @@ from .errors import (
     NonFiniteStateError,
     ScenarioError,
     SitlError,
+    StabilisedModeUnavailable,
+    StabiliserConfigError,
     TrimError,
     UnknownAircraftError,
 )
 from .fdm import Controls, FlightDynamics, InitialConditions, TrimResult, available_aircraft
 from .scenario import (Scenario, ScenarioDraw, TargetStart, available_scenarios, load_scenario,
                        parse_scenario, scenario_data)
-from .state import AircraftState
+from .stabilised import Stabiliser, StabiliserGains, load_gains
+from .state import AircraftState, LoopSample
 from .target import Envelope, Manoeuvre, Segment, Target
 from .world import World, WorldState
 
 __all__ = [
     "AircraftLoadError", "AircraftState", "Atmosphere", "Controls", "Envelope", "FlightDynamics",
     "Gusts", "InitialConditionError", "InitialConditions", "Manoeuvre", "NonFiniteStateError",
-    "Scenario", "ScenarioDraw", "ScenarioError", "Segment", "SitlError", "Target", "TargetStart",
+    "LoopSample", "Scenario", "ScenarioDraw", "ScenarioError", "Segment", "SitlError", "StabilisedModeUnavailable",
+    "Stabiliser", "StabiliserConfigError", "StabiliserGains", "Target", "TargetStart",
     "TrimError", "TrimResult", "Turbulence", "UnknownAircraftError", "World", "WorldState",
-    "available_aircraft", "available_scenarios", "load_scenario", "parse_scenario", "scenario_data",
+    "available_aircraft", "available_scenarios", "load_gains", "load_scenario", "parse_scenario", "scenario_data",
 ]

@@ -1,4 +1,5 @@
-"""Who flies the own-ship: the companion's MANUAL_CONTROL, or the failsafe when it falls silent.
+"""Who flies the own-ship, and how: the companion's MANUAL_CONTROL in the selected flight mode, or
+the failsafe when it falls silent.
 
 Only the configured sender (``MC_SYSID`` / ``MC_COMPID``, by default the companion, sysid 1
 compid 191) flies the vehicle, with MANUAL_CONTROL ``target`` 1, decoded by
@@ -7,11 +8,17 @@ axes are clamped and counted). The same sender's MODPILOT_MODULE_STATUS.handover
 starts the target's next scripted manoeuvre. In lockstep each accepted MANUAL_CONTROL is one
 control period of sim time to fly; in real time, silence engages the failsafe
 (``sitl.failsafe``).
+
+The flight mode (``mavlink_defs.flight_modes``: "manual", the default, or "stabilised") is what
+MAV_CMD_DO_SET_MODE / SET_MODE selected among the vehicle's modes. The failsafe is the same in
+every mode: it moves the surfaces itself, so the world flies "manual" while it is engaged, and
+the selected mode again (its loops started afresh) once MANUAL_CONTROL returns.
 """
 from __future__ import annotations
 
 from collections import Counter
 
+from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE, MANUAL
 from modpilot.mavlink_defs.identity import OWN_SYSID
 from modpilot.mavlink_defs.manual_control import StickCommand, manual_control_to_stick
 
@@ -34,6 +41,12 @@ class ControlInput:
         self.accepted = 0  # MANUAL_CONTROL accepted
         self.pending_ticks = 0  # lockstep: control periods received, not flown yet
         self.handovers_seen = 0
+        self.flight_mode = DEFAULT_FLIGHT_MODE  # selected by MAV_CMD_DO_SET_MODE / SET_MODE
+
+    @property
+    def world_mode(self) -> str:
+        """The mode the world flies the next tick in: the failsafe's surfaces are flown as they are."""
+        return MANUAL if self.failsafe else self.flight_mode
 
     def from_sender(self, msg) -> bool:
         return (msg.get_srcSystem(), msg.get_srcComponent()) == self.sender

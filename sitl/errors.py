@@ -49,3 +49,11 @@ class NonFiniteStateError(SitlError, FloatingPointError):
 
 class ScenarioError(SitlError, ValueError):
     """A scenario file with a missing, unknown or mistyped field."""
+
+
+class StabilisedModeUnavailable(SitlError, ValueError):
+    """The stabilised flight mode was asked of an aircraft without limits and gains (no stabilised.toml)."""
+
+
+class StabiliserConfigError(SitlError, ValueError):
+    """A stabilised.toml with a missing, unknown or mistyped field."""

@@ -34,7 +34,7 @@ from .errors import (  # noqa: E402
     TrimError,
     UnknownAircraftError,
 )
-from .state import FT_TO_M, M_TO_FT, AircraftState  # noqa: E402
+from .state import FT_TO_M, M_TO_FT, AircraftState, LoopSample  # noqa: E402
 
 FRAME_RATE_HZ = 120
 _LIBC = ctypes.CDLL(None)
@@ -125,6 +125,15 @@ class Controls:
     throttle_norm: float = 0.5
 
 
+def check_controls(controls: Controls) -> None:
+    """Raise ValueError naming the first control that is not a finite number."""
+    if not math.isfinite(controls.aileron_norm + controls.elevator_norm + controls.rudder_norm
+                         + controls.throttle_norm):  # one test on the hot path
+        for name in controls.__dataclass_fields__:
+            if not math.isfinite(getattr(controls, name)):
+                raise ValueError(f"control {name}={getattr(controls, name)!r}: expected a finite number")
+
+
 @dataclass(frozen=True, slots=True)
 class InitialConditions:
     """Where and how a flight starts. Trim (if asked) finds throttle, pitch trim and alpha.
@@ -191,6 +200,11 @@ _STATE_PROPERTIES: tuple[tuple[str, str, float], ...] = (
     ("velocities/r-rad_sec", "r_rps", 1.0),
     ("velocities/vt-fps", "tas_mps", FT_TO_M),
 )  # in AircraftState's field order; alpha_rad and beta_rad are computed
+# What the inner loops read each frame (loop_sample): attitude and rates (rad, rad/s), the body
+# side velocity and true airspeed (ft/s) for the sideslip, the density (slug/ft^3) for q.
+_LOOP_PROPERTIES = ("attitude/phi-rad", "attitude/theta-rad", "velocities/p-rad_sec", "velocities/q-rad_sec",
+                    "velocities/r-rad_sec", "velocities/v-fps", "velocities/vt-fps", "atmosphere/rho-slugs_ft3")
+PSF_TO_PA = 47.880258980336  # lbf/ft^2 -> N/m^2
 _FIELDS = [field for _, field, _ in _STATE_PROPERTIES]
 assert _FIELDS == list(AircraftState.field_names())[: len(_FIELDS)]
 _PSI, _U, _TAS = _FIELDS.index("psi_rad"), _FIELDS.index("u_mps"), _FIELDS.index("tas_mps")
@@ -203,6 +217,7 @@ class FlightDynamics:
     def __init__(self, aircraft: str = "uav_type1", frame_rate_hz: int = FRAME_RATE_HZ):
         xml = resolve_aircraft(aircraft)
         self.aircraft = xml.stem
+        self.aircraft_xml = str(xml)  # the file loaded (its folder holds the aircraft's other config)
         self.frame_rate_hz = frame_rate_hz
         with _captured_console() as console:
             self._exec = jsbsim.FGFDMExec(str(JSBSIM_ROOT))
@@ -234,6 +249,8 @@ class FlightDynamics:
         self._state_nodes = [(manager.get_node(p, False), f, s) for p, f, s in _STATE_PROPERTIES]
         self._state_reads = [(node, scale) for node, _, scale in self._state_nodes]
         self._aero_angles = (manager.get_node("aero/alpha-rad", False), manager.get_node("aero/beta-rad", False))
+        self._qbar = manager.get_node("aero/qbar-psf", False)
+        self._loop_nodes = [manager.get_node(p, False) for p in _LOOP_PROPERTIES]
         self._gust_nodes = gust_nodes(manager)
         self._time_node = manager.get_node("simulation/sim-time-sec", False)
         self.atmosphere = Atmosphere()
@@ -361,25 +378,54 @@ class FlightDynamics:
     # ----------------------------------------------------------------- stepping
     def step(self, controls: Controls, frames: int) -> AircraftState:
         """Hold ``controls`` for ``frames`` JSBSim frames and return the state after them."""
+        self.hold(controls)
+        self.run(frames)
+        return self.state()
+
+    def hold(self, controls: Controls) -> None:
+        """Set the controls that the next frames fly (clipped to their ranges; NaN is an error)."""
+        check_controls(controls)
         aileron, elevator = controls.aileron_norm, controls.elevator_norm
         rudder, throttle = controls.rudder_norm, controls.throttle_norm
-        if not math.isfinite(aileron + elevator + rudder + throttle):  # one test on the hot path
-            for name in controls.__dataclass_fields__:
-                if not math.isfinite(getattr(controls, name)):
-                    raise ValueError(f"control {name}={getattr(controls, name)!r}: expected a finite number")
         self._aileron.set_double_value(min(1.0, max(-1.0, aileron)))
         self._elevator.set_double_value(min(1.0, max(-1.0, elevator)))
         self._rudder.set_double_value(min(1.0, max(-1.0, rudder)))
         throttle = min(1.0, max(0.0, throttle))
         for node in self._throttles:
             node.set_double_value(throttle)
-        run = self._exec.run
+
+    def hold_surfaces(self, aileron_norm: float, elevator_norm: float, rudder_norm: float) -> None:
+        """Set the three surface commands (each already in [-1, 1]: an inner loop's output) and keep the
+        throttle: the per-frame path of ``sitl.stabilised``, without :meth:`hold`'s checks."""
+        self._aileron.set_double_value(aileron_norm)
+        self._elevator.set_double_value(elevator_norm)
+        self._rudder.set_double_value(rudder_norm)
+
+    def run(self, frames: int) -> None:
+        """Fly ``frames`` JSBSim frames with the controls held (and the gust schedule, if any)."""
         if self.atmosphere.gusts is None:
+            run = self._exec.run
             for _ in range(frames):
                 run()
         else:
             self._run_with_gusts(frames)
-        return self.state()
+
+    def loop_sample(self) -> LoopSample:
+        """What inner loops read each frame (``sitl.stabilised``): attitude, rates, sideslip to the
+        air, true airspeed and dynamic pressure, SI. Cheaper than :meth:`state` (no position).
+
+        Sideslip and dynamic pressure are computed from the body velocities and the density as
+        :meth:`state` computes its angles in still air, so the first frame after a reset reads no
+        value left by the previous flight; in moving air the body velocities are relative to the
+        ground, and JSBSim's own air-relative ``aero/beta-rad`` and ``aero/qbar-psf`` are read.
+        """
+        phi, theta, p, q, r, v, vt, rho = [node.get_double_value() for node in self._loop_nodes]
+        if self._moving_air:
+            beta, qbar_psf = self._aero_angles[1].get_double_value(), self._qbar.get_double_value()
+        else:
+            beta = math.asin(max(-1.0, min(1.0, v / vt))) if vt > 0.0 else 0.0
+            qbar_psf = 0.5 * rho * vt * vt
+        return LoopSample(phi, theta, p, q, r, beta, vt * FT_TO_M, qbar_psf * PSF_TO_PA)
 
     def _run_with_gusts(self, frames: int) -> None:
         gusts, run = self.atmosphere.gusts, self._exec.run

@@ -1,4 +1,5 @@
-"""The typed state snapshot of one aircraft, in SI units (the world's one state type).
+"""The typed state snapshot of one aircraft, in SI units (the world's one state type), and the
+inner loops' per-frame sample of it.
 
 Both the JSBSim own-ship (``sitl.fdm``) and the kinematic target (``sitl.target``)
 report their state as an :class:`AircraftState`. Angles are radians, distances metres,
@@ -41,3 +42,17 @@ class AircraftState(NamedTuple):
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         return cls._fields
+
+
+class LoopSample(NamedTuple):
+    """What the stabilised mode's inner loops read at every JSBSim frame (``FlightDynamics.loop_sample``):
+    the own-ship's attitude, rates and air data, SI units."""
+
+    phi_rad: float  # roll, + right wing down
+    theta_rad: float  # pitch, + nose up
+    p_rps: float  # body roll rate
+    q_rps: float  # body pitch rate
+    r_rps: float  # body yaw rate
+    beta_rad: float  # sideslip to the air, + wind from the right (nose left of the wind)
+    tas_mps: float  # true airspeed
+    qbar_pa: float  # dynamic pressure

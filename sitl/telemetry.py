@@ -12,6 +12,7 @@ import math
 
 from modpilot.mavlink_defs.telemetry import (UINT16_MAX, cdeg, deg7, encode_attitude, encode_global_position_int,
                                              encode_home_position, mm, ms, us)
+from modpilot.mavlink_defs.modes import CustomMode
 
 from .state import AircraftState
 from .target import radii_of_curvature_m
@@ -41,6 +42,8 @@ class TelemetryBuilder:
         d = self.d
         base = (d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | d.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
                 | d.MAV_MODE_FLAG_SAFETY_ARMED)
+        if custom_mode == CustomMode.STABILISED:  # base_mode says it too, for a ground station without our table
+            base |= d.MAV_MODE_FLAG_STABILIZE_ENABLED
         return d.MAVLink_heartbeat_message(d.MAV_TYPE_FIXED_WING, d.MAV_AUTOPILOT_GENERIC, base,
                                            custom_mode, system_status, 3)
 

@@ -27,6 +27,13 @@ decoded by ``mavlink_defs.manual_control``. Failsafe (``sitl.failsafe``, real-ti
 no valid input for ``FS_TIMEOUT`` s of sim time -> wings level, pitch held at the trimmed
 attitude, trim throttle; HEARTBEAT system_status CRITICAL and a STATUSTEXT, both ways.
 
+Flight modes (``sitl.services.modes``): MANUAL (direct stick, the default) and, for an aircraft
+with a stabilised.toml, STABILISED (the World's inner loops, ``sitl.stabilised``), selected with
+MAV_CMD_DO_SET_MODE or SET_MODE and answered with COMMAND_ACK; ``modes`` (``--modes``) limits
+them. HEARTBEAT custom_mode shows the mode in force (``mavlink_defs.modes.CustomMode``: ArduPlane's
+numbers, so ground stations name it), FAILSAFE while the failsafe flies; the selected mode
+applies again when MANUAL_CONTROL returns.
+
 Requests (``sitl.services``): parameters, commands, the mission protocol of an empty store
 and TIMESYNC, answered on the link they came from; what a ground station's first
 conversation asks and gets is tabled in ``docs/ground-station.md``.
@@ -46,7 +53,7 @@ from pathlib import Path
 from modpilot.mavlink_defs import modpilot as default_dialect
 from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, BROADCAST, COMPANION_COMPID, OWN_SYSID, TARGET_SYSID,
                                             check_run_id, ports, sitl_lock_port)
-from modpilot.mavlink_defs.modes import CustomMode
+from modpilot.mavlink_defs.modes import CustomMode, flight_mode
 from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 from modpilot.mavlink_defs.signing import read_signing_key
 from modpilot.mavlink_defs.tlog import TlogWriter
@@ -54,8 +61,8 @@ from modpilot.mavlink_defs.tlog import TlogWriter
 from .control import ControlInput
 from .loop import Pacer
 from .outbox import Outbox
-from .services import (CommandService, MissionService, ParameterService, protocol_version, timesync_reply,
-                       vehicle_parameters)
+from .services import (CommandService, MissionService, ModeService, ParameterService, protocol_version,
+                       timesync_reply, vehicle_modes, vehicle_parameters)
 from .services.params import param_name
 from .services.protocol_version import MSG_ID as PROTOCOL_VERSION_ID
 from .state import FT_TO_M
@@ -90,6 +97,7 @@ class VehicleConfig:
     status_file: str | None = None
     max_sim_s: float | None = None  # stop after this much sim time
     run_id: int | None = None  # reported as MP_RUN_ID (identity.RUN_ID_PARAM); None: 0
+    modes: tuple[str, ...] | None = None  # the flight modes it flies (mavlink_defs.flight_modes); None: the aircraft's
 
     def validate(self) -> None:
         if not self.speed > 0:
@@ -149,6 +157,7 @@ class Vehicle:
 
     def _setup(self, cfg: VehicleConfig) -> None:
         d = self.d
+        self.modes = ModeService(d, vehicle_modes(cfg.aircraft, cfg.modes))  # before JSBSim loads: a bad --modes
         self.tlog = TlogWriter(cfg.tlog) if cfg.tlog else None
         for link in self.links:
             link.tlog = self.tlog
@@ -173,7 +182,7 @@ class Vehicle:
                     PROTOCOL_VERSION_ID: lambda: protocol_version(d)}
         self.commands = {
             OWN_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if not tgt},
-                                      lambda s: self._build(s)[0], own_once),
+                                      lambda s: self._build(s)[0], own_once, set_mode=self._set_mode),
             TARGET_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if tgt},
                                          lambda s: self._build(s)[0]),
         }
@@ -185,6 +194,7 @@ class Vehicle:
             "PARAM_REQUEST_LIST": self._on_param_request_list, "PARAM_REQUEST_READ": self._on_param_request_read,
             "PARAM_SET": self._on_param_set, "TIMESYNC": self._on_timesync,
             "REQUEST_DATA_STREAM": self._on_request_data_stream, "SYSTEM_TIME": self._on_system_time,
+            "SET_MODE": self._on_set_mode,
             **dict.fromkeys(MissionService.MESSAGES, self._on_mission),
         }
         # What the target (sysid 2) answers: its stream rates and messages, an empty mission store.
@@ -261,6 +271,7 @@ class Vehicle:
         if self.control.engage_if_silent(self.sim_s):
             self._broadcast_text(self.d.MAV_SEVERITY_CRITICAL, f"Failsafe: no MANUAL_CONTROL for "
                                  f"{self.control.failsafe_timeout_s:g} s, wings level")
+        self.world.set_flight_mode(self.control.world_mode)  # a change (failsafe, DO_SET_MODE) restarts the loops
         self.state = self.world.step(self.control.controls(self.state.own))
         self.ticks += 1
         self._emit_due()
@@ -271,9 +282,10 @@ class Vehicle:
         """(message, sysid) of ``stream`` now."""
         t, own, tgt, tb = self.sim_s, self.state.own, self.state.target, self.telemetry
         if stream == "HEARTBEAT":
-            failsafe = self.control.failsafe  # system_status and custom_mode say who flies
+            failsafe = self.control.failsafe  # system_status and custom_mode say who flies, and how
             status = self.d.MAV_STATE_CRITICAL if failsafe else self.d.MAV_STATE_ACTIVE
-            return tb.heartbeat(status, CustomMode.FAILSAFE if failsafe else CustomMode.COMPANION), OWN_SYSID
+            mode = CustomMode.FAILSAFE if failsafe else flight_mode(self.control.flight_mode)
+            return tb.heartbeat(status, mode), OWN_SYSID
         if stream == "TARGET_HEARTBEAT":
             return tb.heartbeat(self.d.MAV_STATE_ACTIVE, CustomMode.TARGET), TARGET_SYSID
         if stream == "TARGET_GLOBAL_POSITION_INT":
@@ -376,6 +388,22 @@ class Vehicle:
     def _on_command(self, link, msg) -> None:
         self._reply(link, self.commands[OWN_SYSID].handle(link.name, msg, self.ticks))
 
+    def _set_mode(self, base_mode: float, custom_mode: float) -> int:
+        """A mode request (DO_SET_MODE param1 / param2, SET_MODE): the MAV_RESULT; an accepted new mode
+        flies from the next tick (during the failsafe: once MANUAL_CONTROL returns)."""
+        result, name = self.modes.request(base_mode, custom_mode)
+        if name is None:
+            self._broadcast_text(self.d.MAV_SEVERITY_WARNING, f"Mode {custom_mode:g} refused: flies "
+                                 f"{', '.join(self.modes.modes)}")
+        elif name != self.control.flight_mode:
+            self.control.flight_mode = name
+            self._broadcast_text(self.d.MAV_SEVERITY_NOTICE, f"Mode {name}")
+        return result
+
+    def _on_set_mode(self, link, msg) -> None:
+        # SET_MODE (deprecated for MAV_CMD_DO_SET_MODE, still sent by older ground stations)
+        self._reply(link, [self.modes.set_mode_ack(msg, self._set_mode(msg.base_mode, msg.custom_mode))])
+
     def _on_mission(self, link, msg) -> None:
         self._reply(link, self.missions.handle(msg))
 
@@ -413,6 +441,7 @@ class Vehicle:
             "sim_time_s": self.sim_s, "wall_s": time.perf_counter() - self._started_wall,
             "mode": "lockstep" if self.cfg.lockstep else "realtime", "speed": self.cfg.speed,
             "failsafe": self.control.failsafe, "manual_control": self.control.accepted, "ticks": self.ticks,
+            "flight_mode": self.control.flight_mode, "flight_modes": list(self.modes.modes),
             "ports": {link.name: {"bound": link.bound_port, "peer": link.peer[1]} for link in self.links},
             "lag_ms": self.pacer.lag_ms(),
             "load_permille": self._load_permille(),

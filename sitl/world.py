@@ -6,16 +6,27 @@ scenario's ranges and choices, then Table 4's start noise, from the world's gene
 was drawn is ``World.drawn``. ``World.step(controls)`` holds the controls for one
 control period (0.2 s = 24 JSBSim frames at 120 Hz by default) and advances the target
 by the same time.
+
+Flight modes (``mavlink_defs.flight_modes.FLIGHT_MODE_NAMES``, the names a module contract's
+``flight_mode`` uses): in "manual" (the default) the controls are the surfaces, as they always
+were; in "stabilised" they are roll / pitch targets, throttle and pedal, and the inner loops of
+``sitl.stabilised`` fly the surfaces at every JSBSim frame of the period. ``flight_mode=`` sets
+it per world, ``set_flight_mode`` mid-flight; the loops start afresh at every reset and at every
+change of mode.
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import NamedTuple
 
 import numpy as np
 
+from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE, MANUAL, STABILISED, check_flight_mode
+
 from .fdm import Controls, FlightDynamics, InitialConditions, TrimResult
 from .scenario import Scenario, ScenarioDraw, load_scenario
+from .stabilised import Stabiliser, load_gains
 from .state import AircraftState
 from .target import Target
 
@@ -34,7 +45,8 @@ class World:
     """Own-ship + target + clock. Build once per process; ``reset`` per flight."""
 
     def __init__(self, aircraft: str = "uav_type1", scenario: str | Scenario = "approach",
-                 control_period_s: float = DEFAULT_CONTROL_PERIOD_S, seed: int | None = None):
+                 control_period_s: float = DEFAULT_CONTROL_PERIOD_S, seed: int | None = None,
+                 flight_mode: str = DEFAULT_FLIGHT_MODE):
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.fdm = FlightDynamics(aircraft)
         frames = control_period_s * self.fdm.frame_rate_hz
@@ -51,6 +63,9 @@ class World:
         self.draw: ScenarioDraw | None = None  # this flight's draw of the scenario
         self.start: InitialConditions | None = None
         self.state: WorldState | None = None
+        self._stabiliser: Stabiliser | None = None  # built on the first use of the stabilised mode
+        self.flight_mode = MANUAL
+        self.set_flight_mode(flight_mode)
 
     @property
     def time_s(self) -> float:
@@ -88,15 +103,44 @@ class World:
                                    flight=t.segments, envelope=t.envelope)
         self.steps = 0
         self.state = WorldState(0.0, own, target)
+        if self._stabiliser is not None:
+            self._stabiliser.reset()
         return self.state
 
+    def set_flight_mode(self, mode: str) -> None:
+        """Fly the next steps in ``mode`` ("manual" or "stabilised"); a change restarts the inner loops.
+
+        Raises ``mavlink_defs.flight_modes.UnknownFlightMode`` for another name, and
+        ``sitl.errors.StabilisedModeUnavailable`` for an aircraft without a stabilised.toml."""
+        check_flight_mode(mode)
+        if mode == STABILISED and self._stabiliser is None:
+            self._stabiliser = Stabiliser(load_gains(self.fdm.aircraft_xml), 1.0 / self.fdm.frame_rate_hz)
+        if mode != self.flight_mode and self._stabiliser is not None:
+            self._stabiliser.reset()
+        self.flight_mode = mode
+
     def step(self, controls: Controls) -> WorldState:
-        """Hold ``controls`` for one control period; own-ship and target advance together."""
-        own = self.fdm.step(controls, self.frames_per_step)
+        """Hold ``controls`` for one control period; own-ship and target advance together. In the
+        stabilised mode they are targets, flown by the inner loops at every frame of the period."""
+        if self.flight_mode == MANUAL:
+            own = self.fdm.step(controls, self.frames_per_step)
+        else:
+            own = self._step_stabilised(controls)
         target = self.target.step(self.control_period_s)
         self.steps += 1
         self.state = WorldState(self.time_s, own, target)
         return self.state
+
+    def _step_stabilised(self, pilot: Controls) -> AircraftState:
+        fdm, loops = self.fdm, self._stabiliser
+        fdm.hold(pilot)  # checks the pilot's controls (a NaN target would clip to full deflection); the throttle
+        for _ in range(self.frames_per_step):
+            sample = fdm.loop_sample()
+            if not math.isfinite(sum(sample)):
+                fdm.state()  # raises NonFiniteStateError, naming the field
+            fdm.hold_surfaces(*loops.deflections(pilot, sample))
+            fdm.run(1)
+        return fdm.state()
 
     def handover(self) -> None:
         """The mission phase changed (Module #1 -> #2): the target starts its after-handover

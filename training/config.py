@@ -41,6 +41,10 @@ def resolve_defaults(missions: list[str], given: dict, own_start: bool = False) 
     return values, taken
 
 
+DAGGER = "dagger"  # the learner of learned modules (training.dagger), beside SB3's (training.algorithms)
+DEFAULT_TEACHERS = {"approach": "baseline/pursuit-approach", "track": "baseline/pursuit-track"}
+
+
 @dataclass
 class TrainConfig:
     """Everything that defines a training run (saved as ``config.json``)."""
@@ -79,12 +83,21 @@ class TrainConfig:
     residual_over: str | None = None  # a base module: learn a correction to its command (companion.residual)
     residual_scale: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.2, 0.2])  # s_x, s_y, tau, rho
     sensor_mix: bool = False  # train on telemetry drawn per episode: perfect, 1-3 steps late, noisy (training.sensing)
+    # --algo dagger (training.dagger): a learned module imitating a teacher on the states it visits itself
+    teacher: str | None = None  # the module that labels (default: the guidance law of the mission's kind)
+    dagger_episodes: int = 10  # flights per DAgger iteration
+    dagger_beta: float = 0.5  # the teacher flies a flight with probability beta ** iteration (iteration 0: always)
+    dagger_gradient_steps: int = 3000  # supervised steps per iteration (warm-started from the last network)
+    features: str = "ego-v1"  # the learned module's input (companion.features)
+    flight_mode: str = "manual"  # the vehicle mode the learned module flies in (companion.contract.FLIGHT_MODES)
 
     def validate(self) -> None:
         from .algorithms import ALGOS
 
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS}")
+        if self.algo not in ALGOS + (DAGGER,):
+            raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS + (DAGGER,)}")
+        if self.algo == DAGGER:
+            self._validate_dagger()
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
         if self.curriculum_counts not in ("condition", "score"):
@@ -116,3 +129,23 @@ class TrainConfig:
             raise ValueError("residual_over and imitate: a residual starts from its base already; choose one")
         if self.imitate and self.init_from:
             raise ValueError("imitate and init_from both set the first weights: choose one")
+
+    def _validate_dagger(self) -> None:
+        from modpilot.companion.contract import FLIGHT_MODES
+        from modpilot.companion.features import FEATURE_SETS
+
+        if len(self.missions) != 1:
+            raise ValueError(f"--algo dagger trains one module for one mission, got {self.missions}")
+        if self.features not in FEATURE_SETS:
+            raise ValueError(f"features={self.features!r}: expected one of {sorted(FEATURE_SETS)}")
+        if self.flight_mode not in FLIGHT_MODES:
+            raise ValueError(f"flight_mode={self.flight_mode!r}: expected one of {FLIGHT_MODES}")
+        if self.dagger_episodes <= 0 or self.dagger_gradient_steps <= 0 or not (0.0 <= self.dagger_beta <= 1.0):
+            raise ValueError(f"dagger_episodes={self.dagger_episodes!r}, dagger_gradient_steps="
+                             f"{self.dagger_gradient_steps!r}, dagger_beta={self.dagger_beta!r}: expected > 0, > 0 "
+                             "and in [0, 1]")
+        if self.teacher is None:
+            self.teacher = DEFAULT_TEACHERS[load_mission(self.missions[0]).kind]
+        from modpilot.companion.contract import resolve_module
+
+        self.teacher = str(resolve_module(self.teacher))

@@ -19,6 +19,11 @@ Scenario
     The mission's scenario (a distribution: ranges and choices drawn per episode from
     the episode's seed), or ``scenario=`` (name, path or ``sitl.Scenario``) to fly the
     mission over another one; a chain's scenario is ``COMBINED_SCENARIOS``' entry.
+Flight mode
+    ``flight_mode="manual"`` (the default: the action moves the surfaces) or ``"stabilised"``
+    (s_x, s_y are roll / pitch targets, flown by ``sitl.stabilised``'s inner loops at every
+    JSBSim frame, as the SITL vehicle flies them); every episode starts in it, and
+    ``set_flight_mode`` changes it for the rest of the flight (a module chain's handover).
 Sensing
     ``sensor=SensorModel(...)``: the observation is built from delayed, noisy telemetry
     (``training.sensing``); rewards and mission ends use the true state.
@@ -42,7 +47,7 @@ Episode end
     mission's end), ``drawn`` (what the scenario drew), and with ``after_success_s``:
     ``hold_share``, ``closest_after_success_m``, ``after_reason``.
 
-Version history: v2 (this): mission judges (hold timers, near miss), scenario distributions,
+Version history: v3 (this): the flight mode; v2: mission judges (hold timers, near miss), scenario distributions,
 sensing, the after-success window; v1: the paper's missions. Observation layout 1, action mapping 1.
 """
 from __future__ import annotations
@@ -58,6 +63,7 @@ from modpilot.companion.geometry import relative_geometry
 from modpilot.companion.missions import CRASH, SUCCESS, TIMEOUT, Mission, load_mission
 from modpilot.companion.observation import CLIP, OBSERVATION_SIZE, ObservationStack, state_vector
 from modpilot.companion.sequence import MissionSequence
+from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE
 from modpilot.mavlink_defs.manual_control import StickCommand
 from modpilot.sitl import Controls, NonFiniteStateError, Scenario, World, load_scenario
 from modpilot.sitl.state import FT_TO_M
@@ -88,7 +94,8 @@ class MissionEnv(gym.Env):
                  reward: str = "finish", gamma: float = 0.99, curriculum: Algorithm2 | None = None,
                  noise_scale: float = 0.0, alt_offset_ft: float = 0.0, record: bool = False,
                  reference: str = "flight", scenario: str | Scenario | None = None,
-                 sensor: SensorModel | SensorFamily | None = None, after_success_s: float = 0.0):
+                 sensor: SensorModel | SensorFamily | None = None, after_success_s: float = 0.0,
+                 flight_mode: str = DEFAULT_FLIGHT_MODE):
         super().__init__()
         if isinstance(missions, (str, Mission)):
             missions = [missions]
@@ -103,7 +110,8 @@ class MissionEnv(gym.Env):
                                  f"{list(COMBINED_SCENARIOS)} (or pass scenario=)")
         if not isinstance(scenario, Scenario):
             scenario = load_scenario(scenario)
-        self.world = World(aircraft, scenario, control_period_s=steps.pop())
+        self.world = World(aircraft, scenario, control_period_s=steps.pop(), flight_mode=flight_mode)
+        self.flight_mode = flight_mode  # every episode starts in it
         self.aircraft = aircraft
         self.reward_variant = reward
         self.gamma = gamma
@@ -151,6 +159,11 @@ class MissionEnv(gym.Env):
     def last_phase(self) -> bool:
         return self._sequence.last_phase
 
+    def set_flight_mode(self, mode: str) -> None:
+        """Fly the rest of this flight in ``mode`` ("manual" or "stabilised"; ``sitl.World.set_flight_mode``):
+        a chain's next module flies in its own mode. The next episode starts in ``flight_mode`` again."""
+        self.world.set_flight_mode(mode)
+
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -163,6 +176,7 @@ class MissionEnv(gym.Env):
         noise = options.get("noise_scale", noise)
         # The world draws its scenario and start noise from the env's seeded generator.
         world_seed = int(self.np_random.integers(2**63 - 1))
+        self.world.set_flight_mode(self.flight_mode)
         state = self.world.reset(seed=world_seed, noise_scale=noise,
                                  alt_offset_m=options.get("alt_offset_m", self.alt_offset_m))
         self.noise_used = noise

@@ -12,6 +12,10 @@ trained on ``track``), ``aircraft=`` flies it on another UAV, ``sensor=`` gives 
 delayed telemetry, ``after_success_s`` keeps it flying after the success to see whether
 the condition holds.
 
+Each phase's pilot flies in the flight mode of its contract (``flight_mode``: "manual" or
+"stabilised"), set on the env when the flight starts and at each handover to a pilot of
+another mode, as the companion sets it on the vehicle.
+
 Every episode runs in a fresh environment with seed ``seed + i``, so each result depends
 on its own seed only (bit-for-bit reproducible, whatever was evaluated before, in
 whatever process).
@@ -28,7 +32,7 @@ import numpy as np
 
 from modpilot.companion.contract import Contract
 from modpilot.companion.missions import REASONS, Mission, load_mission
-from modpilot.companion.modules import ModularPilot, ModuleSpec
+from modpilot.companion.modules import ModularPilot, ModuleSpec, flight_mode_of
 from modpilot.companion.policy import load_pilot
 from modpilot.mavlink_defs.manual_control import StickCommand
 from modpilot.sitl import Scenario
@@ -107,9 +111,10 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
     keeps its own observation history, judges its own handover and sends its stick -- what
     is evaluated is what flies the vehicle. The env stays the referee, on the true state.
     One pilot for every phase (a module trained on a combined mission) flies the env's
-    observation.
+    observation. Each pilot flies in its contract's flight mode (``_fly_in``).
     """
     obs, info = env.reset(seed=seed)
+    _fly_in(env, pilots[0])
     trim = env.world.trim.throttle_norm if env.world.trim else None
     chain = len({id(p) for p in pilots}) > 1
     if chain:
@@ -125,6 +130,7 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
     while True:
         if chain:
             command, _ = modular.decide(*env.seen, *reference)
+            _fly_in(env, modular.policies[modular.active])  # the pilot's own handover: its next module's mode
             # the pilot has ended its mission where the referee has not (noisy telemetry):
             # the vehicle's failsafe flies wings level at the last throttle (sitl.vehicle)
             stick = command if command is not None else StickCommand(0.0, 0.0, 0.0, stick.throttle_norm if stick
@@ -137,6 +143,7 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
         if info.get("handover") and not chain:
             # bumpless: the next pilot starts from the throttle the last one held
             pilots[env.phase].reset(trim_throttle=float(np.clip(action[2], 0.0, 1.0)))
+            _fly_in(env, pilots[env.phase])
         if terminated or truncated:
             break
     row = {"seed": seed, "score": info["score"], "reason": info["reason"],
@@ -149,6 +156,14 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
     row.update({k: info.get(k) for k in ROW_METRICS})
     row["drawn"] = info.get("drawn", {})
     return row
+
+
+def _fly_in(env: MissionEnv, pilot) -> None:
+    """Fly the next steps in ``pilot``'s flight mode (a change restarts the inner loops; the same mode
+    is left alone); a pilot without a contract flies in the env's own mode."""
+    mode = flight_mode_of(pilot)
+    if mode is not None and mode != env.world.flight_mode:
+        env.set_flight_mode(mode)
 
 
 def load_pilots(modules: Sequence[str | Path], aircraft: str | None = None) -> list:

@@ -46,7 +46,18 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
             shutil.copytree(base, out / base.name, dirs_exist_ok=True)
     if (module / "evaluation.json").is_file():  # the evaluation that selected this snapshot
         shutil.copyfile(module / "evaluation.json", out / "selection.json")
-    if (module / ACTOR_FILE).is_file():
+    if contract.kind == "learned":  # a network over features: network.pt and the DAgger run's records
+        from modpilot.companion.learned import NETWORK_FILE, load_learned
+
+        shutil.copyfile(module / NETWORK_FILE, out / NETWORK_FILE)
+        load_learned(out)  # it loads
+        for record in ("iterations.csv", "evaluations.csv"):
+            if (run / record).is_file():
+                shutil.copyfile(run / record, out / record)
+        if (run / "evaluations.csv").is_file():
+            learning_curve(run / "evaluations.csv", out / "learning_curve.png",
+                           title or f"{out.name}: {contract.aircraft}, {' + '.join(contract.missions)}")
+    elif (module / ACTOR_FILE).is_file():
         shutil.copyfile(module / ACTOR_FILE, out / ACTOR_FILE)
     elif (module / MODEL_FILE).is_file():
         from stable_baselines3 import SAC
@@ -54,7 +65,8 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
         export_actor(SAC.load(module / MODEL_FILE, device="cpu"), out / ACTOR_FILE)
     else:
         raise ModuleError(f"{module}: neither {ACTOR_FILE} nor {MODEL_FILE}: not a trained module")
-    Actor(out / ACTOR_FILE)  # it loads
+    if contract.kind != "learned":
+        Actor(out / ACTOR_FILE)  # it loads
     episodes_csv = run / "episodes.csv"
     rows = read_episodes(episodes_csv) if episodes_csv.exists() else []
     if rows:
@@ -82,11 +94,64 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     return out
 
 
+def learning_curve(evaluations_csv: Path, png: Path, title: str) -> None:
+    """Success of the deterministic evaluations over the run's process CPU-minutes (a DAgger run's curve)."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(csv.DictReader(evaluations_csv.open()))
+    x = [float(r["process_cpu_minutes"]) for r in rows]
+    fig, ax = plt.subplots(figsize=(6.5, 3.5))
+    ax.plot(x, [float(r["success"]) for r in rows], marker="o", label="success")
+    ax.plot(x, [float(r["crash"]) for r in rows], marker=".", color="C3", label="crash")
+    best = [i for i, r in enumerate(rows) if r["best"] == "True"]
+    if best:
+        ax.scatter([x[best[-1]]], [float(rows[best[-1]]["success"])], s=120, facecolors="none", edgecolors="k",
+                   label="shipped (best)")
+    ax.set_xlabel("CPU-minutes of the training process")
+    ax.set_ylabel(f"share of {rows[0]['episodes'] if rows else ''} evaluation flights")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
 def _portable(command: str) -> str:
     """The training command with this checkout's absolute paths (modules/, its folders) made relative."""
     from modpilot.modules import MODULES_DIR
 
     return command.replace(str(MODULES_DIR.parent) + "/", "")
+
+
+def _learned_lines(contract) -> list[str]:
+    h = contract.hyperparameters
+    return [
+        f"- learner: DAgger (training.dagger) taught by `{h.get('teacher')}`: {h.get('dagger_episodes')} flights per "
+        f"iteration, the teacher flying a flight with probability {h.get('dagger_beta')} ** iteration, "
+        f"{h.get('dagger_gradient_steps')} Adam steps (lr {h.get('learning_rate')}, batch {h.get('batch_size')}) per "
+        f"iteration over the aggregated data; telemetry in training: "
+        f"{'drawn per flight (perfect, 1-3 steps late, noisy)' if h.get('sensor_mix') else 'perfect'}; "
+        f"{h.get('process_cpu_minutes')} CPU-minutes of the training process in all",
+        "",
+        "## What flies at run time",
+        "",
+        f"- **the network decides every action**: an MLP {h.get('net_arch')} (ReLU, tanh-squashed into the action box; "
+        "`network.pt`, torch only); the teacher is a training-time label and is not on board",
+        f"- its input: the feature set `{contract.features}` of `companion.features` -- state estimation only (the "
+        "geometry in the own-ship's heading frame, the target's velocity, turn and climb rate from a 6 s "
+        "least-squares track fit, closure and line-of-sight rate, the module's own last actions"
+        + (" and their moving averages" if contract.features == "ego-v2" else "") + ")",
+        f"- flight mode: `{contract.flight_mode}`"
+        + (" (the vehicle's inner loops fly the roll / pitch the network asks for)" if contract.flight_mode ==
+           "stabilised" else " (the network moves the surfaces directly, as the paper's modules do)"),
+        "",
+    ]
 
 
 def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv: Path | None, notes: str,
@@ -119,12 +184,13 @@ def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv
            f"{selection['episodes']} flights of {' + '.join(selection.get('missions', contract.missions))} "
            f"on seeds {selection['seeds'][0]}..{selection['seeds'][-1]} (`selection.json`; the suite below "
            f"uses other seeds)"] if selection else []),
-        f"- SAC: net {h.get('net_arch')}, lr {h.get('learning_rate')}, batch {h.get('batch_size')}, "
-        f"train_freq {h.get('train_freq')}, gradient_steps {h.get('gradient_steps')}, gamma {h.get('gamma')}, "
-        f"tau {h.get('tau')}; curriculum {h.get('curriculum')} (counting {h.get('curriculum_counts')})",
+        *([f"- SAC: net {h.get('net_arch')}, lr {h.get('learning_rate')}, batch {h.get('batch_size')}, "
+           f"train_freq {h.get('train_freq')}, gradient_steps {h.get('gradient_steps')}, gamma {h.get('gamma')}, "
+           f"tau {h.get('tau')}; curriculum {h.get('curriculum')} (counting {h.get('curriculum_counts')})"]
+          if contract.kind != "learned" else _learned_lines(contract)),
         f"- code: {contract.code_version}",
         "",
-        "![training curve](training_curve.png)",
+        "![learning curve](learning_curve.png)" if contract.kind == "learned" else "![training curve](training_curve.png)",
         "",
     ]
     if blocks:

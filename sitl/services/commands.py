@@ -11,6 +11,9 @@ first, then the ACK (as PX4 does; QGroundControl and MAVSDK take either order).
 * MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, MAV_CMD_REQUEST_PROTOCOL_VERSION,
   MAV_CMD_GET_HOME_POSITION (deprecated forms of the above): AUTOPILOT_VERSION,
   PROTOCOL_VERSION, HOME_POSITION where this system has them, else UNSUPPORTED.
+* MAV_CMD_DO_SET_MODE (param1 base_mode with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 custom_mode):
+  what the system's ``set_mode`` answers (the own-ship: ACCEPTED, or DENIED for a mode it does not
+  fly); a system without modes (the target): UNSUPPORTED.
 * anything else: UNSUPPORTED.
 """
 from __future__ import annotations
@@ -24,10 +27,12 @@ from .protocol_version import MSG_ID as PROTOCOL_VERSION_ID
 class CommandService:
     """Commands for one system. ``streams``: message id -> this system's stream name;
     ``build(stream)`` builds a stream's current message; ``once``: message id -> builder of
-    a message sent only on request (AUTOPILOT_VERSION, PROTOCOL_VERSION)."""
+    a message sent only on request (AUTOPILOT_VERSION, PROTOCOL_VERSION); ``set_mode(base_mode,
+    custom_mode)`` selects a flight mode and returns the MAV_RESULT (None: no modes)."""
 
     def __init__(self, dialect, schedule: StreamSchedule, streams: dict[int, str], build: Callable[[str], object],
-                 once: dict[int, Callable[[], object]] | None = None):
+                 once: dict[int, Callable[[], object]] | None = None,
+                 set_mode: Callable[[float, float], int] | None = None):
         d = self.d = dialect
         self.schedule, self.streams, self.build = schedule, streams, build
         self.once = dict(once or {})
@@ -41,6 +46,8 @@ class CommandService:
             d.MAV_CMD_REQUEST_PROTOCOL_VERSION: lambda link, msg, now: self._message(PROTOCOL_VERSION_ID),
             d.MAV_CMD_GET_HOME_POSITION: lambda link, msg, now: self._message(d.MAVLINK_MSG_ID_HOME_POSITION),
         }
+        if set_mode is not None:  # param1: base_mode (MAV_MODE_FLAG), param2: custom_mode
+            self._handlers[d.MAV_CMD_DO_SET_MODE] = lambda link, msg, now: ([], set_mode(msg.param1, msg.param2))
 
     def handle(self, link: str, msg, now: int) -> list:
         """The replies to COMMAND_LONG / COMMAND_INT ``msg`` that came on ``link`` at tick ``now``,

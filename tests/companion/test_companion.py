@@ -1,5 +1,6 @@
 """SITL and companion as two real processes on loopback; zenoh subscribers in the test process."""
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -265,3 +266,59 @@ def test_a_vehicle_whose_aircraft_has_no_shipped_modules_is_refused(tmp_path):
     assert time.monotonic() - started < 45
     assert "error: the vehicle reports MP_AIRCRAFT = 0: no shipped modules for an aircraft without a code" in err
     assert "expected one of ['uav_type1', 'uav_type2'] (or --graph FILE / --module DIR)" in err
+
+
+# ---------------------------------------------------------------- flight modes
+BASELINE = REPO_DIR / "modules" / "baseline"
+
+
+def _in_mode(tmp_path, module: str, mode: str) -> Path:
+    """A copy of a shipped guidance module whose contract names flight mode ``mode``."""
+    folder = tmp_path / f"{module}-{mode}"
+    shutil.copytree(BASELINE / module, folder)
+    contract = json.loads((folder / "module.json").read_text())
+    (folder / "module.json").write_text(json.dumps({**contract, "flight_mode": mode}))
+    if mode == "stabilised":  # the law then commands attitudes: as shares of the vehicle's limits
+        with open(folder / "guidance.toml", "a") as toml:
+            toml.write("\n[stabilised]\nroll_limit_deg = 45.0\npitch_limit_deg = 15.0\n")
+    return folder
+
+
+def test_a_module_whose_flight_mode_the_vehicle_denies_does_not_fly(tmp_path):
+    module = _in_mode(tmp_path, "pursuit-track", "stabilised")
+    summary = tmp_path / "companion.json"
+    with SitlProcess(tmp_path, "--scenario", "track", "--lockstep", "--modes", "manual") as sitl:
+        proc = companion(sitl.instance, "--module", str(module), "--lockstep", "--no-zenoh",
+                         "--summary-json", str(summary))
+        out, err = proc.communicate(timeout=120)
+        status = sitl.status()
+    assert proc.returncode == 2, out + err
+    reason = (f"module {module.name} flies in the stabilised mode and the vehicle answered MAV_CMD_DO_SET_MODE "
+              "with DENIED (expected ACCEPTED): not flying it; the vehicle's failsafe holds it")
+    assert f"error: {reason}" in err and len([line for line in err.splitlines() if line.strip()]) == 1, err
+    snap = json.loads(summary.read_text())
+    assert snap["reason"] == reason and snap["decisions"] == 0 and snap["flight_mode"] is None
+    assert status["manual_control"] == 0 and status["flight_mode"] == "manual"
+
+
+def test_the_companion_sets_each_modules_flight_mode_before_it_flies(tmp_path):
+    easy = tmp_path / "approach-easy.toml"  # an approach that succeeds at once: a handover after step 1
+    easy.write_text(open(load_mission("approach").source).read().replace("distance_km = 8.0", "distance_km = 100.0"))
+    graph = tmp_path / "graph.toml"
+    graph.write_text(f'[[modules]]\nname = "module1"\npath = "{BASELINE / "pursuit-approach"}"\nmission = "{easy}"\n\n'
+                     f'[[modules]]\nname = "module2"\npath = "{_in_mode(tmp_path, "pursuit-track", "stabilised")}"\n'
+                     'mission = "track"\n')
+    summary = tmp_path / "companion.json"
+    with SitlProcess(tmp_path, "--scenario", "approach+track", "--lockstep") as sitl:
+        proc = companion(sitl.instance, "--graph", str(graph), "--lockstep", "--no-zenoh", "--max-decisions", "10",
+                         "--summary-json", str(summary))
+        out, err = proc.communicate(timeout=120)
+        time.sleep(1.1)  # the SITL rewrites its status file once a second
+        status = sitl.status()
+    snap = json.loads(summary.read_text())
+    kinds = [e["event"] for e in snap["events"]]
+    assert kinds[:3] == ["started", "handover", "flight_mode"], (kinds, out + err)
+    assert snap["events"][0]["flight_mode"] == "manual"  # module1's, set before it flew
+    assert snap["events"][2]["module"] == "module2" and snap["events"][2]["mode"] == "stabilised"
+    assert snap["flight_mode"] == "stabilised" and status["flight_mode"] == "stabilised"
+    assert snap["decisions"] == 10 and status["manual_control"] == 10

@@ -49,7 +49,7 @@ def test_load_pilot_dispatches_on_the_contract_kind():
 
 def test_a_bad_kind_is_refused_with_the_kinds_there_are(tmp_path):
     folder = guidance_folder(tmp_path, 'mode = "track"\n', kind="guidence")
-    with pytest.raises(ModuleError, match=r"kind = 'guidence'.*Did you mean 'guidance'.*\('sac', 'guidance', 'residual'\)"):
+    with pytest.raises(ModuleError, match=r"kind = 'guidence'.*Did you mean 'guidance'.*\('sac', 'guidance', 'residual', 'learned'\)"):
         load_pilot(folder)
 
 
@@ -233,3 +233,31 @@ def test_a_graph_pairing_a_module_with_a_mission_of_another_kind_is_refused(tmp_
         load_graph(graph)
     graph.write_text(f'[[modules]]\nname = "t"\npath = "{baseline / "pursuit-track"}"\nmission = "track-hold"\n')
     assert load_graph(graph)[0].mission.name == "track-hold"  # a sustained variant of its kind flies
+
+
+def test_the_law_in_the_stabilised_mode_commands_attitude_as_a_share_of_the_vehicles_limits():
+    from modpilot.training.env import MissionEnv
+
+    manual = load_pilot("baseline/pursuit-track")
+    stabilised = load_pilot("baseline/pursuit-track-stabilised")
+    assert (manual.flight_mode, stabilised.flight_mode) == ("manual", "stabilised")
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task", flight_mode="stabilised")
+    obs, _ = env.reset(seed=7)
+    stabilised.reset(trim_throttle=env.world.trim.throttle_norm)
+    for _ in range(150):
+        action = stabilised.act(obs)
+        assert action[3] == 0.0  # the vehicle coordinates the turn
+        obs, _, terminated, truncated, _ = env.step(action)
+        assert not (terminated or truncated)
+    # flown by the vehicle's inner loops, the law's bank command is the bank: within a few degrees
+    bank_cmd_deg = float(action[0]) * 45.0
+    assert abs(bank_cmd_deg - np.degrees(env.world.state.own.phi_rad)) < 5.0
+
+
+def test_a_stabilised_law_without_the_vehicles_limits_is_refused(tmp_path):
+    folder = guidance_folder(tmp_path, 'mode = "track"\n')
+    data = json.loads((folder / "module.json").read_text())
+    data["flight_mode"] = "stabilised"
+    (folder / "module.json").write_text(json.dumps(data))
+    with pytest.raises(ModuleError, match=r"\[stabilised\] roll_limit_deg and pitch_limit_deg"):
+        load_pilot(folder)

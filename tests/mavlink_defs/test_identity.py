@@ -19,4 +19,4 @@ def test_an_instance_outside_0_99_is_refused_once_here(bad):
 
 
 def test_custom_modes_come_from_the_dialect():
-    assert custom_modes(dialect) == (0, 1)
+    assert custom_modes(dialect) == (0, 2)  # ArduPlane's MANUAL and STABILIZE: the names MAVProxy shows

@@ -10,7 +10,11 @@ from modpilot.sitl.control import ControlInput
 from modpilot.sitl.failsafe import failsafe_controls, failsafe_due
 from modpilot.sitl.fdm import TrimResult
 from modpilot.sitl.loop import Pacer
-from modpilot.sitl.services import CommandService, MissionService, ParameterService, timesync_reply, vehicle_parameters
+from modpilot.mavlink_defs.modes import CustomMode
+from modpilot.sitl.services import (CommandService, MissionService, ModeService, ParameterService, timesync_reply,
+                                    vehicle_modes, vehicle_parameters)
+from modpilot.sitl.stabilised import StabilisedModeUnavailable
+from modpilot.sitl.telemetry import TelemetryBuilder
 from modpilot.sitl.services.protocol_version import CRC_EXTRA, MSG_ID, decode_payload, protocol_version
 from modpilot.sitl.state import AircraftState
 from modpilot.sitl.streams import DEFAULT_RATES_HZ, StreamSchedule, stream_ids
@@ -261,3 +265,64 @@ def test_lockstep_counts_control_periods_and_never_engages_the_failsafe():
     assert c.pending_ticks == 3 and not c.engage_if_silent(100.0)
     status = wire(mav.MAVLink_modpilot_module_status_message(0, 0, 0, 0, 2, 0, 0, 0, 0, b"m"), (1, 191))
     assert c.new_handovers(status) == 2 and c.new_handovers(status) == 0
+
+
+# ---------------------------------------------------------------- flight modes
+def test_the_vehicle_flies_the_modes_its_aircraft_has_and_manual_always():
+    assert vehicle_modes("uav_type1", None) == ("manual", "stabilised")
+    assert vehicle_modes("f16", None) == ("manual",)  # no stabilised.toml
+    assert vehicle_modes("uav_type2", ("manual",)) == ("manual",)
+    with pytest.raises(ValueError, match="expected 'manual' among them"):
+        vehicle_modes("uav_type1", ("stabilised",))
+    with pytest.raises(StabilisedModeUnavailable, match="fly it with --modes manual"):
+        vehicle_modes("f16", ("manual", "stabilised"))
+
+
+def test_do_set_mode_is_accepted_for_a_mode_it_flies_and_denied_otherwise():
+    svc = ModeService(mav, ("manual", "stabilised"))
+    selected = []
+
+    def set_mode(base_mode, custom_mode):
+        result, name = svc.request(base_mode, custom_mode)
+        selected.append(name)
+        return result
+
+    schedule = StreamSchedule(1 / 40, ["gcs"], mav)
+    own_ship = CommandService(mav, schedule, {}, lambda stream: None, set_mode=set_mode)
+    flag = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    for custom_mode, result in [(CustomMode.STABILISED, mav.MAV_RESULT_ACCEPTED), (7, mav.MAV_RESULT_DENIED),
+                                (CustomMode.FAILSAFE, mav.MAV_RESULT_DENIED), (CustomMode.MANUAL,
+                                                                                mav.MAV_RESULT_ACCEPTED)]:
+        (ack,) = own_ship.handle("gcs", command(mav.MAV_CMD_DO_SET_MODE, flag, custom_mode), 0)
+        assert (ack.command, ack.result, ack.target_system) == (mav.MAV_CMD_DO_SET_MODE, result, GCS[0])
+    assert selected == ["stabilised", None, None, "manual"]
+    (ack,) = own_ship.handle("gcs", command(mav.MAV_CMD_DO_SET_MODE, 0, CustomMode.STABILISED), 0)
+    assert ack.result == mav.MAV_RESULT_DENIED  # no MAV_MODE_FLAG_CUSTOM_MODE_ENABLED: not one of ours
+    assert ModeService(mav, ("manual",)).request(flag, CustomMode.STABILISED) == (mav.MAV_RESULT_DENIED, None)
+    target = CommandService(mav, schedule, {}, lambda stream: None)  # the target has no modes
+    (ack,) = target.handle("gcs", command(mav.MAV_CMD_DO_SET_MODE, flag, CustomMode.STABILISED), 0)
+    assert ack.result == mav.MAV_RESULT_UNSUPPORTED
+    set_mode_msg = wire(mav.MAVLink_set_mode_message(1, flag, CustomMode.STABILISED))
+    ack = svc.set_mode_ack(set_mode_msg, mav.MAV_RESULT_ACCEPTED)
+    assert (ack.command, ack.target_system, ack.target_component) == (mav.MAVLINK_MSG_ID_SET_MODE, *GCS)
+
+
+def test_the_failsafe_flies_its_surfaces_in_any_mode_then_the_selected_mode_returns():
+    c = ControlInput(TRIM, (1, 191), failsafe_timeout_s=0.5, lockstep=False)
+    assert c.flight_mode == c.world_mode == "manual"  # the default
+    c.flight_mode = "stabilised"
+    assert c.world_mode == "stabilised"
+    assert c.engage_if_silent(1.0) and c.world_mode == "manual" and c.flight_mode == "stabilised"
+    c.on_manual_control(manual(), 1.1, Counter())
+    assert c.world_mode == "stabilised"
+
+
+def test_the_heartbeat_shows_the_mode_by_its_arduplane_name():
+    from pymavlink import mavutil
+
+    tb = TelemetryBuilder(mav, own(), 0.0)
+    stabilised = wire(tb.heartbeat(mav.MAV_STATE_ACTIVE, CustomMode.STABILISED), (1, 1))
+    assert mavutil.mode_string_v10(stabilised) == "FBWA" and stabilised.base_mode & mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+    manual_hb = wire(tb.heartbeat(mav.MAV_STATE_ACTIVE, CustomMode.MANUAL), (1, 1))
+    assert mavutil.mode_string_v10(manual_hb) == "MANUAL"
+    assert not manual_hb.base_mode & mav.MAV_MODE_FLAG_STABILIZE_ENABLED

@@ -140,3 +140,21 @@ def test_a_sensor_family_draws_each_episodes_telemetry_from_its_seed():
         used.append(env.sensor_used)
     assert used[0] == used[2] and isinstance(used[0], SensorModel)  # from the episode's seed alone
     assert any(env.reset(seed=s)[0] is not None and env.sensor_used != used[0] for s in range(3, 12))
+
+
+def test_the_flight_mode_is_the_worlds_per_episode_and_changes_mid_flight():
+    env = MissionEnv("uav_type1", ["track"], flight_mode="stabilised")
+    check_env(env, warn=False)
+    env.reset(seed=1)
+    assert env.world.flight_mode == "stabilised"
+    env.set_flight_mode("manual")  # e.g. a chain's next module
+    assert env.world.flight_mode == "manual"
+    env.reset(seed=1)
+    assert env.world.flight_mode == "stabilised"  # every episode starts in the env's mode
+    # stabilised: neutral stick holds the wings level and the nose on the horizon, whatever the trim
+    for _ in range(25):
+        env.step(np.array([0.0, 0.0, env.world.trim.throttle_norm, 0.0], dtype=np.float32))
+    own = env.world.state.own
+    assert abs(own.phi_rad) < 1e-3 and abs(own.theta_rad) < np.radians(0.3)
+    with pytest.raises(ValueError, match="Did you mean 'stabilised'"):
+        MissionEnv("uav_type1", ["track"], flight_mode="stabilized")

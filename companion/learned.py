@@ -1,0 +1,156 @@
+"""A learned module: a trained network over estimated features decides every action.
+
+A folder with ``module.json`` (``kind = "learned"``, ``features`` = the feature set of
+``companion.features``, ``flight_mode`` = the vehicle mode it flies in) and ``network.pt``.
+Each decision: the observation -> the feature set (state estimation only: the target's
+track fit, the geometry in the heading frame, the pilot's own last actions) -> the network
+-> the action (s_x, s_y, tau, rho), squashed into the action box. No guidance law, aim
+point, speed schedule or control loop is in the loop; in the ``stabilised`` flight mode the
+vehicle's own inner loops fly the attitude the action asks for (``sitl.stabilised``).
+
+``network.pt`` holds plain tensors and lists (``torch.load(weights_only=True)``): the hidden
+widths, the input normalisation (mean and spread of the training data), the action box
+and the weights. Only torch is needed on board.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .action import ACTION_HIGH, ACTION_LOW
+from .contract import Contract, ModuleError, check_contract, module_name, read_contract
+from .features import FeatureError, make_features
+from .observation import OBSERVATION_SIZE
+
+NETWORK_FILE = "network.pt"
+NETWORK_FORMAT = 1
+
+
+def build_network(inputs: int, hidden: list[int]):
+    """The MLP: ReLU hidden layers, 4 raw outputs (squashed by :func:`squash`)."""
+    import torch
+
+    layers, width = [], inputs
+    for h in hidden:
+        layers += [torch.nn.Linear(width, h), torch.nn.ReLU()]
+        width = h
+    layers.append(torch.nn.Linear(width, len(ACTION_LOW)))
+    return torch.nn.Sequential(*layers)
+
+
+def squash(raw):
+    """Raw outputs -> the action box: tanh, then scaled to [low, high] per axis."""
+    import torch
+
+    low, high = torch.as_tensor(ACTION_LOW), torch.as_tensor(ACTION_HIGH)
+    return low + (high - low) * (torch.tanh(raw) + 1.0) / 2.0
+
+
+def save_network(path: Path, net, features: str, hidden: list[int], mean: np.ndarray, std: np.ndarray) -> None:
+    import torch
+
+    path = Path(path)
+    tmp = path.with_suffix(".tmp")
+    torch.save({"format": NETWORK_FORMAT, "features": features, "hidden": list(hidden),
+                "input_mean": torch.as_tensor(mean, dtype=torch.float32),
+                "input_std": torch.as_tensor(std, dtype=torch.float32),
+                "state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()}}, tmp)
+    tmp.replace(path)
+
+
+class Network:
+    """The network of a learned module: normalise, forward, squash. ``Network.load(path)`` reads ``network.pt``."""
+
+    def __init__(self, net, features: str, hidden: list[int], mean, std):
+        import torch
+
+        self._torch = torch
+        self.net, self.features, self.hidden = net, features, list(hidden)
+        self.mean = torch.as_tensor(mean, dtype=torch.float32)
+        self.std = torch.as_tensor(std, dtype=torch.float32)
+
+    @classmethod
+    def load(cls, path: Path) -> "Network":
+        import torch
+
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=True)
+            if data.get("format") != NETWORK_FORMAT:
+                raise ModuleError(f"{path}: network format {data.get('format')!r}, this code reads {NETWORK_FORMAT}")
+            net = build_network(len(data["input_mean"]), list(data["hidden"]))
+            net.load_state_dict(data["state_dict"])
+        except ModuleError:
+            raise
+        except Exception as exc:
+            raise ModuleError(f"corrupt network {path}: {exc or type(exc).__name__}") from exc
+        net.eval()
+        return cls(net, data["features"], data["hidden"], data["input_mean"], data["input_std"])
+
+    def save(self, path: Path) -> None:
+        save_network(path, self.net, self.features, self.hidden, self.mean, self.std)
+
+    def act(self, features: np.ndarray) -> np.ndarray:
+        torch = self._torch
+        with torch.no_grad():
+            x = (torch.as_tensor(features, dtype=torch.float32) - self.mean) / self.std
+            return squash(self.net(x.unsqueeze(0)))[0].numpy()
+
+
+class LearnedPilot:
+    """A learned module as a pilot: ``act(observation) -> (s_x, s_y, tau, rho)``."""
+
+    def __init__(self, network: Network, contract: Contract, agent_step_s: float = 0.2, name: str = "learned",
+                 where: str = ""):
+        import torch
+
+        torch.set_num_threads(1)
+        self.network, self.contract, self.name = network, contract, name
+        self.flight_mode = contract.flight_mode
+        where = where or name
+        if network.features != contract.features:
+            raise ModuleError(f"learned module {where}: its network was trained on features "
+                              f"{network.features!r}, module.json says {contract.features!r}")
+        try:
+            self.features = make_features(contract.features, agent_step_s)
+        except FeatureError as exc:
+            raise ModuleError(f"learned module {where}: {exc}") from exc
+        if len(network.mean) != self.features.size:
+            raise ModuleError(f"learned module {where}: the network takes {len(network.mean)} inputs, "
+                              f"feature set {contract.features!r} has {self.features.size}")
+        self.last_inference_s = math.nan
+        self.reset()
+
+    def reset(self, trim_throttle: float | None = None) -> None:
+        self.features.reset(0.7 if trim_throttle is None else float(trim_throttle))
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        if observation.shape != (OBSERVATION_SIZE,):
+            raise ValueError(f"observation of shape {observation.shape}: expected ({OBSERVATION_SIZE},)")
+        started = time.perf_counter()
+        action = self.network.act(self.features(observation)).astype(np.float32)
+        self.features.record(action)
+        self.last_inference_s = time.perf_counter() - started
+        return action
+
+
+def load_learned(folder: str | Path, aircraft: str | None = None, mission: str | None = None,
+                 contract: Contract | None = None) -> LearnedPilot:
+    """The pilot of a learned module folder (``module.json`` + ``network.pt``)."""
+    from .missions import load_mission
+
+    folder = Path(folder)
+    contract = contract or read_contract(folder)
+    check_contract(contract, aircraft=aircraft, where=str(folder))
+    if mission is not None and mission not in contract.missions:  # a variant of its mission's kind flies too
+        made_for = {load_mission(m).kind for m in contract.missions}
+        if load_mission(mission).kind not in made_for:
+            raise ModuleError(f"module {folder} does not match: made for {contract.missions}, requested {mission!r}")
+    path = folder / NETWORK_FILE
+    if not path.is_file():
+        raise ModuleError(f"learned module {folder} has no {NETWORK_FILE}")
+    flown = mission or (contract.missions[0] if contract.missions else None)
+    step = load_mission(flown).agent_step_s if flown else 0.2
+    return LearnedPilot(Network.load(path), contract, step, module_name(folder), str(folder))

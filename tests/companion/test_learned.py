@@ -1,0 +1,73 @@
+"""Learned modules: network.pt saved and loaded, the contract checked, loaded by kind."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from modpilot.companion.contract import Contract, ModuleError, write_contract
+from modpilot.companion.features import EgoFeatures
+from modpilot.companion.learned import NETWORK_FILE, LearnedPilot, Network, build_network
+from modpilot.companion.policy import load_pilot
+from modpilot.training.env import MissionEnv
+
+
+def _module(folder, features="ego-v1", flight_mode="manual", inputs=EgoFeatures.size):
+    folder.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(0)
+    net = build_network(inputs, [16, 16])
+    Network(net, "ego-v1", [16, 16], np.zeros(inputs), np.ones(inputs)).save(folder / NETWORK_FILE)
+    write_contract(folder, Contract(aircraft="uav_type1", missions=["track-hold"], reward="task", kind="learned",
+                                    algo="dagger", features=features, flight_mode=flight_mode))
+    return folder
+
+
+def _flight_actions(pilot, seed=5, steps=30):
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task")
+    obs, _ = env.reset(seed=seed)
+    pilot.reset(trim_throttle=env.world.trim.throttle_norm)
+    actions = []
+    for _ in range(steps):
+        action = pilot.act(obs)
+        actions.append(action)
+        obs, *_ = env.step(action)
+    env.close()
+    return np.array(actions)
+
+
+def test_a_learned_module_loads_by_kind_and_flies_the_same_after_a_reload(tmp_path):
+    folder = _module(tmp_path / "m")
+    pilot = load_pilot(folder)
+    assert isinstance(pilot, LearnedPilot) and pilot.flight_mode == "manual"
+    first = _flight_actions(pilot)
+    again = _flight_actions(load_pilot(folder))
+    assert np.array_equal(first, again)
+    assert first[:, 2].min() >= 0.0 and first[:, 2].max() <= 1.0  # squashed into the action box
+    assert np.abs(first[:, [0, 1, 3]]).max() <= 1.0
+    assert pilot.last_inference_s > 0
+
+
+def test_a_network_of_other_features_or_width_is_refused(tmp_path):
+    with pytest.raises(ModuleError, match="trained on features 'ego-v1', module.json says 'ego-v2'"):
+        load_pilot(_module(tmp_path / "a", features="ego-v2"))
+    with pytest.raises(ModuleError, match="takes 12 inputs"):
+        load_pilot(_module(tmp_path / "b", inputs=12))
+
+
+def test_a_contract_naming_an_unknown_flight_mode_names_the_choices(tmp_path):
+    folder = _module(tmp_path / "m")
+    data = json.loads((folder / "module.json").read_text())
+    data["flight_mode"] = "stabilized"
+    (folder / "module.json").write_text(json.dumps(data))
+    with pytest.raises(ModuleError, match=r"flight_mode = 'stabilized'.*Did you mean 'stabilised'"):
+        load_pilot(folder)
+
+
+def test_missing_or_corrupt_weights_say_so(tmp_path):
+    folder = _module(tmp_path / "m")
+    (folder / NETWORK_FILE).write_bytes(b"not a network")
+    with pytest.raises(ModuleError, match="corrupt network"):
+        load_pilot(folder)
+    (folder / NETWORK_FILE).unlink()
+    with pytest.raises(ModuleError, match="has no network.pt"):
+        load_pilot(folder)

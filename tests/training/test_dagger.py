@@ -1,0 +1,98 @@
+"""A real (tiny) DAgger run: the learned module, its evaluation, exact resume, budgets, refusals."""
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from modpilot.companion.contract import read_contract
+from modpilot.companion.learned import NETWORK_FILE
+from modpilot.companion.policy import load_pilot
+from modpilot.training.config import TrainConfig
+from modpilot.training.dagger import ITERATION_FIELDS, train_dagger
+
+pytestmark = pytest.mark.slow
+TINY = dict(algo="dagger", aircraft="uav_type1", missions=["track-hold"], reward="task", net_arch=[32, 32],
+            learning_rate=1e-3, dagger_episodes=2, dagger_gradient_steps=40, eval_every=1, eval_episodes=2,
+            env_steps=None)
+
+
+def _run(path, **changes):
+    lines = []
+    module = train_dagger(TrainConfig(run_dir=str(path), **{**TINY, **changes}), command="test", log=lines.append)
+    return module, lines
+
+
+@pytest.fixture(scope="module")
+def two_iterations(tmp_path_factory):
+    run = tmp_path_factory.mktemp("dagger") / "run"
+    return run, *_run(run, episodes=4)
+
+
+def test_the_run_writes_a_learned_module_its_best_and_its_records(two_iterations):
+    run, module, lines = two_iterations
+    contract = read_contract(module)
+    assert (contract.kind, contract.algo, contract.features, contract.flight_mode) == ("learned", "dagger", "ego-v1",
+                                                                                       "manual")
+    assert contract.episodes == 4 and contract.command == "test"
+    assert contract.hyperparameters["teacher"] == "baseline/pursuit-track"  # a shipped name, no machine path
+    rows = list(csv.DictReader((run / "iterations.csv").open()))
+    assert list(rows[0]) == list(ITERATION_FIELDS) and [r["iteration"] for r in rows] == ["1", "2"]
+    assert rows[0]["teacher_flights"] == "2"  # iteration 0: the teacher flies every flight
+    assert int(rows[1]["samples"]) > int(rows[0]["samples"])  # the data set aggregates
+    evaluations = list(csv.DictReader((run / "evaluations.csv").open()))
+    assert len(evaluations) == 2 and float(evaluations[-1]["process_cpu_minutes"]) > 0
+    assert read_contract(run / "best").kind == "learned"
+    assert json.loads((run / "best" / "evaluation.json").read_text())["episodes"] == 2
+    assert lines[-1].startswith("stopped: --episodes 4 flown")
+    load_pilot(run / "best")  # flies as shipped
+
+
+def test_a_resumed_run_continues_exactly_as_one_that_never_stopped(two_iterations, tmp_path):
+    run, _, _ = two_iterations
+    _run(tmp_path / "r", episodes=2)
+    _, lines = _run(tmp_path / "r", episodes=4)
+    assert lines[0].startswith("resuming") and "iteration 1" in lines[0]
+    for name in ("x", "y"):
+        assert np.array_equal(np.load(run / "checkpoint" / "data.npz")[name],
+                              np.load(tmp_path / "r" / "checkpoint" / "data.npz")[name])
+    a = torch.load(run / "module" / NETWORK_FILE, weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "r" / "module" / NETWORK_FILE, weights_only=True)["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    state = json.loads((tmp_path / "r" / "checkpoint" / "state.json").read_text())
+    assert state["iteration"] == 2 and len(state["evaluations"]) == 2
+
+
+def test_a_spent_cpu_budget_stops_a_resume_at_once_and_says_how_much_was_spent(two_iterations):
+    run, _, _ = two_iterations
+    _, lines = _run(run, episodes=None, env_steps=10**9, cpu_minutes=0.01)
+    assert lines[-1].startswith("stopped: --cpu-minutes 0.01 spent")
+    assert json.loads((run / "checkpoint" / "state.json").read_text())["iteration"] == 2  # nothing more flown
+
+
+def test_a_resume_with_another_configuration_names_what_differs(two_iterations):
+    run, _, _ = two_iterations
+    with pytest.raises(ValueError, match=r"net_arch: \[32, 32\] -> \[64, 64\]"):
+        _run(run, episodes=6, net_arch=[64, 64])
+
+
+def test_bad_options_are_refused_before_anything_is_written(tmp_path):
+    with pytest.raises(ValueError, match="features='ego'"):
+        _run(tmp_path / "a", episodes=2, features="ego")
+    with pytest.raises(ValueError, match="one module for one mission"):
+        _run(tmp_path / "b", episodes=2, missions=["approach-hold", "track-hold"])
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_a_learned_module_ships_with_its_network_records_and_a_card_that_says_what_flies(two_iterations, tmp_path):
+    from modpilot.training.ship import ship_module
+
+    run, _, _ = two_iterations
+    out = ship_module(run, tmp_path / "shipped", title="type 1, tracking", episodes=2, snapshot="best")
+    assert {"module.json", "network.pt", "iterations.csv", "evaluations.csv", "learning_curve.png",
+            "selection.json", "eval.json", "MODEL_CARD.md"} <= {p.name for p in out.iterdir()}
+    card = (out / "MODEL_CARD.md").read_text()
+    assert "the network decides every action" in card and "`ego-v1`" in card and "flight mode: `manual`" in card
+    assert "taught by `baseline/pursuit-track`" in card
+    assert load_pilot(out).contract.kind == "learned"

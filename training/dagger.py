@@ -1,0 +1,419 @@
+"""``modpilot train --algo dagger``: a learned module taught by a teacher on the states it visits.
+
+DAgger (Ross, Gordon and Bagnell 2011) with a teacher module (default: the classical
+guidance law of the mission's kind, ``modules/baseline/pursuit-*``) and a student network
+over a feature set (``companion.features``; the student is a ``companion.learned`` module):
+
+1. each iteration flies ``dagger_episodes`` flights of the run's mission over its scenario
+   family; the teacher flies a whole flight with probability ``beta ** iteration`` (always in
+   iteration 0), the student otherwise. The teacher is run alongside on every step either way
+   -- on the same observation, keeping its own state (target track, integrators) -- and its
+   action labels the student's features of that state;
+2. every (features, teacher action) pair joins the aggregated data set;
+3. the student network is fitted to the whole data set (``dagger_gradient_steps`` Adam steps
+   of mean squared error in the action box, warm-started from the last iteration);
+4. every ``eval_every`` env steps the student flies ``eval_episodes`` fixed seeds
+   (``training.eval_callback.EVAL_SEED`` + i: never the training or the suite's seeds)
+   deterministically, alone; the best evaluation is kept in ``RUN/best/`` (DAgger's iterates
+   are not monotone: the best iterate is the one to ship).
+
+At run time only the student flies: its decisions come from the network; the teacher is a
+training-time label. The input normalisation (mean and spread per feature) is fixed from
+iteration 0's data and saved in ``network.pt``.
+
+The run folder::
+
+    config.json          the TrainConfig
+    iterations.csv       one row per iteration (flights, who flew, success, data size, loss, CPU)
+    evaluations.csv      the deterministic evaluations (the columns of training.eval_callback)
+    checkpoint/          data.npz (the aggregated data), network.pt, optimiser.pt, state.json
+                         (iteration, counters, evaluation history, numpy and torch random state)
+    best/                module.json + network.pt + evaluation.json: the best evaluated student
+    module/              the student at the end
+
+Resuming (the same command again) continues exactly: the data set, the network, Adam's
+moments, the random state, the counters and the best so far; ``--cpu-minutes`` counts the
+process CPU of every session of the run together.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shlex
+import signal
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from statistics import median
+
+import numpy as np
+import torch
+
+from modpilot.companion.contract import Contract, write_contract
+from modpilot.companion.features import make_features
+from modpilot.companion.learned import NETWORK_FILE, LearnedPilot, Network, build_network, squash
+from modpilot.companion.missions import load_mission
+from modpilot.companion.policy import load_pilot
+
+from .config import TrainConfig
+from .env import MissionEnv
+from .eval_callback import EVAL_FIELDS, EVAL_SEED
+from .evaluate import fly_episode
+from .sensing import SensorFamily
+
+ITERATION_FIELDS = ("iteration", "env_steps", "episodes", "teacher_flights", "student_flights", "successes",
+                    "samples", "loss", "process_cpu_minutes", "wall_s")
+BATCH_SIZE = 512
+STD_FLOOR = 0.05  # features are scaled near 1: a constant feature must not blow up the normalisation
+ACTION_WEIGHT = torch.tensor([1.0, 1.0, 2.0, 1.0])  # tau spans 0..1, the others -1..1: the same weight per range
+
+
+class Stop:
+    """SIGINT / SIGTERM: finish the iteration's bookkeeping, checkpoint, stop."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = {s: signal.signal(s, self._request) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _request(self, *_args) -> None:
+        self.requested = True
+
+    def close(self) -> None:
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
+
+
+def _contract(cfg: TrainConfig, command: str, state: dict) -> Contract:
+    return Contract(kind="learned", algo="dagger", aircraft=cfg.aircraft, missions=list(cfg.missions),
+                    reward=cfg.reward, command=command, seed=cfg.seed, init_from=cfg.init_from,
+                    features=cfg.features, flight_mode=cfg.flight_mode, env_steps=state["env_steps"],
+                    episodes=state["episodes"], wall_time_s=round(state["wall_s"], 1),
+                    hyperparameters={"teacher": _relative(cfg.teacher), "net_arch": list(cfg.net_arch),
+                                     "learning_rate": cfg.learning_rate, "dagger_episodes": cfg.dagger_episodes,
+                                     "dagger_beta": cfg.dagger_beta,
+                                     "dagger_gradient_steps": cfg.dagger_gradient_steps,
+                                     "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
+                                     "process_cpu_minutes": round(state["cpu_s"] / 60.0, 2)})
+
+
+def _relative(path: str | None) -> str | None:
+    """A shipped module's path as its name under modules/ (no machine path in a card)."""
+    if not path:
+        return path
+    from modpilot.modules import MODULES_DIR
+
+    try:
+        return str(Path(path).resolve().relative_to(MODULES_DIR.resolve()))
+    except ValueError:
+        return str(path).replace(str(Path.home()), "~")
+
+
+class Dagger:
+    """One run: the data, the student, the teacher, the counters; ``run()`` until a budget stops it."""
+
+    def __init__(self, cfg: TrainConfig, command: str = ""):
+        cfg.validate()
+        torch.set_num_threads(cfg.torch_threads)
+        self.cfg, self.command = cfg, command or shlex.join(sys.argv)
+        self.run_dir = Path(cfg.run_dir).expanduser()
+        self.ckpt = self.run_dir / "checkpoint"
+        self.mission = load_mission(cfg.missions[0])
+        self.step_s = self.mission.agent_step_s
+        self.teacher = load_pilot(cfg.teacher, mission=cfg.missions[0])
+        self.sensor = SensorFamily() if cfg.sensor_mix else None
+        self.size = make_features(cfg.features, self.step_s).size
+        torch.manual_seed(cfg.seed)  # the first weights, then the minibatches: all from the run's seed
+        self.net = build_network(self.size, cfg.net_arch)
+        self.optimiser = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
+        self.x = np.zeros((0, self.size), np.float32)
+        self.y = np.zeros((0, 4), np.float32)
+        self.mean = self.std = None
+        if cfg.init_from:  # transfer (Experiment 2): another learned module's weights and input normalisation
+            self._init_from(cfg.init_from)
+        self.state = {"iteration": 0, "env_steps": 0, "episodes": 0, "cpu_s": 0.0, "wall_s": 0.0,
+                      "next_eval": 0, "evaluations": [], "best": None, "stop_reason": None}
+        self.rng = np.random.default_rng(cfg.seed)
+
+    def _init_from(self, folder: str) -> None:
+        from modpilot.companion.contract import ModuleError, read_contract, resolve_module
+
+        folder = resolve_module(folder)
+        contract = read_contract(folder)
+        if contract.kind != "learned":
+            raise ModuleError(f"--init-from {folder}: a {contract.kind!r} module; --algo dagger starts from a learned "
+                              "module's network")
+        network = Network.load(folder / NETWORK_FILE)
+        if network.features != self.cfg.features or network.hidden != list(self.cfg.net_arch):
+            raise ModuleError(f"--init-from {folder}: its network is {network.hidden} over {network.features!r}, this "
+                              f"run's {list(self.cfg.net_arch)} over {self.cfg.features!r}: give the same --net-arch "
+                              "and --features")
+        self.net = network.net
+        self.net.train()
+        self.optimiser = torch.optim.Adam(self.net.parameters(), lr=self.cfg.learning_rate)
+        self.mean, self.std = network.mean.numpy(), network.std.numpy()
+
+    # ------------------------------------------------------------------ the run folder
+    def open(self) -> bool:
+        """Create the run folder, or resume it; True when resuming."""
+        config = asdict(self.cfg)
+        if (self.ckpt / "state.json").is_file():
+            saved = json.loads((self.run_dir / "config.json").read_text())
+            budget = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at")
+            differ = sorted(k for k in set(saved) | set(config) if k not in budget and saved.get(k) != config.get(k))
+            if differ:
+                raise ValueError(f"{self.run_dir} holds a run with another config: {', '.join(differ)} differ "
+                                 f"({', '.join(f'{k}: {saved.get(k)!r} -> {config.get(k)!r}' for k in differ)}); "
+                                 "resume with the same options, or choose another --run-dir")
+            self._load()
+            # a kill between a CSV row and its checkpoint: the rows the checkpoint does not know go
+            _cut_csv(self.run_dir / "iterations.csv", "iteration", self.state["iteration"])
+            _cut_csv(self.run_dir / "evaluations.csv", "evaluation", len(self.state["evaluations"]))
+            (self.run_dir / "config.json").write_text(json.dumps(config, indent=2))  # the budget as now given
+            return True
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "config.json").write_text(json.dumps(config, indent=2))
+        return False
+
+    def _load(self) -> None:
+        data = np.load(self.ckpt / "data.npz")
+        self.x, self.y, self.mean, self.std = data["x"], data["y"], data["mean"], data["std"]
+        network = Network.load(self.ckpt / NETWORK_FILE)
+        self.net = network.net
+        self.net.train()
+        self.optimiser = torch.optim.Adam(self.net.parameters(), lr=self.cfg.learning_rate)
+        self.optimiser.load_state_dict(torch.load(self.ckpt / "optimiser.pt", weights_only=True))
+        self.state = json.loads((self.ckpt / "state.json").read_text())
+        self.rng.bit_generator.state = self.state.pop("numpy_rng")
+        torch.set_rng_state(torch.as_tensor(self.state.pop("torch_rng"), dtype=torch.uint8))
+
+    def _checkpoint(self) -> None:
+        self.ckpt.mkdir(parents=True, exist_ok=True)
+        tmp = self.ckpt / "data.tmp.npz"
+        np.savez(tmp, x=self.x, y=self.y, mean=self.mean, std=self.std)
+        tmp.replace(self.ckpt / "data.npz")
+        self._network().save(self.ckpt / NETWORK_FILE)
+        torch.save(self.optimiser.state_dict(), self.ckpt / "optimiser.tmp")
+        (self.ckpt / "optimiser.tmp").replace(self.ckpt / "optimiser.pt")
+        state = {**self.state, "numpy_rng": self.rng.bit_generator.state,
+                 "torch_rng": torch.get_rng_state().tolist()}
+        (self.ckpt / "state.tmp").write_text(json.dumps(state))
+        (self.ckpt / "state.tmp").replace(self.ckpt / "state.json")  # last: the checkpoint is whole
+
+    def _network(self) -> Network:
+        return Network(self.net, self.cfg.features, self.cfg.net_arch, self.mean, self.std)
+
+    def _write_module(self, folder: Path, evaluation: dict | None = None) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self._network().save(folder / NETWORK_FILE)
+        write_contract(folder, _contract(self.cfg, self.command, self.state))
+        if evaluation is not None:
+            (folder / "evaluation.json").write_text(json.dumps(evaluation, indent=2))
+
+    def _append(self, name: str, fields: tuple, row: dict) -> None:
+        path = self.run_dir / name
+        new = not path.exists()
+        with path.open("a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            if new:
+                writer.writeheader()
+            writer.writerow({k: row.get(k) for k in fields})
+
+    # ------------------------------------------------------------------ flying
+    def _student(self) -> LearnedPilot:
+        self.net.eval()
+        return LearnedPilot(self._network(), _contract(self.cfg, self.command, self.state), self.step_s, "student")
+
+    def _env(self, sensor=None) -> MissionEnv:
+        return MissionEnv(self.cfg.aircraft, [self.mission], reward=self.cfg.reward, sensor=sensor,
+                          flight_mode=self.cfg.flight_mode)
+
+    def _fly(self, student: LearnedPilot | None, seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
+        """One flight (the student's, or the teacher's when ``student`` is None), the teacher labelling each step."""
+        env = self._env(self.sensor)
+        obs, _ = env.reset(seed=seed)
+        trim = env.world.trim.throttle_norm if env.world.trim else None
+        features = make_features(self.cfg.features, self.step_s)
+        features.reset(0.7 if trim is None else trim)
+        self.teacher.reset(trim_throttle=trim)
+        if student is not None:
+            student.reset(trim_throttle=trim)
+        xs, ys = [], []
+        while True:
+            label = np.asarray(self.teacher.act(obs), dtype=np.float32)
+            x = features(obs)
+            action = label if student is None else student.act(obs)
+            features.record(action)
+            xs.append(x)
+            ys.append(label)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        env.close()
+        return np.asarray(xs, np.float32), np.asarray(ys, np.float32), info
+
+    # ------------------------------------------------------------------ learning
+    def _fit(self) -> float:
+        """``dagger_gradient_steps`` Adam steps of weighted MSE over the aggregated data."""
+        self.net.train()
+        x = (torch.as_tensor(self.x) - torch.as_tensor(self.mean)) / torch.as_tensor(self.std)
+        y = torch.as_tensor(self.y)
+        losses = []
+        for _ in range(self.cfg.dagger_gradient_steps):
+            idx = torch.randint(len(x), (BATCH_SIZE,))
+            loss = ((squash(self.net(x[idx])) - y[idx]) ** 2 * ACTION_WEIGHT).mean()
+            self.optimiser.zero_grad()
+            loss.backward()
+            self.optimiser.step()
+            losses.append(loss.item())
+        return float(np.mean(losses[-200:]))
+
+    def evaluate(self) -> dict:
+        """The student alone, deterministic, on the fixed evaluation seeds (perfect telemetry)."""
+        student = self._student()
+        rows = []
+        for i in range(self.cfg.eval_episodes):
+            env = self._env()
+            rows.append(fly_episode(env, [student], EVAL_SEED + i))
+            env.close()
+        n = len(rows)
+        reasons = [r["reason"] for r in rows]
+        times = [r["time_to_success_s"] for r in rows if r["success"] and r.get("time_to_success_s") is not None]
+        return {"env_steps": self.state["env_steps"], "episodes": n,
+                "success": sum(r["success"] for r in rows) / n,
+                **{k: reasons.count(k) / n for k in ("crash", "overtake", "near_miss", "timeout")},
+                "time_to_success_s": median(times) if times else math.nan}
+
+    # ------------------------------------------------------------------ the loop
+    def _budget_left(self) -> str | None:
+        """Why the run stops now (a budget spent, the goal reached), or None: checked between iterations."""
+        cfg, s = self.cfg, self.state
+        cpu, wall = s["cpu_s"], s["wall_s"]
+        if cfg.cpu_minutes is not None and cpu >= cfg.cpu_minutes * 60.0:
+            return f"--cpu-minutes {cfg.cpu_minutes:g} spent ({cpu / 60.0:.1f} CPU-minutes over the run)"
+        if cfg.wall_minutes is not None and wall >= cfg.wall_minutes * 60.0:
+            return f"--wall-minutes {cfg.wall_minutes:g} spent"
+        if cfg.episodes is not None and s["episodes"] >= cfg.episodes:
+            return f"--episodes {cfg.episodes} flown"
+        if cfg.episodes is None and cfg.env_steps is not None and s["env_steps"] >= cfg.env_steps:
+            return f"--env-steps {cfg.env_steps} flown"
+        if cfg.stop_at is not None and s["best"] is not None and s["best"]["success"] >= cfg.stop_at:
+            return f"--stop-at {cfg.stop_at:g} reached ({s['best']['success']:.0%})"
+        return None
+
+    def _cpu_now(self) -> float:
+        """The run's process CPU seconds (user + system), every session of it together."""
+        return self._cpu_base + time.process_time()
+
+    def _wall_now(self) -> float:
+        return self._wall_base + time.perf_counter()
+
+    def run(self, log=print) -> Path:
+        resuming = self.open()
+        s = self.state
+        self._cpu_base = s["cpu_s"] - time.process_time()
+        self._wall_base = s["wall_s"] - time.perf_counter()
+        if resuming:
+            log(f"resuming {self.run_dir}: iteration {s['iteration']}, {s['env_steps']} env steps, "
+                f"{s['cpu_s'] / 60.0:.1f} CPU-minutes, best {_best_text(s['best'])}")
+        stop = Stop()
+        reason = self._budget_left()
+        try:
+            while reason is None and not stop.requested:
+                self._iteration(log)
+                s["cpu_s"], s["wall_s"] = self._cpu_now(), self._wall_now()
+                self._checkpoint()
+                reason = self._budget_left()
+            if stop.requested:
+                reason = "interrupted (Ctrl-C / SIGTERM): checkpoint written, run the same command to resume"
+        finally:
+            stop.close()
+        s["stop_reason"] = reason
+        if self.mean is not None:
+            self._write_module(self.run_dir / "module")
+            self._checkpoint()
+        log(f"stopped: {reason}")
+        return self.run_dir / "module"
+
+    def _iteration(self, log) -> None:
+        cfg, s = self.cfg, self.state
+        i = s["iteration"]
+        beta = cfg.dagger_beta ** i
+        student = self._student() if self.mean is not None else None
+        xs, ys, successes, teacher_flights = [], [], 0, 0
+        for _ in range(cfg.dagger_episodes):
+            seed = int(self.rng.integers(2**31 - 1))
+            by_teacher = student is None or self.rng.random() < beta
+            x, y, info = self._fly(None if by_teacher else student, seed)
+            xs.append(x)
+            ys.append(y)
+            teacher_flights += by_teacher
+            successes += bool(info.get("success"))
+            s["env_steps"] += len(x)
+            s["episodes"] += 1
+        self.x = np.concatenate([self.x, *xs])
+        self.y = np.concatenate([self.y, *ys])
+        if self.mean is None:  # fixed from the teacher's first flights
+            self.mean = self.x.mean(axis=0)
+            self.std = np.maximum(self.x.std(axis=0), STD_FLOOR)
+        loss = self._fit()
+        s["iteration"] = i + 1
+        row = {"iteration": i + 1, "env_steps": s["env_steps"], "episodes": s["episodes"],
+               "teacher_flights": teacher_flights, "student_flights": cfg.dagger_episodes - teacher_flights,
+               "successes": successes, "samples": len(self.x), "loss": round(loss, 6), "wall_s": round(self._wall_now(), 1)}
+        if s["env_steps"] >= s["next_eval"]:
+            self._evaluate(log)
+            s["next_eval"] = s["env_steps"] + max(1, cfg.eval_every)
+        self._append("iterations.csv", ITERATION_FIELDS, {**row, "process_cpu_minutes": round(self._cpu_now() / 60, 2)})
+        log(f"iteration {i + 1}: {teacher_flights} teacher / {cfg.dagger_episodes - teacher_flights} student flights, "
+            f"{successes} successes, {len(self.x)} samples, loss {loss:.4f}, {self._cpu_now() / 60:.1f} CPU-min, "
+            f"best {_best_text(s['best'])}")
+
+    def _evaluate(self, log) -> None:
+        s = self.state
+        result = self.evaluate()
+        result["evaluation"] = len(s["evaluations"]) + 1
+        result["process_cpu_minutes"] = round(self._cpu_now() / 60.0, 2)
+        # the best: most successes, then fewest crashes (ties at the start of a run are common)
+        best = s["best"] is None or (result["success"], -result["crash"]) > (s["best"]["success"], -s["best"]["crash"])
+        result["best"] = best
+        s["evaluations"].append(result)
+        self._append("evaluations.csv", EVAL_FIELDS, {**result, "wall_s": round(self._wall_now(), 1),
+                                                      "cpu_minutes": result["process_cpu_minutes"]})
+        if best:
+            s["best"] = {k: result[k] for k in ("evaluation", "env_steps", "success", "crash", "process_cpu_minutes")}
+            self._write_module(self.run_dir / "best", {**result, "cpu_minutes": result["process_cpu_minutes"],
+                                                       "seeds": [EVAL_SEED, EVAL_SEED + result["episodes"] - 1],
+                                                       "missions": list(self.cfg.missions)})
+        log(f"  evaluation {result['evaluation']}: {result['success']:.0%} success of {result['episodes']} "
+            f"(crash {result['crash']:.0%}, overtake {result['overtake']:.0%}, timeout {result['timeout']:.0%})"
+            + ("  -> best/" if best else ""))
+
+
+def _cut_csv(path: Path, column: str, last: int) -> None:
+    """Keep the header and the rows whose ``column`` is at most ``last``."""
+    if not path.exists():
+        return
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(r for r in rows if int(r[column]) <= last)
+
+
+def _best_text(best: dict | None) -> str:
+    if best is None:
+        return "none yet"
+    return f"{best['success']:.0%} (evaluation {best['evaluation']}, {best['process_cpu_minutes']} CPU-min)"
+
+
+def train_dagger(cfg: TrainConfig, command: str = "", log=print) -> Path:
+    """Run or resume a DAgger run; returns the module folder (RUN/module)."""
+    return Dagger(cfg, command).run(log)
+
+
+__all__ = ["Dagger", "train_dagger"]
