@@ -3,9 +3,13 @@
     python bench/learning_speed.py --candidates sac sac-128 imitate --seeds 0 1 2 --cap-minutes 60 \
         --out ~/modpilot-runs/learning-speed
 
+    python bench/learning_speed.py --candidates dagger dagger-stabilised bc --mission approach-hold \
+        --out ~/modpilot-runs/learning-speed-approach
+
 Each candidate is a ``modpilot train`` configuration (the ``CANDIDATES`` table: SAC settings,
-learning from the guidance baseline first, ...). Every (candidate, seed) trains on the
-sustained-tracking mission (``track-hold`` over ``track-any``, reward ``task``) with a
+learning from the guidance baseline first, learned modules taught by DAgger, ...). Every
+(candidate, seed) trains on the sustained-tracking mission (``track-hold`` over ``track-any``;
+``--mission approach-hold``: the approach family, ``approach-any``; reward ``task``) with a
 deterministic evaluation on 50 fixed seeds every ``--eval-every`` env steps
 (``training.eval_callback``), stops at 90 % success or at the CPU-minute cap, and is run as its own
 process, ``--parallel`` at a time (one torch thread each: the two cores of this machine).
@@ -51,16 +55,19 @@ CANDIDATES = {
     # SBX (JAX): needs `pip install sbx-rl` in the interpreter that runs this bench
     "sbx-sac": ["--algo", "sbx-sac"],
     "sbx-crossq": ["--algo", "sbx-crossq", "--learning-rate", "0.001", "--train-freq", "1"],
-    # learned modules (training.dagger): a network over the ego-v1 features, the guidance law labelling
-    "dagger": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix"],
-    "dagger-perfect": ["--algo", "dagger", "--learning-rate", "0.001"],  # perfect telemetry in training
-    "dagger-128": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--net-arch", "128", "128"],
-    "dagger-512": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--net-arch", "512", "512"],
-    "dagger-beta0": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--dagger-beta", "0"],
+    # learned modules (training.dagger): a network over estimated features, the guidance law labelling
+    "dagger-ego1": ["--algo", "dagger", "--features", "ego-v1", "--sensor-mix"],
+    "dagger": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix"],
+    "dagger-perfect": ["--algo", "dagger", "--features", "ego-v2"],  # perfect telemetry in training
+    "dagger-128": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--net-arch", "128", "128"],
+    "dagger-512": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--net-arch", "512", "512"],
+    "dagger-beta0": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--dagger-beta", "0"],
     # behaviour cloning with the same features: the teacher flies every flight (beta 1), no on-policy data
-    "bc": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--dagger-beta", "1"],
-    "dagger-stabilised": ["--algo", "dagger", "--learning-rate", "0.001", "--sensor-mix", "--flight-mode",
-                          "stabilised", "--teacher", "modules/baseline/pursuit-{kind}-stabilised"],
+    "bc": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--dagger-beta", "1"],
+    # the network asks for attitude; the vehicle's inner loops fly it (the law in the same mode teaches)
+    "dagger-stabilised": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised"],
+    "bc-stabilised": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
+                      "--dagger-beta", "1"],
 }
 # Named in issue 14 and not run here (docs/training.md says why): a longer decision period
 # (action repeat), 2 env processes (SubprocVecEnv), a curriculum over the family's ranges.

@@ -228,8 +228,27 @@ class GuidancePilot:
         tau = base + g.speed_p * speed_err + self._i_speed
         if 0.0 < tau < 1.0 or (tau >= 1.0) != (speed_err > 0.0):
             self._i_speed = clip(self._i_speed + g.speed_i_per_s * speed_err * dt, -1.0, 1.0)
+        # what track() needs to put the integrators where the flown action would have had them
+        self._terms = (scale, s_x / scale - self._i_bank if self._limits is None else None,
+                       -s_y / scale - self._i_pitch if self._limits is None else None, tau - self._i_speed)
         return np.array([clip(s_x, -1.0, 1.0), clip(s_y, -1.0, 1.0), clip(tau, 0.0, 1.0),
                          clip(rho, -1.0, 1.0)], dtype=np.float32)
+
+    def track(self, flown: np.ndarray, tracking_s: float | None = None) -> None:
+        """Another pilot flew ``flown`` instead of this decision's action: back-calculation.
+
+        A PID loop that is not in control winds its integrators up against errors it cannot
+        correct -- a teacher labelling a student's flight (training.dagger) would then answer with
+        its integrators at their limits, not what it would do from there. As a controller's
+        anti-windup does (back-calculation, Astrom and Hagglund), each inner-loop integrator is
+        drawn toward the value that would have made this decision's output the flown action, with
+        the tracking time constant ``tracking_s`` (None or one agent step: set to it at once)."""
+        scale, roll_terms, pitch_terms, speed_terms = self._terms
+        k = 1.0 if tracking_s is None else min(1.0, self.step_s / max(tracking_s, 1e-9))
+        if roll_terms is not None:
+            self._i_bank += k * (clip(float(flown[0]) / scale - roll_terms, -0.1, 0.1) - self._i_bank)
+            self._i_pitch += k * (clip(-float(flown[1]) / scale - pitch_terms, -0.3, 0.3) - self._i_pitch)
+        self._i_speed += k * (clip(float(flown[2]) - speed_terms, -1.0, 1.0) - self._i_speed)
 
     def _control_scale(self, pic: Picture) -> float:
         """Surface effectiveness goes with dynamic pressure: gains scale by q_ref / q."""

@@ -73,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
 
     from modpilot.companion.contract import FLIGHT_MODES
     from modpilot.training.algorithms import ALGOS
-    from modpilot.training.config import DAGGER, TrainConfig
+    from modpilot.training.config import DAGGER, DAGGER_LEARNING_RATE, TrainConfig
 
     d = TrainConfig()
     t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
@@ -117,13 +117,16 @@ def _parser() -> argparse.ArgumentParser:
                    "(training.dagger) (default: %(default)s)")
     dagger = t.add_argument_group("--algo dagger")
     dagger.add_argument("--teacher", metavar="MODULE", help="the module whose actions label the student's states "
-                        "(default: baseline/pursuit-approach / -track, the guidance law of the mission's kind)")
+                        "(default: the guidance law of the mission's kind in the module's flight mode, "
+                        "baseline/pursuit-track or baseline/pursuit-track-stabilised, ...-approach...)")
     dagger.add_argument("--dagger-episodes", type=int, default=d.dagger_episodes,
                         help="flights per iteration (default: %(default)s)")
     dagger.add_argument("--dagger-beta", type=float, default=d.dagger_beta,
                         help="the teacher flies a flight with probability BETA ** iteration (default: %(default)s)")
     dagger.add_argument("--dagger-gradient-steps", type=int, default=d.dagger_gradient_steps,
                         help="supervised Adam steps per iteration over the aggregated data (default: %(default)s)")
+    dagger.add_argument("--teacher-tracking-s", type=float, metavar="S", help="the teacher's control loops follow the "
+                        "student's flown actions with this anti-windup time constant (default: at once)")
     dagger.add_argument("--features", default=d.features, help="the network's input, a feature set of "
                         "companion.features (default: %(default)s)")
     dagger.add_argument("--flight-mode", default=d.flight_mode, choices=FLIGHT_MODES,
@@ -160,8 +163,9 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
                    help="gradient steps per update (default: %(default)s)")
     t.add_argument("--batch-size", type=int, default=d.batch_size, help="minibatch size (default: %(default)s)")
-    t.add_argument("--learning-rate", type=float, default=d.learning_rate,
-                   help="Adam step size of actor and critics (default: %(default)s)")
+    t.add_argument("--learning-rate", type=float,
+                   help=f"Adam step size of actor and critics (default: {d.learning_rate}; --algo dagger: the "
+                   f"network's, {DAGGER_LEARNING_RATE})")
     t.add_argument("--learning-starts", type=int, default=d.learning_starts,
                    help="env steps of random actions before learning (default: %(default)s)")
     t.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
@@ -229,6 +233,11 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"the flight modes it flies, of {', '.join(FLIGHT_MODE_NAMES)} (manual among them: it starts "
                    "in it); others are DENIED to MAV_CMD_DO_SET_MODE (default: every mode the aircraft has: "
                    "stabilised where it has an aircraft/<name>/stabilised.toml)")
+    v.add_argument("--link", metavar="FILE|JSON",
+                   help="degrade the companion stream (only: the ground-station stream stays true) as a real link "
+                   "would: a TOML file with a [link] table or its fields as JSON, e.g. '{\"own_delay_s\": 0.4, "
+                   "\"target_delay_s\": 1.0, \"target_report_hz\": 1}' (docs/scenarios.md: the link); ranges "
+                   "are drawn from --seed")
 
     m = sub.add_parser("companion", help="fly the SITL (or a vehicle) with modular policies over MAVLink",
                        description="The on-board companion: reads the vehicle's and the target's telemetry on "
@@ -414,7 +423,7 @@ def _sample(state) -> dict[str, float]:
 
 
 def _cmd_train(args: argparse.Namespace, console: Console) -> int:
-    from modpilot.training.config import DAGGER, TrainConfig, resolve_defaults
+    from modpilot.training.config import DAGGER, DAGGER_LEARNING_RATE, TrainConfig, resolve_defaults
     from modpilot.training.train import train
 
     dagger = args.algo == DAGGER
@@ -433,22 +442,24 @@ def _cmd_train(args: argparse.Namespace, console: Console) -> int:
         curriculum=not args.no_curriculum,
         curriculum_counts=args.curriculum_counts, init_from=args.init_from, net_arch=args.net_arch,
         train_freq=args.train_freq, gradient_steps=args.gradient_steps, batch_size=args.batch_size,
-        learning_rate=args.learning_rate,
+        learning_rate=args.learning_rate or (DAGGER_LEARNING_RATE if dagger else TrainConfig.learning_rate),
         learning_starts=args.learning_starts, buffer_size=args.buffer_size,
         checkpoint_every=args.checkpoint_every, eval_every=chosen["eval_every"], eval_episodes=args.eval_episodes,
         stop_at=args.stop_at, imitate=args.imitate, residual_over=chosen["residual_over"],
         residual_scale=list(args.residual_scale), sensor_mix=args.sensor_mix, demo_episodes=args.demo_episodes, ent_coef=args.ent_coef,
         teacher=args.teacher, dagger_episodes=args.dagger_episodes, dagger_beta=args.dagger_beta,
-        dagger_gradient_steps=args.dagger_gradient_steps, features=args.features, flight_mode=args.flight_mode)
+        dagger_gradient_steps=args.dagger_gradient_steps, features=args.features, flight_mode=args.flight_mode,
+        teacher_tracking_s=args.teacher_tracking_s)
     command = "modpilot " + " ".join(sys.argv[1:])
     if dagger:
-        from modpilot.training.dagger import train_dagger
+        from modpilot.training.dagger import Dagger
 
-        module = train_dagger(cfg, command=command,
-                              log=lambda line: console.print(line, markup=False, highlight=False))
-        console.print(f"module written to {module}; the best evaluated student: {module.parent / 'best'}",
-                      markup=False, highlight=False)
-        return 0
+        run = Dagger(cfg, command)
+        module = run.run(log=lambda line: console.print(line, markup=False, highlight=False))
+        if module is not None:
+            console.print(f"module written to {module}; the best evaluated student: {module.parent / 'best'}",
+                          markup=False, highlight=False)
+        return 130 if run.interrupted else 0
     module = train(cfg, command=command, progress_bar=not args.no_progress)
     console.print(f"module written to {module}", markup=False, highlight=False)
     return 0
@@ -483,18 +494,32 @@ def _cmd_sitl(args: argparse.Namespace, console: Console) -> int:
                         instance=args.instance, bind_host=args.bind, peer_host=args.peer,
                         failsafe_timeout_s=args.failsafe_timeout, signing_key_file=args.signing_key,
                         tlog=args.tlog, status_file=args.status_file, max_sim_s=args.max_sim_s,
-                        run_id=args.run_id, modes=tuple(args.modes) if args.modes else None)
+                        run_id=args.run_id, modes=tuple(args.modes) if args.modes else None, link=args.link)
     vehicle = Vehicle(cfg)  # PortInUse (an OSError) when a port is taken: main() prints one line, exit 2
     ports = {link.name: link.peer[1] for link in vehicle.links}
+    degraded = "" if vehicle.link_model is None else f" (degraded: {_describe_link(vehicle.link_model)})"
     console.print(f"modpilot SITL: {cfg.aircraft} · {cfg.scenario} · "
                   f"{'lockstep' if cfg.lockstep else f'{cfg.speed:g}x real time'} · GCS stream -> "
-                  f"{cfg.peer_host}:{ports['gcs']} · companion stream -> {cfg.peer_host}:{ports['companion']}",
-                  highlight=False)
+                  f"{cfg.peer_host}:{ports['gcs']} · companion stream -> {cfg.peer_host}:{ports['companion']}"
+                  f"{degraded}", highlight=False)
     vehicle.run()
     s = vehicle.status()
     console.print(f"stopped at sim time {s['sim_time_s']:.1f} s after {s['wall_s']:.1f} s; "
                   f"MANUAL_CONTROL accepted: {s['manual_control']}", highlight=False)
     return 0
+
+
+def _describe_link(model) -> str:
+    """One line of a flight's link: its delays, report rate, dropouts and noise."""
+    noise = model.noise
+    parts = [f"own {model.own_delay_s:.2f} s late", f"target {model.target_delay_s:.2f} s late",
+             f"target reports {'every sample' if not model.target_report_hz else f'{model.target_report_hz:.2f} Hz'}"]
+    if model.dropouts_per_min or model.target_dropouts_per_min:
+        parts.append(f"dropouts {model.dropouts_per_min:.2f}/min (target {model.target_dropouts_per_min:.2f}/min) "
+                     f"of {model.dropout_s[0]:g}-{model.dropout_s[1]:g} s")
+    if not noise.silent:
+        parts.append(f"noise {noise.position_noise_m:.1f} m own, {noise.target_position_noise_m:.0f} m target (1 sigma)")
+    return ", ".join(parts)
 
 
 def _cmd_companion(args: argparse.Namespace, console: Console) -> int:

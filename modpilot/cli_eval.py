@@ -32,6 +32,10 @@ def add_parsers(sub) -> None:
                    help="judge by these missions, one per module or one for all (e.g. track-hold); "
                    "default: the missions the modules were trained on")
     e.add_argument("--aircraft", help="fly the modules on this UAV (e.g. uav_type2 for a type 1 module)")
+    e.add_argument("--link", metavar="FILE|JSON",
+                   help="fly on degraded telemetry: a TOML file with a [link] table or its fields as JSON, e.g. "
+                   "'{\"own_delay_s\": [0, 1], \"target_report_hz\": 1}' (ranges drawn per episode; "
+                   "docs/scenarios.md: the link); judged on the true state")
     e.add_argument("--after-success-s", type=float, default=0.0, metavar="S",
                    help="keep flying S seconds after the success and report how long the condition held")
     e.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -40,14 +44,14 @@ def add_parsers(sub) -> None:
                    help="write one flight record per episode (for modpilot plot / export-acmi)")
 
     s = sub.add_parser(
-        "suite", help="fly a pilot on a battery of named conditions (generalist, paper) and tabulate",
+        "suite", help="fly a pilot on a battery of named conditions (generalist, robust, paper) and tabulate",
         description="Fly a pilot -- module folders (a module, or a chain and its modules), a graph's modules, "
         "or a baseline -- on every condition of a suite (a scenario, missions and an episode count each) and "
         "print one row per condition: success, crash / overtake / near miss / timeout, median time to "
         "success, share of the window after the first success in which the condition held, closest approach "
         "after it, final D, AA and altitude difference, control effort and fuel. A module flies the "
         "conditions of its mission kind; a chain also flies the combined ones. Shipped suites: "
-        "generalist, paper (training/suites/*.toml).")
+        "generalist, robust, paper (training/suites/*.toml).")
     src = s.add_mutually_exclusive_group(required=True)
     src.add_argument("modules", nargs="*", default=[], metavar="MODULE", help="module folder(s), chain order")
     src.add_argument("--graph", metavar="FILE", help="fly the modules of a module graph (e.g. modules/type1.toml)")
@@ -82,16 +86,18 @@ def _check_episodes(args) -> None:
 
 
 def cmd_eval(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.sitl.link_spec import load_link
     from modpilot.training.evaluate import evaluate
 
     from .progress import episode_progress
 
     _check_episodes(args)
+    link = load_link(args.link) if args.link else None  # a bad file: before any module loads
     with episode_progress(args.episodes, "evaluating") as on_episode:
         report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
                           alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories),
                           on_episode=on_episode, missions=args.mission, scenario=args.scenario,
-                          aircraft=args.aircraft, after_success_s=args.after_success_s)
+                          aircraft=args.aircraft, after_success_s=args.after_success_s, sensor=link)
     if args.save_trajectories:
         from modpilot.companion.contract import module_name
 
@@ -112,7 +118,8 @@ def cmd_eval(args: argparse.Namespace, console: Console) -> int:
     table = Table(title=escape(
         f"{' -> '.join(args.modules)} · {report.aircraft} · {' + '.join(report.missions)} · scenario "
         f"{report.scenario} · {report.episodes} episodes, seeds {report.seed}..{report.seed + report.episodes - 1}, "
-        f"noise N={report.noise_scale:g}, altitude offset {report.alt_offset_ft:g} ft"))
+        f"noise N={report.noise_scale:g}, altitude offset {report.alt_offset_ft:g} ft"
+        + (f", link {args.link}" if args.link else "")))
     table.add_column("figure")
     table.add_column("value", justify="right")
     table.add_row("score min / max / mean",
@@ -135,7 +142,7 @@ def cmd_suite(args: argparse.Namespace, console: Console) -> int:
     from dataclasses import replace
 
     from modpilot.companion.modules import load_graph
-    from modpilot.training.suite import load_suite, markdown_table, table_columns, format_cell
+    from modpilot.training.suite import load_suite, markdown_table, table_columns, format_cell, row_cells
     from modpilot.training.suite_runner import PilotSet, as_json, run_suite
 
     from .progress import episode_progress
@@ -178,7 +185,7 @@ def cmd_suite(args: argparse.Namespace, console: Console) -> int:
     for _, header, fmt in cols:
         table.add_column(header, justify="left" if fmt == "s" else "right")
     for row in result["rows"]:
-        table.add_row(*(escape(format_cell(row.get(k), f)) for k, _, f in cols))
+        table.add_row(*(escape(cell) for cell in row_cells(row)))
     console.print(table)
     if result["skipped"]:
         console.print(escape(f"skipped (no given module flies their missions): {', '.join(result['skipped'])}"),

@@ -81,6 +81,9 @@ def add_parsers(sub) -> None:
                       help="end the demo (exit 2) when the flight's sim time has not advanced for S s of wall "
                       "time (default: %(default)s; the companion's own lockstep watchdog, 5 s, usually speaks "
                       "first)")
+    demo.add_argument("--link", metavar="FILE|JSON",
+                      help="degrade the companion's telemetry as a real link would (modpilot sitl --link: a [link] "
+                      "TOML file or its fields as JSON; docs/scenarios.md); the ground station and tlog stay true")
     demo.add_argument("--quiet", action="store_true", help="no live progress, only the summary")
 
     acmi = sub.add_parser(
@@ -152,9 +155,13 @@ def cmd_demo(args: argparse.Namespace, console: Console) -> int:
         raise ValueError(f"--speed {args.speed}: expected > 0")
     if not args.stall_timeout > 0:
         raise ValueError(f"--stall-timeout {args.stall_timeout}: expected > 0 s")
+    if args.link:
+        from modpilot.sitl.link_spec import load_link
+
+        load_link(args.link)  # a bad link: now, not in the SITL's log
     cfg = DemoConfig(aircraft=args.aircraft, scenario=args.scenario, graph=args.graph, seed=args.seed,
                      noise=args.noise, alt_offset_ft=args.alt_offset_ft, speed=args.speed, instance=args.instance,
-                     out=args.out, stall_s=args.stall_timeout)
+                     out=args.out, stall_s=args.stall_timeout, link=args.link)
     if args.timeout is not None:
         cfg.timeout_s = args.timeout
     elif args.speed is not None:  # real time (or K x) takes as long as the flight does

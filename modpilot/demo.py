@@ -83,6 +83,7 @@ class DemoConfig:
     timeout_s: float = 900.0  # wall clock for the whole flight
     stall_s: float = 20.0  # the flight's sim time not advancing this long (wall time) ends the demo
     run_id: int | None = None  # given to the SITL and the companion; None: a random one
+    link: str | None = None  # the SITL's --link: the companion stream degraded (sitl.link_spec); None: true
 
     def graph_path(self) -> Path:
         if not self.graph:
@@ -160,7 +161,8 @@ class Demo:
                 "sitl", "sitl", "--aircraft", cfg.aircraft, "--scenario", cfg.scenario, "--seed", str(cfg.seed),
                 "--noise", f"{cfg.noise:g}", "--alt-offset-ft", f"{cfg.alt_offset_ft:g}", "--instance", inst,
                 "--tlog", str(self.out / "flight.tlog"), "--status-file", str(self.out / "sitl-status.json"),
-                "--max-sim-s", f"{cfg.max_sim_s:g}", "--run-id", str(self.run_id), *mode)
+                "--max-sim-s", f"{cfg.max_sim_s:g}", "--run-id", str(self.run_id), *mode,
+                *(["--link", cfg.link] if cfg.link else []))
             code = self._fly(companion, sitl, started)
         finally:
             self.stop_children()
@@ -286,6 +288,7 @@ class Demo:
             "final": {"D_m": companion.get("D_m"), "AA_deg": companion.get("AA_deg"),
                       "HCA_deg": companion.get("HCA_deg"), "alt_m": companion.get("alt_m")},
             "manual_control_received": sitl.get("manual_control"),
+            "link": sitl.get("link"),  # the companion stream's link as drawn (None: the true picture)
             "out": str(self.out), "files": files,
         }
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))

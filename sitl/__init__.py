@@ -3,6 +3,7 @@ from .atmosphere import Atmosphere, Gusts, Turbulence
 from .errors import (
     AircraftLoadError,
     InitialConditionError,
+    LinkError,
     NonFiniteStateError,
     ScenarioError,
     SitlError,
@@ -12,6 +13,8 @@ from .errors import (
     UnknownAircraftError,
 )
 from .fdm import Controls, FlightDynamics, InitialConditions, TrimResult, available_aircraft
+from .link_model import GRADE, Link, LinkModel, LinkNoise
+from .link_spec import LinkFamily, load_link, parse_link
 from .scenario import (Scenario, ScenarioDraw, TargetStart, available_scenarios, load_scenario,
                        parse_scenario, scenario_data)
 from .stabilised import Stabiliser, StabiliserGains, load_gains
@@ -20,10 +23,12 @@ from .target import Envelope, Manoeuvre, Segment, Target
 from .world import World, WorldState
 
 __all__ = [
-    "AircraftLoadError", "AircraftState", "Atmosphere", "Controls", "Envelope", "FlightDynamics",
-    "Gusts", "InitialConditionError", "InitialConditions", "Manoeuvre", "NonFiniteStateError",
+    "AircraftLoadError", "AircraftState", "Atmosphere", "Controls", "Envelope", "FlightDynamics", "GRADE",
+    "Gusts", "InitialConditionError", "InitialConditions", "Link", "LinkError", "LinkFamily", "LinkModel",
+    "LinkNoise", "Manoeuvre", "NonFiniteStateError",
     "LoopSample", "Scenario", "ScenarioDraw", "ScenarioError", "Segment", "SitlError", "StabilisedModeUnavailable",
     "Stabiliser", "StabiliserConfigError", "StabiliserGains", "Target", "TargetStart",
     "TrimError", "TrimResult", "Turbulence", "UnknownAircraftError", "World", "WorldState",
-    "available_aircraft", "available_scenarios", "load_gains", "load_scenario", "parse_scenario", "scenario_data",
+    "available_aircraft", "available_scenarios", "load_gains", "load_link", "load_scenario", "parse_link",
+    "parse_scenario", "scenario_data",
 ]

@@ -51,6 +51,10 @@ class ScenarioError(SitlError, ValueError):
     """A scenario file with a missing, unknown or mistyped field."""
 
 
+class LinkError(ScenarioError):
+    """A link specification (``[link]``) with a missing, unknown, mistyped or out-of-range field."""
+
+
 class StabilisedModeUnavailable(SitlError, ValueError):
     """The stabilised flight mode was asked of an aircraft without limits and gains (no stabilised.toml)."""
 

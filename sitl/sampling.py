@@ -122,17 +122,18 @@ class Table:
     """Strict access to one TOML table: every key must be known, types checked.
 
     Errors name the file (``source``) and the field (``where`` + key) and say what was
-    expected; an unknown key gets a "did you mean".
+    expected; an unknown key gets a "did you mean". ``error_class``: the ScenarioError raised
+    (e.g. ``LinkError`` for a link specification).
     """
 
-    def __init__(self, data: object, where: str, source: str):
+    def __init__(self, data: object, where: str, source: str, error_class: type[ScenarioError] = ScenarioError):
         if not isinstance(data, dict):
-            raise ScenarioError(f"{source}: {where.rstrip('.') or 'the file'} = {data!r}: expected a table")
-        self.data, self.where, self.source = data, where, source
+            raise error_class(f"{source}: {where.rstrip('.') or 'the file'} = {data!r}: expected a table")
+        self.data, self.where, self.source, self.error_class = data, where, source, error_class
         self.used: set[str] = set()
 
     def error(self, key: str, value: object, expected: str) -> ScenarioError:
-        return ScenarioError(f"{self.source}: field {self.where}{key} = {value!r}: expected {expected}")
+        return self.error_class(f"{self.source}: field {self.where}{key} = {value!r}: expected {expected}")
 
     def has(self, key: str) -> bool:
         self.used.add(key)
@@ -142,7 +143,7 @@ class Table:
         self.used.add(key)
         if key not in self.data:
             if default is ...:
-                raise ScenarioError(f"{self.source}: missing field {self.where}{key}")
+                raise self.error_class(f"{self.source}: missing field {self.where}{key}")
             return default
         value = self.data[key]
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
@@ -157,7 +158,7 @@ class Table:
         self.used.add(key)
         if key not in self.data:
             if default is ...:
-                raise ScenarioError(f"{self.source}: missing field {self.where}{key}")
+                raise self.error_class(f"{self.source}: missing field {self.where}{key}")
             return default
         value = self.data[key]
         kind = "an integer" if integer else "a number"
@@ -181,7 +182,7 @@ class Table:
         """The one of ``keys`` the table gives (``None``: neither); both is an error."""
         given = [k for k in keys if self.has(k)]
         if len(given) > 1:
-            raise ScenarioError(f"{self.source}: fields {' and '.join(self.where + k for k in given)}: "
+            raise self.error_class(f"{self.source}: fields {' and '.join(self.where + k for k in given)}: "
                                 f"expected exactly one of them")
         return given[0] if given else None
 
@@ -190,7 +191,7 @@ class Table:
         if unknown:
             hints = [difflib.get_close_matches(k, sorted(self.used), n=1) for k in unknown]
             hint = "".join(f" Did you mean {self.where}{h[0]!r}?" for h in hints if h)
-            raise ScenarioError(
+            raise self.error_class(
                 f"{self.source}: unknown field(s) {', '.join(self.where + k for k in unknown)}; "
                 f"expected among {sorted(self.used)}.{hint}"
             )
@@ -228,13 +229,21 @@ def parse_segment_list(value: object, where: str, source: str) -> SegmentChoice:
     return SegmentChoice(tuple(options), named=True)
 
 
-def _segments(items: list, where: str, source: str) -> tuple[Segment | SegmentSpec, ...]:
+REPEAT_MAX = 1000  # { repeat = N, segments = [...] }: N at most this
+
+
+def _segments(items: list, where: str, source: str, open_end: bool = True) -> tuple[Segment | SegmentSpec, ...]:
+    """A segment list's tables; ``{ repeat = N, segments = [...] }`` stands for N copies of its list
+    in a row, each copy drawing its own ranges (an evasive target's weave for the whole flight)."""
     if not items:
         raise ScenarioError(f"{source}: field {where}: expected at least one segment")
     out = []
     for i, data in enumerate(items):
+        if isinstance(data, dict) and "repeat" in data:
+            out.extend(_repeat(data, f"{where}[{i}]", source))
+            continue
         t = Table(data, f"{where}[{i}].", source)
-        last = i == len(items) - 1  # the last segment lasts to the end of the flight
+        last = open_end and i == len(items) - 1  # the last segment lasts to the end of the flight
         duration = t.number("duration_s", math.inf if last else ..., minimum=0.0, above=True)
         spec = SegmentSpec(
             duration_s=duration,
@@ -247,3 +256,15 @@ def _segments(items: list, where: str, source: str) -> tuple[Segment | SegmentSp
         out.append(Segment(spec.duration_s, spec.turn_rate_deg_s, spec.climb_rate_fps, spec.speed_fps)
                    if fixed else spec)
     return tuple(out)
+
+
+def _repeat(data: dict, where: str, source: str) -> tuple[Segment | SegmentSpec, ...]:
+    """``{ repeat = N, segments = [...] }``: every repeated segment needs its ``duration_s``."""
+    t = Table(data, f"{where}.", source)
+    t.used.update(("repeat", "segments"))
+    t.finish()  # an unknown key first: it says more than "missing segments"
+    count = t.get("repeat", int)
+    if not 1 <= count <= REPEAT_MAX:
+        raise t.error("repeat", count, f"a count 1..{REPEAT_MAX}")
+    inner = t.get("segments", list)
+    return _segments(inner, f"{where}.segments", source, open_end=False) * count

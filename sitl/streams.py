@@ -20,6 +20,11 @@ DEFAULT_RATES_HZ: dict[str, float] = {
     "TARGET_HEARTBEAT": 1.0, "TARGET_GLOBAL_POSITION_INT": 10.0, "TARGET_ATTITUDE": 10.0,
 }
 TARGET_PREFIX = "TARGET_"
+# The streams built from an aircraft's state: what a degraded link (``sitl.link_model``, ``--link``)
+# changes on the companion stream. HEARTBEAT, SYS_STATUS, SYSTEM_TIME and HOME_POSITION are the
+# vehicle's own and stay as they are.
+STATE_STREAMS = frozenset({"GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "ATTITUDE", "VFR_HUD",
+                           "ADSB_VEHICLE", "TARGET_GLOBAL_POSITION_INT", "TARGET_ATTITUDE"})
 # Sent to every link, listener or not: a ground station that starts later finds the vehicle.
 ALWAYS_SENT = frozenset({"HEARTBEAT", "TARGET_HEARTBEAT"})
 

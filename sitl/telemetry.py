@@ -84,14 +84,15 @@ class TelemetryBuilder:
     def home_position(self, t_s: float) -> object:
         return encode_home_position(self.d, t_s, self.home)
 
-    def adsb_vehicle(self, s: AircraftState) -> object:
+    def adsb_vehicle(self, s: AircraftState, report_age_s: float = 0.0) -> object:
+        """ADSB_VEHICLE of the target; ``tslc``: whole seconds since the report was true (0..255)."""
         d = self.d
         flags = (d.ADSB_FLAGS_VALID_COORDS | d.ADSB_FLAGS_VALID_ALTITUDE | d.ADSB_FLAGS_VALID_HEADING
                  | d.ADSB_FLAGS_VALID_VELOCITY | d.ADSB_FLAGS_VALID_CALLSIGN)
         return d.MAVLink_adsb_vehicle_message(
             ICAO_TARGET, deg7(s.lat_deg), deg7(s.lon_deg), d.ADSB_ALTITUDE_TYPE_GEOMETRIC,
             mm(s.alt_m), cdeg(s.psi_rad), int(round(math.hypot(s.vn_mps, s.ve_mps) * 100)),
-            int(round(-s.vd_mps * 100)), b"TARGET", d.ADSB_EMITTER_TYPE_UAV, 0, flags, 0)
+            int(round(-s.vd_mps * 100)), b"TARGET", d.ADSB_EMITTER_TYPE_UAV, min(255, max(0, int(report_age_s + 1e-6))), flags, 0)
 
     # ------------------------------------------------------------------ replies
     def autopilot_version(self, version: tuple[int, int, int]) -> object:

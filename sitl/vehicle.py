@@ -34,6 +34,15 @@ them. HEARTBEAT custom_mode shows the mode in force (``mavlink_defs.modes.Custom
 numbers, so ground stations name it), FAILSAFE while the failsafe flies; the selected mode
 applies again when MANUAL_CONTROL returns.
 
+The link (``link``, ``--link``: a ``[link]`` table, ``sitl.link_spec``): one link model drawn per
+flight from the vehicle's seed and run each tick (``sitl.link_model``, the code the training env
+runs) degrades the companion stream alone: its state streams (``streams.STATE_STREAMS``: the
+own-ship's GLOBAL_POSITION_INT, ATTITUDE, ..., the target's sysid 2 GLOBAL_POSITION_INT and
+ATTITUDE, ADSB_VEHICLE with ``tslc`` the held report's age) are built from the delayed, held,
+noisy picture, at their usual rates and stamped with the sim time they are sent at (an autopilot
+streams the estimate it has; a dropout freezes what it carries). The ground-station stream, the
+flight record (``tlog``) and the world stay true.
+
 Requests (``sitl.services``): parameters, commands, the mission protocol of an empty store
 and TIMESYNC, answered on the link they came from; what a ground station's first
 conversation asks and gets is tabled in ``docs/ground-station.md``.
@@ -50,6 +59,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
 from modpilot.mavlink_defs import modpilot as default_dialect
 from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, BROADCAST, COMPANION_COMPID, OWN_SYSID, TARGET_SYSID,
                                             check_run_id, ports, sitl_lock_port)
@@ -59,6 +70,8 @@ from modpilot.mavlink_defs.signing import read_signing_key
 from modpilot.mavlink_defs.tlog import TlogWriter
 
 from .control import ControlInput
+from .link_model import LINK_SEED_SALT, Link, LinkModel
+from .link_spec import LinkFamily, load_link
 from .loop import Pacer
 from .outbox import Outbox
 from .services import (CommandService, MissionService, ModeService, ParameterService, protocol_version,
@@ -98,6 +111,7 @@ class VehicleConfig:
     max_sim_s: float | None = None  # stop after this much sim time
     run_id: int | None = None  # reported as MP_RUN_ID (identity.RUN_ID_PARAM); None: 0
     modes: tuple[str, ...] | None = None  # the flight modes it flies (mavlink_defs.flight_modes); None: the aircraft's
+    link: str | None = None  # the companion stream's link: a [link] TOML file or its JSON (sitl.link_spec); None: true
 
     def validate(self) -> None:
         if not self.speed > 0:
@@ -145,6 +159,7 @@ class Vehicle:
     def __init__(self, cfg: VehicleConfig, dialect=None):
         cfg.validate()
         self.cfg, self.d = cfg, dialect if dialect is not None else default_dialect
+        self.link_family: LinkFamily | None = load_link(cfg.link) if cfg.link else None  # a bad file: at once
         key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
         self._lock = hold_instance(cfg)  # first: a stray SITL is named before JSBSim loads
         self.links: list[UdpLink] = []
@@ -167,10 +182,12 @@ class Vehicle:
         self.state = self.world.reset(seed=cfg.seed, noise_scale=cfg.noise_scale,
                                       alt_offset_m=cfg.alt_offset_ft * FT_TO_M)
         self.trim = self.world.trim
+        self._start_link(cfg.seed)
         self.telemetry = TelemetryBuilder(d, self.state.own, time.time())
         # The flight record ("tlog") hears every stream at its default rate, listener or not.
         self.schedule = StreamSchedule(self.tick_s, [link.name for link in self.links] + ["tlog"], d)
-        self.outbox = Outbox(d, self.links, self.schedule, self.tlog)
+        self.outbox = Outbox(d, self.links, self.schedule, self.tlog,
+                             degraded=frozenset({"companion"}) if self.link is not None else frozenset())
         self.params = ParameterService(d, vehicle_parameters(
             failsafe_timeout_s=cfg.failsafe_timeout_s, control_sysid=cfg.control_sysid,
             control_compid=cfg.control_compid, speed=cfg.speed, seed=cfg.seed, aircraft=cfg.aircraft,
@@ -182,9 +199,9 @@ class Vehicle:
                     PROTOCOL_VERSION_ID: lambda: protocol_version(d)}
         self.commands = {
             OWN_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if not tgt},
-                                      lambda s: self._build(s)[0], own_once, set_mode=self._set_mode),
+                                      self._build_for, own_once, set_mode=self._set_mode),
             TARGET_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if tgt},
-                                         lambda s: self._build(s)[0]),
+                                         self._build_for),
         }
         self.missions = MissionService(d)
         self._handlers = {
@@ -204,6 +221,19 @@ class Vehicle:
         self._running = True
         self._started_wall = time.perf_counter()
         self.pacer = Pacer(self.tick_s, cfg.speed)
+
+    def _start_link(self, seed: int) -> None:
+        """This flight's companion-stream link, drawn from the vehicle's seed (as the env draws from its episode's)."""
+        self.link_model: LinkModel | None = None
+        self.link_drawn: dict = {}
+        self.link: Link | None = None
+        self.seen = (self.state.own, self.state.target)  # what the companion stream shows
+        if self.link_family is None:
+            return
+        rng = np.random.default_rng(seed ^ LINK_SEED_SALT)
+        self.link_model, self.link_drawn = self.link_family.draw_recorded(rng)
+        self.link = Link(self.link_model, rng)
+        self.seen = self.link.reset(self.sim_s, self.state.own, self.state.target)
 
     def _params_changed(self) -> None:
         v = self.params.values
@@ -273,14 +303,21 @@ class Vehicle:
                                  f"{self.control.failsafe_timeout_s:g} s, wings level")
         self.world.set_flight_mode(self.control.world_mode)  # a change (failsafe, DO_SET_MODE) restarts the loops
         self.state = self.world.step(self.control.controls(self.state.own))
+        if self.link is not None:
+            self.seen = self.link.observe(self.sim_s, self.state.own, self.state.target)
         self.ticks += 1
         self._emit_due()
         self.busy_s += time.perf_counter() - started
 
     # ------------------------------------------------------------------ output
-    def _build(self, stream: str):
-        """(message, sysid) of ``stream`` now."""
-        t, own, tgt, tb = self.sim_s, self.state.own, self.state.target, self.telemetry
+    def _build_for(self, stream: str, link: str):
+        """The message of ``stream`` now, as link ``link`` gets it (a request's answer)."""
+        return self._build(stream, self.outbox.sees_degraded(link, stream))[0]
+
+    def _build(self, stream: str, seen: bool = False):
+        """(message, sysid) of ``stream`` now: from the true states, or (``seen``) what the link shows."""
+        t, tb = self.sim_s, self.telemetry
+        own, tgt = self.seen if seen else (self.state.own, self.state.target)
         if stream == "HEARTBEAT":
             failsafe = self.control.failsafe  # system_status and custom_mode say who flies, and how
             status = self.d.MAV_STATE_CRITICAL if failsafe else self.d.MAV_STATE_ACTIVE
@@ -303,7 +340,8 @@ class Vehicle:
         if stream == "VFR_HUD":
             return tb.vfr_hud(own, self.control.throttle_norm), OWN_SYSID
         if stream == "ADSB_VEHICLE":
-            return tb.adsb_vehicle(tgt), OWN_SYSID
+            # ADSB_VEHICLE.tslc: seconds since the report the receiver holds was true
+            return tb.adsb_vehicle(tgt, self.link.target_report_age_s(t) if seen else 0.0), OWN_SYSID
         if stream == "SYS_STATUS":
             return tb.sys_status(self._load_permille(), self._drop_rate(), self._errors()), OWN_SYSID
         if stream == "SYSTEM_TIME":
@@ -446,6 +484,7 @@ class Vehicle:
             "lag_ms": self.pacer.lag_ms(),
             "load_permille": self._load_permille(),
             "links": {link.name: dict(link.counters) for link in self.links},
+            "link": None if self.link_model is None else {**self.link_model.as_dict(), "drawn": self.link_drawn},
             "config": asdict(self.cfg),
         }
 

@@ -128,3 +128,69 @@ class MavPeer:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class UdpRelay:
+    """A radio between the SITL's companion stream and a companion: relays both ways, and can cut the
+    downlink (``cut()``: the vehicle's telemetry stops arriving altogether; ``restore()``).
+
+    The SITL (instance ``vehicle``) sends to ``ports(vehicle).companion``, where the relay listens;
+    it forwards to the companion of instance ``companion`` (``ports(companion).companion``) from a
+    socket of its own, and forwards what the companion sends back to the SITL. Each MANUAL_CONTROL
+    going up is time-stamped (``manual_control_wall``, time.monotonic).
+    """
+
+    def __init__(self, vehicle: int, companion: int):
+        import threading
+
+        self.near = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.near.bind(("127.0.0.1", ports(vehicle).companion))
+        self.far = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.far.bind(("127.0.0.1", 0))
+        self.companion_addr = ("127.0.0.1", ports(companion).companion)
+        self.sitl_addr: tuple[str, int] | None = None
+        self.down = False
+        self.manual_control_wall: list[float] = []
+        self._decoder = mavlink2.MAVLink(None)
+        self._decoder.robust_parsing = True
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def cut(self) -> None:
+        self.down = True
+
+    def restore(self) -> None:
+        self.down = False
+
+    def _run(self) -> None:
+        import select
+
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.near, self.far], [], [], 0.05)
+            for sock in ready:
+                try:
+                    data, addr = sock.recvfrom(65535)
+                except OSError:
+                    continue
+                if sock is self.near:
+                    self.sitl_addr = addr
+                    if not self.down:
+                        self.far.sendto(data, self.companion_addr)
+                elif self.sitl_addr is not None:
+                    for msg in self._decoder.parse_buffer(data) or []:
+                        if msg.get_type() == "MANUAL_CONTROL":
+                            self.manual_control_wall.append(time.monotonic())
+                    self.near.sendto(data, self.sitl_addr)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.near.close()
+        self.far.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -42,7 +42,11 @@ def resolve_defaults(missions: list[str], given: dict, own_start: bool = False) 
 
 
 DAGGER = "dagger"  # the learner of learned modules (training.dagger), beside SB3's (training.algorithms)
-DEFAULT_TEACHERS = {"approach": "baseline/pursuit-approach", "track": "baseline/pursuit-track"}
+# the teacher of a DAgger run: the guidance law of the mission's kind, flying in the module's flight mode
+DEFAULT_TEACHERS = {("approach", "manual"): "baseline/pursuit-approach", ("track", "manual"): "baseline/pursuit-track",
+                    ("approach", "stabilised"): "baseline/pursuit-approach-stabilised",
+                    ("track", "stabilised"): "baseline/pursuit-track-stabilised"}
+DAGGER_LEARNING_RATE = 1e-3  # supervised regression: Adam's usual step, not SAC's 3e-4
 
 
 @dataclass
@@ -88,7 +92,8 @@ class TrainConfig:
     dagger_episodes: int = 10  # flights per DAgger iteration
     dagger_beta: float = 0.5  # the teacher flies a flight with probability beta ** iteration (iteration 0: always)
     dagger_gradient_steps: int = 3000  # supervised steps per iteration (warm-started from the last network)
-    features: str = "ego-v1"  # the learned module's input (companion.features)
+    teacher_tracking_s: float | None = None  # the teacher's anti-windup time constant on a student's flight (None: at once)
+    features: str = "ego-v2"  # the learned module's input (companion.features)
     flight_mode: str = "manual"  # the vehicle mode the learned module flies in (companion.contract.FLIGHT_MODES)
 
     def validate(self) -> None:
@@ -145,7 +150,7 @@ class TrainConfig:
                              f"{self.dagger_gradient_steps!r}, dagger_beta={self.dagger_beta!r}: expected > 0, > 0 "
                              "and in [0, 1]")
         if self.teacher is None:
-            self.teacher = DEFAULT_TEACHERS[load_mission(self.missions[0]).kind]
+            self.teacher = DEFAULT_TEACHERS[load_mission(self.missions[0]).kind, self.flight_mode]
         from modpilot.companion.contract import resolve_module
 
         self.teacher = str(resolve_module(self.teacher))

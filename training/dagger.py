@@ -8,7 +8,10 @@ over a feature set (``companion.features``; the student is a ``companion.learned
    family; the teacher flies a whole flight with probability ``beta ** iteration`` (always in
    iteration 0), the student otherwise. The teacher is run alongside on every step either way
    -- on the same observation, keeping its own state (target track, integrators) -- and its
-   action labels the student's features of that state;
+   action labels the student's features of that state. A teacher with control loops tracks the
+   action that was flown (``GuidancePilot.track``: its integrators follow the student's, as a PID
+   in tracking mode), so that its label is what it would do from the state the student made,
+   not an answer wound up against errors it never controlled;
 2. every (features, teacher action) pair joins the aggregated data set;
 3. the student network is fitted to the whole data set (``dagger_gradient_steps`` Adam steps
    of mean squared error in the action box, warm-started from the last iteration);
@@ -70,8 +73,12 @@ STD_FLOOR = 0.05  # features are scaled near 1: a constant feature must not blow
 ACTION_WEIGHT = torch.tensor([1.0, 1.0, 2.0, 1.0])  # tau spans 0..1, the others -1..1: the same weight per range
 
 
+class Interrupted(Exception):
+    """Ctrl-C / SIGTERM during an iteration: it is dropped, the last checkpoint stands."""
+
+
 class Stop:
-    """SIGINT / SIGTERM: finish the iteration's bookkeeping, checkpoint, stop."""
+    """SIGINT / SIGTERM: the iteration in flight stops at its next agent step (``check``)."""
 
     def __init__(self):
         self.requested = False
@@ -79,6 +86,10 @@ class Stop:
 
     def _request(self, *_args) -> None:
         self.requested = True
+
+    def check(self) -> None:
+        if self.requested:
+            raise Interrupted
 
     def close(self) -> None:
         for s, handler in self._old.items():
@@ -94,6 +105,7 @@ def _contract(cfg: TrainConfig, command: str, state: dict) -> Contract:
                                      "learning_rate": cfg.learning_rate, "dagger_episodes": cfg.dagger_episodes,
                                      "dagger_beta": cfg.dagger_beta,
                                      "dagger_gradient_steps": cfg.dagger_gradient_steps,
+                                     "teacher_tracking_s": cfg.teacher_tracking_s,
                                      "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
                                      "process_cpu_minutes": round(state["cpu_s"] / 60.0, 2)})
 
@@ -135,6 +147,7 @@ class Dagger:
         self.state = {"iteration": 0, "env_steps": 0, "episodes": 0, "cpu_s": 0.0, "wall_s": 0.0,
                       "next_eval": 0, "evaluations": [], "best": None, "stop_reason": None}
         self.rng = np.random.default_rng(cfg.seed)
+        self._stop: Stop | None = None  # while run() runs
 
     def _init_from(self, folder: str) -> None:
         from modpilot.companion.contract import ModuleError, read_contract, resolve_module
@@ -241,9 +254,12 @@ class Dagger:
             student.reset(trim_throttle=trim)
         xs, ys = [], []
         while True:
+            self._check_stop()
             label = np.asarray(self.teacher.act(obs), dtype=np.float32)
             x = features(obs)
             action = label if student is None else student.act(obs)
+            if student is not None and hasattr(self.teacher, "track"):
+                self.teacher.track(action, self.cfg.teacher_tracking_s)  # its loops follow what was flown
             features.record(action)
             xs.append(x)
             ys.append(label)
@@ -274,6 +290,7 @@ class Dagger:
         student = self._student()
         rows = []
         for i in range(self.cfg.eval_episodes):
+            self._check_stop()
             env = self._env()
             rows.append(fly_episode(env, [student], EVAL_SEED + i))
             env.close()
@@ -282,7 +299,7 @@ class Dagger:
         times = [r["time_to_success_s"] for r in rows if r["success"] and r.get("time_to_success_s") is not None]
         return {"env_steps": self.state["env_steps"], "episodes": n,
                 "success": sum(r["success"] for r in rows) / n,
-                **{k: reasons.count(k) / n for k in ("crash", "overtake", "near_miss", "timeout")},
+                **{k: reasons.count(k) for k in ("crash", "overtake", "near_miss", "timeout")},  # flights
                 "time_to_success_s": median(times) if times else math.nan}
 
     # ------------------------------------------------------------------ the loop
@@ -302,6 +319,10 @@ class Dagger:
             return f"--stop-at {cfg.stop_at:g} reached ({s['best']['success']:.0%})"
         return None
 
+    def _check_stop(self) -> None:
+        if self._stop is not None:
+            self._stop.check()
+
     def _cpu_now(self) -> float:
         """The run's process CPU seconds (user + system), every session of it together."""
         return self._cpu_base + time.process_time()
@@ -309,7 +330,8 @@ class Dagger:
     def _wall_now(self) -> float:
         return self._wall_base + time.perf_counter()
 
-    def run(self, log=print) -> Path:
+    def run(self, log=print) -> Path | None:
+        """Iterate until a budget stops the run; the module folder (None if no iteration was ever whole)."""
         resuming = self.open()
         s = self.state
         self._cpu_base = s["cpu_s"] - time.process_time()
@@ -317,23 +339,42 @@ class Dagger:
         if resuming:
             log(f"resuming {self.run_dir}: iteration {s['iteration']}, {s['env_steps']} env steps, "
                 f"{s['cpu_s'] / 60.0:.1f} CPU-minutes, best {_best_text(s['best'])}")
-        stop = Stop()
+        fresh = json.loads(json.dumps(s))  # the state before this session's first iteration
+        self._stop = Stop()
         reason = self._budget_left()
+        if reason is not None and resuming:
+            reason += (" before this session: nothing to do. The budget counts the whole run -- give a larger one "
+                       "to continue (e.g. --cpu-minutes "
+                       f"{math.ceil(s['cpu_s'] / 60.0) + 30}), or another --run-dir for a new run")
         try:
-            while reason is None and not stop.requested:
+            while reason is None:
                 self._iteration(log)
                 s["cpu_s"], s["wall_s"] = self._cpu_now(), self._wall_now()
                 self._checkpoint()
                 reason = self._budget_left()
-            if stop.requested:
-                reason = "interrupted (Ctrl-C / SIGTERM): checkpoint written, run the same command to resume"
+        except Interrupted:
+            if (self.ckpt / "state.json").is_file():
+                self._load()  # the last whole iteration, as a resume will find it
+            else:  # nothing whole yet: the run is as new
+                self.state, self.mean = fresh, None
+            reason = (f"interrupted (Ctrl-C / SIGTERM) in iteration {self.state['iteration'] + 1}, which is dropped; "
+                      "the last whole iteration stands: run the same command to resume")
         finally:
-            stop.close()
+            self._stop.close()
+        s = self.state
         s["stop_reason"] = reason
-        if self.mean is not None:
+        self.interrupted = reason.startswith("interrupted")
+        if self.mean is not None and s["iteration"]:
             self._write_module(self.run_dir / "module")
             self._checkpoint()
         log(f"stopped: {reason}")
+        log(f"  {s['iteration']} iterations, {s['episodes']} flights, {s['env_steps']} env steps, "
+            f"{s['cpu_s'] / 60.0:.1f} CPU-minutes; best evaluation {_best_text(s['best'])}")
+        if s["iteration"] == 0:
+            return None
+        if s["best"] is not None:
+            log(f"  next: modpilot eval {self.run_dir / 'best'} --mission {self.cfg.missions[0]} --noise 0 --episodes 50, "
+                f"or modpilot ship-module {self.run_dir} OUT --snapshot best")
         return self.run_dir / "module"
 
     def _iteration(self, log) -> None:
@@ -387,7 +428,8 @@ class Dagger:
                                                        "seeds": [EVAL_SEED, EVAL_SEED + result["episodes"] - 1],
                                                        "missions": list(self.cfg.missions)})
         log(f"  evaluation {result['evaluation']}: {result['success']:.0%} success of {result['episodes']} "
-            f"(crash {result['crash']:.0%}, overtake {result['overtake']:.0%}, timeout {result['timeout']:.0%})"
+            f"({result['crash']} crash, {result['overtake']} overtake, {result['near_miss']} near miss, "
+            f"{result['timeout']} timeout)"
             + ("  -> best/" if best else ""))
 
 
@@ -411,8 +453,9 @@ def _best_text(best: dict | None) -> str:
     return f"{best['success']:.0%} (evaluation {best['evaluation']}, {best['process_cpu_minutes']} CPU-min)"
 
 
-def train_dagger(cfg: TrainConfig, command: str = "", log=print) -> Path:
-    """Run or resume a DAgger run; returns the module folder (RUN/module)."""
+def train_dagger(cfg: TrainConfig, command: str = "", log=print) -> Path | None:
+    """Run or resume a DAgger run; returns the module folder (RUN/module; None when stopped before the first
+    iteration was whole). ``Dagger(cfg).run()`` keeps the run's ``state`` (``stop_reason``, ``interrupted``)."""
     return Dagger(cfg, command).run(log)
 
 

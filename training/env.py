@@ -25,8 +25,12 @@ Flight mode
     JSBSim frame, as the SITL vehicle flies them); every episode starts in it, and
     ``set_flight_mode`` changes it for the rest of the flight (a module chain's handover).
 Sensing
-    ``sensor=SensorModel(...)``: the observation is built from delayed, noisy telemetry
-    (``training.sensing``); rewards and mission ends use the true state.
+    ``sensor=``: the observation is built from what the link gives the pilot (``sitl.link_model``,
+    the code the SITL's companion stream runs): a ``LinkModel`` (delays of own-ship and target
+    apart, the target's report rate, dropouts, noise) or a ``LinkFamily`` drawn per episode (the
+    ``[link]`` table), or the first form, ``SensorModel`` / ``SensorFamily`` (``training.sensing``).
+    The link's generator is the episode's (``sensor_used``: the model flown; a family's draws are
+    in ``info["drawn"]`` as ``link.<field>``). Rewards and mission ends use the true state.
 After success
     ``after_success_s > 0`` (evaluation only): the flight goes on that long after the last
     mission's success, with the same module, to measure how well the condition holds
@@ -47,7 +51,7 @@ Episode end
     mission's end), ``drawn`` (what the scenario drew), and with ``after_success_s``:
     ``hold_share``, ``closest_after_success_m``, ``after_reason``.
 
-Version history: v3 (this): the flight mode; v2: mission judges (hold timers, near miss), scenario distributions,
+Version history: v4 (this): the link model (LinkModel / LinkFamily); v3: the flight mode; v2: mission judges (hold timers, near miss), scenario distributions,
 sensing, the after-success window; v1: the paper's missions. Observation layout 1, action mapping 1.
 """
 from __future__ import annotations
@@ -70,7 +74,7 @@ from modpilot.sitl.state import FT_TO_M
 
 from .curriculum import Algorithm2
 from .rewards import episode_reward, score_step
-from .sensing import Sensor, SensorFamily, SensorModel
+from .sensing import Given, SensorModel, flight_link
 
 # A chain of missions flies one scenario: keyed by mission names, then by kinds.
 COMBINED_SCENARIOS = {("approach-hold", "track-hold"): "approach+track-any",
@@ -94,7 +98,7 @@ class MissionEnv(gym.Env):
                  reward: str = "finish", gamma: float = 0.99, curriculum: Algorithm2 | None = None,
                  noise_scale: float = 0.0, alt_offset_ft: float = 0.0, record: bool = False,
                  reference: str = "flight", scenario: str | Scenario | None = None,
-                 sensor: SensorModel | SensorFamily | None = None, after_success_s: float = 0.0,
+                 sensor: Given | None = None, after_success_s: float = 0.0,
                  flight_mode: str = DEFAULT_FLIGHT_MODE):
         super().__init__()
         if isinstance(missions, (str, Mission)):
@@ -122,6 +126,8 @@ class MissionEnv(gym.Env):
             raise ValueError(f"reference={reference!r}: expected 'flight' (x, y from the flight's start: one "
                              "network for all missions) or 'mission' (from each mission's start: a module chain)")
         self.reference = reference
+        if sensor is not None and not isinstance(sensor, Given):
+            raise TypeError(f"sensor={sensor!r}: expected a SensorModel, SensorFamily, LinkModel or LinkFamily")
         self.sensor_model = sensor or SensorModel()
         if after_success_s < 0:
             raise ValueError(f"after_success_s={after_success_s!r}: expected >= 0")
@@ -182,12 +188,10 @@ class MissionEnv(gym.Env):
         self.noise_used = noise
         self.steps = 0
         self.score = 0.0
-        sensor_rng = np.random.default_rng(world_seed ^ 0x5EED)
-        # a family (training): this episode's telemetry drawn from it; a model: as given
-        self.sensor_used = (self.sensor_model.draw(sensor_rng) if isinstance(self.sensor_model, SensorFamily)
-                            else self.sensor_model)
-        self._sensor = Sensor(self.sensor_used, sensor_rng)
-        own, target = self._sensor.reset(state.own, state.target)
+        # a family (training, suites): this episode's link drawn from its seed; a model: as given
+        self.sensor_used, self._link, self.link_drawn = flight_link(self.sensor_model, world_seed,
+                                                                     self.world.control_period_s)
+        own, target = self._link.reset(state.time_s, state.own, state.target)
         self.seen = (own, target)  # what the pilot sees (the sensor's telemetry), for a pilot that builds its own
         # the missions, the handover, the end: companion.sequence, as the companion flies them;
         # x = y = 0 where the flight starts (the vehicle's home)
@@ -220,7 +224,7 @@ class MissionEnv(gym.Env):
         self._previous_stick = stick
         g = relative_geometry(state.own, state.target)
         self._geometry = g
-        own, target = self._sensor.observe(state.own, state.target)
+        own, target = self._link.observe(state.time_s, state.own, state.target)
         self.seen = (own, target)
         seen = g if own is state.own and target is state.target else relative_geometry(own, target)  # perfect: reuse
         obs = self._stack.push(state_vector(own, seen, *self._sequence.reference))
@@ -287,7 +291,7 @@ class MissionEnv(gym.Env):
             "time_to_success_s": self._stats["time_to_success_s"],
             "stick_rate_per_s": self._stats["stick_change"] / max(1, self.steps - 1) / dt,
             "fuel_used_kg": self._stats["fuel_used_kg"],
-            "drawn": dict(getattr(self.world, "drawn", {}) or {}),
+            "drawn": {**(getattr(self.world, "drawn", {}) or {}), **self.link_drawn},
         }
         if self._after is not None:
             a = self._after

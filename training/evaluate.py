@@ -8,8 +8,9 @@ mission (the single network of Experiment 3-2) flies every phase itself.
 Anything flies on anything: ``scenario=`` flies the pilot over another scenario (a
 family, a suite condition), ``missions=`` judges it by other missions (default: the ones
 its modules were trained on; a sustained variant such as ``track-hold`` judges a module
-trained on ``track``), ``aircraft=`` flies it on another UAV, ``sensor=`` gives it noisy,
-delayed telemetry, ``after_success_s`` keeps it flying after the success to see whether
+trained on ``track``), ``aircraft=`` flies it on another UAV, ``sensor=`` gives it degraded
+telemetry (a ``LinkModel``, a ``LinkFamily`` drawn per episode, or a ``SensorModel``:
+``training.sensing``), ``after_success_s`` keeps it flying after the success to see whether
 the condition holds.
 
 Each phase's pilot flies in the flight mode of its contract (``flight_mode``: "manual" or
@@ -40,7 +41,7 @@ from modpilot.sitl import Scenario
 from .env import MissionEnv
 from .modules import ModuleError
 from .rewards import REWARD_VARIANTS
-from .sensing import SensorModel
+from .sensing import Given
 
 DEFAULT_NOISE_SCALE = 10.0  # the start noise of Table 4 x 10 (e.g. u +-20 ft/s, altitude +-50 ft)
 ROW_METRICS = ("time_to_success_s", "stick_rate_per_s", "fuel_used_kg", "dz_m", "hold_share",
@@ -188,7 +189,7 @@ def evaluate(modules: Sequence[str | Path], episodes: int = 100, seed: int = 0,
              record: bool = False, reward: str | None = None, on_episode=None, *,
              pilots: Sequence | None = None, missions: Sequence[str | Mission] | None = None,
              scenario: str | Scenario | None = None, aircraft: str | None = None,
-             sensor: SensorModel | None = None, after_success_s: float = 0.0) -> EvalReport:
+             sensor: Given | None = None, after_success_s: float = 0.0) -> EvalReport:
     """Fly ``modules`` (or ready ``pilots``) on ``episodes`` seeded flights and report.
 
     ``on_episode(row)`` is called after each episode (progress display).

@@ -1,23 +1,34 @@
-"""What the pilot observes: telemetry with noise and delay, as a real link would give it.
+"""What the pilot observes: telemetry late, sparse, interrupted and noisy, as a real link gives it.
 
 The training env and the evaluation build the pilot's observation from the world's
-*true* state, while missions are judged on it. A :class:`SensorModel` puts a link between
-the two: each agent step the pilot sees the states of ``delay_steps`` steps ago (one step
-= 0.2 s: telemetry queued behind a slow link or a slow autopilot loop), with white noise
-on what a GNSS/INS and the target's ADS-B report would carry (position, velocity,
-attitude, body rates). Judging stays on the true state: a pilot fooled by its sensors
-fails for real.
+*true* state, while missions are judged on it. The link between the two is modelled once,
+in ``sitl.link_model`` (the SITL's companion stream runs the same code): own-ship telemetry
+and the target's reports delayed apart, the target reported at its own rate and held in
+between, dropouts, GNSS/INS and ADS-B noise; ``sitl.link_spec.LinkFamily`` draws one per
+flight from ranges (the ``[link]`` table). Judging stays on the true state: a pilot fooled
+by its sensors fails for real.
+
+This module keeps the first, simpler form: a :class:`SensorModel` (``delay_steps`` agent
+steps of 0.2 s for both aircraft, white noise per field; a suite's ``[conditions.sensor]``),
+:class:`SensorFamily` (``--sensor-mix``) and :class:`Sensor`. They run on the same link and
+give the flights they gave before it existed, bit for bit (tests/training/test_sensing.py).
 """
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from modpilot.sitl.link_model import GRADE, LIMITS, LINK_SEED_SALT, Link, LinkModel, LinkNoise
+from modpilot.sitl.link_spec import LinkFamily, load_link, parse_link
 from modpilot.sitl.state import AircraftState
-from modpilot.sitl.target import offset_lat_lon_deg
+
+__all__ = ["GRADE", "LINK_GRADE", "LINK_SEED_SALT", "Link", "LinkFamily", "LinkModel", "LinkNoise", "Sensor",
+           "SensorFamily", "SensorModel", "flight_link", "load_link", "parse_link"]
+
+
+MAX_DELAY_STEPS = round(LIMITS["own_delay_s"].hi / 0.2)  # 5 agent steps: a module's stack
 
 
 @dataclass(frozen=True)
@@ -40,10 +51,19 @@ class SensorModel:
                 raise ValueError(f"sensor {f.name}={value!r}: expected a finite number >= 0")
         if int(self.delay_steps) != self.delay_steps:
             raise ValueError(f"sensor delay_steps={self.delay_steps!r}: expected a whole number of agent steps")
+        if self.delay_steps > MAX_DELAY_STEPS:
+            raise ValueError(f"sensor delay_steps={self.delay_steps!r}: expected 0..{MAX_DELAY_STEPS} agent steps of "
+                             f"0.2 s ({LIMITS['own_delay_s'].text()})")
 
     @property
     def perfect(self) -> bool:
         return all(getattr(self, f.name) == 0 for f in fields(self))
+
+    def link_model(self, step_s: float = 0.2) -> LinkModel:
+        """The same link in ``sitl.link_model``'s terms: both aircraft ``delay_steps`` agent steps late."""
+        delay_s = self.delay_steps * step_s
+        return LinkModel(own_delay_s=delay_s, target_delay_s=delay_s,
+                         noise=LinkNoise(**{f.name: getattr(self, f.name) for f in fields(LinkNoise)}))
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "sensor") -> "SensorModel":
@@ -56,8 +76,7 @@ class SensorModel:
 
 # GNSS / INS own-ship and ADS-B target grade, 1 sigma per 0.2 s step (the generalist suite's
 # "noisy telemetry" condition flies exactly this)
-LINK_GRADE = SensorModel(position_noise_m=3.0, altitude_noise_m=5.0, velocity_noise_mps=0.3, attitude_noise_deg=0.5,
-                         rate_noise_deg_s=0.5, target_position_noise_m=30.0, target_velocity_noise_mps=1.0)
+LINK_GRADE = SensorModel(**asdict(GRADE))
 
 
 @dataclass(frozen=True)
@@ -83,44 +102,39 @@ class SensorFamily:
 
 
 class Sensor:
-    """The link from the true states to what the pilot sees, for one flight."""
+    """The link from the true states to what the pilot sees, for one flight of agent steps (``step_s`` apart)."""
 
-    def __init__(self, model: SensorModel, rng: np.random.Generator):
-        self.model, self.rng = model, rng
-        self._queue: deque[tuple[AircraftState, AircraftState]] = deque(maxlen=int(model.delay_steps) + 1)
+    def __init__(self, model: SensorModel | LinkModel, rng: np.random.Generator, step_s: float = 0.2):
+        self.model, self.rng, self.step_s = model, rng, step_s
+        self.link = Link(model.link_model(step_s) if isinstance(model, SensorModel) else model, rng)
+        self._steps = 0
 
     def reset(self, own: AircraftState, target: AircraftState) -> tuple[AircraftState, AircraftState]:
         """A new flight: the history is the start (the pilot cannot see before it)."""
-        self._queue.clear()
-        return self.observe(own, target)
+        self._steps = 0
+        return self.link.reset(0.0, own, target)
 
     def observe(self, own: AircraftState, target: AircraftState) -> tuple[AircraftState, AircraftState]:
-        self._queue.append((own, target))
-        own, target = self._queue[0]  # delay_steps old once the queue is full
-        if self.model.perfect:
-            return own, target
-        return self._noisy_own(own), self._noisy_target(target)
+        self._steps += 1
+        return self.link.observe(self._steps * self.step_s, own, target)
 
-    def _moved(self, s: AircraftState, sigma_h_m: float, sigma_v_m: float) -> dict:
-        n, e, up = self.rng.normal(0.0, 1.0, 3)
-        lat, lon = offset_lat_lon_deg(s.lat_deg, s.lon_deg, s.alt_m, n * sigma_h_m, e * sigma_h_m)
-        return {"lat_deg": lat, "lon_deg": lon, "alt_m": s.alt_m + up * sigma_v_m}
 
-    def _velocity(self, s: AircraftState, sigma_mps: float) -> dict:
-        dn, de, dd = self.rng.normal(0.0, sigma_mps, 3)
-        return {"vn_mps": s.vn_mps + dn, "ve_mps": s.ve_mps + de, "vd_mps": s.vd_mps + dd}
+Given = SensorModel | SensorFamily | LinkModel | LinkFamily
 
-    def _noisy_own(self, s: AircraftState) -> AircraftState:
-        m = self.model
-        att = np.radians(self.rng.normal(0.0, m.attitude_noise_deg, 3)) if m.attitude_noise_deg else np.zeros(3)
-        rate = np.radians(self.rng.normal(0.0, m.rate_noise_deg_s, 3)) if m.rate_noise_deg_s else np.zeros(3)
-        return s._replace(
-            **self._moved(s, m.position_noise_m, m.altitude_noise_m), **self._velocity(s, m.velocity_noise_mps),
-            phi_rad=s.phi_rad + att[0], theta_rad=s.theta_rad + att[1],
-            psi_rad=(s.psi_rad + att[2]) % (2 * math.pi),
-            p_rps=s.p_rps + rate[0], q_rps=s.q_rps + rate[1], r_rps=s.r_rps + rate[2])
 
-    def _noisy_target(self, s: AircraftState) -> AircraftState:
-        m = self.model
-        return s._replace(**self._moved(s, m.target_position_noise_m, m.target_position_noise_m),
-                          **self._velocity(s, m.target_velocity_noise_mps))
+def flight_link(given: Given | None, world_seed: int, step_s: float) -> tuple[SensorModel | LinkModel, Link, dict]:
+    """One flight's link from what an env was given: a family drawn from the flight's seed, a model as given.
+    Returns the model flown, its running :class:`Link` and what was drawn (``link.<field>``: LinkFamily only)."""
+    rng = np.random.default_rng(world_seed ^ LINK_SEED_SALT)
+    given = given if given is not None else SensorModel()
+    drawn: dict = {}
+    if isinstance(given, LinkFamily):
+        used, drawn = given.draw_recorded(rng)
+    elif isinstance(given, SensorFamily):
+        used = given.draw(rng)
+    elif isinstance(given, (SensorModel, LinkModel)):
+        used = given
+    else:
+        raise TypeError(f"sensor={given!r}: expected a SensorModel, SensorFamily, LinkModel or LinkFamily")
+    model = used.link_model(step_s) if isinstance(used, SensorModel) else used
+    return used, Link(model, rng), drawn

@@ -107,7 +107,7 @@ def learning_curve(evaluations_csv: Path, png: Path, title: str) -> None:
     x = [float(r["process_cpu_minutes"]) for r in rows]
     fig, ax = plt.subplots(figsize=(6.5, 3.5))
     ax.plot(x, [float(r["success"]) for r in rows], marker="o", label="success")
-    ax.plot(x, [float(r["crash"]) for r in rows], marker=".", color="C3", label="crash")
+    ax.plot(x, [float(r["crash"]) / float(r["episodes"]) for r in rows], marker=".", color="C3", label="crash")
     best = [i for i, r in enumerate(rows) if r["best"] == "True"]
     if best:
         ax.scatter([x[best[-1]]], [float(rows[best[-1]]["success"])], s=120, facecolors="none", edgecolors="k",

@@ -1,6 +1,6 @@
 """Evaluation suites: a battery of named conditions, each a scenario, missions and a count.
 
-A suite file (``training/suites/*.toml`` ship: ``generalist``, ``paper``; copy one and
+A suite file (``training/suites/*.toml`` ship: ``generalist``, ``robust``, ``paper``; copy one and
 pass its path) holds defaults and ``[[conditions]]``::
 
     name = "generalist"
@@ -15,6 +15,10 @@ pass its path) holds defaults and ``[[conditions]]``::
     segments = [{ duration_s = 600, turn_rate_deg_s = [-3, -1], climb_rate_fps = 0, speed_fps = [250, 450] }]
     [conditions.sensor]                    # optional: noisy, delayed telemetry (training.sensing)
     delay_steps = 1
+    # or, instead: the link drawn per flight (sitl.link_spec; docs/scenarios.md)
+    # [conditions.link]
+    # own_delay_s = [0.0, 1.0]
+    # target_report_hz = [1.0, 2.0]
 
 ``unset = ["target.heading_deg"]`` removes a field of the base scenario before the merge
 (to place the target by ``aspect_deg`` instead). Other condition fields: ``aircraft`` (a name, or ``"other"``: the UAV type the pilot was
@@ -46,12 +50,12 @@ import numpy as np
 from modpilot.companion.missions import REASONS, load_mission
 from modpilot.sitl.scenario import parse_scenario, scenario_data
 
-from .sensing import SensorModel
+from .sensing import LinkFamily, SensorModel, parse_link
 
 SUITE_DIR = Path(__file__).resolve().parent / "suites"
 AIRCRAFT_TYPES = ("uav_type1", "uav_type2")
-_CONDITION_KEYS = {"name", "missions", "scenario", "overrides", "unset", "sensor", "aircraft", "alt_offset_ft",
-                   "noise", "episodes", "description"}
+_CONDITION_KEYS = {"name", "missions", "scenario", "overrides", "unset", "sensor", "link", "aircraft",
+                   "alt_offset_ft", "noise", "episodes", "description"}
 _SUITE_KEYS = {"name", "description", "episodes", "after_success_s", "conditions"}
 
 
@@ -67,11 +71,17 @@ class Condition:
     overrides: dict = field(default_factory=dict)
     unset: tuple[str, ...] = ()  # dotted fields removed from the scenario first (e.g. target.heading_deg)
     sensor: SensorModel = field(default_factory=SensorModel)
+    link: LinkFamily | None = None  # [conditions.link]: drawn per flight, instead of the sensor
     aircraft: str | None = None  # None: the pilot's own; "other": the type it was not trained on
     alt_offset_ft: float = 0.0
     noise: float = 0.0
     episodes: int = 20
     description: str = ""
+
+    @property
+    def telemetry(self) -> LinkFamily | SensorModel:
+        """What the pilot's telemetry goes through (``MissionEnv(sensor=...)``): the link, or the sensor."""
+        return self.link if self.link is not None else self.sensor
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -156,6 +166,13 @@ def _parse(data: dict, source: str, episodes: int | None) -> Suite:
         missions = c["missions"]
         if isinstance(missions, str):
             missions = [missions]
+        if "sensor" in c and "link" in c:
+            raise SuiteError(f"{where} ({c['name']!r}): [conditions.sensor] and [conditions.link]: expected one of "
+                             "them (the link can say all the sensor says: delays, and noise as a grade)")
+        try:  # the link's errors name the file, the condition and the field themselves
+            link = parse_link(c["link"], f"{where} ({c['name']!r})", "conditions.link.") if "link" in c else None
+        except ValueError as exc:
+            raise SuiteError(str(exc)) from exc
         try:
             sensor = SensorModel.from_dict(c.get("sensor", {}), f"{where}.sensor")
             for m in missions:
@@ -168,7 +185,7 @@ def _parse(data: dict, source: str, episodes: int | None) -> Suite:
         condition = Condition(
             name=c["name"], missions=tuple(missions), scenario=c["scenario"], overrides=c.get("overrides", {}),
             unset=tuple(c.get("unset", ())),
-            sensor=sensor, aircraft=aircraft, alt_offset_ft=float(c.get("alt_offset_ft", 0.0)),
+            sensor=sensor, link=link, aircraft=aircraft, alt_offset_ft=float(c.get("alt_offset_ft", 0.0)),
             noise=float(c.get("noise", 0.0)), episodes=int(episodes or c.get("episodes", default_episodes)),
             description=c.get("description", ""))
         try:
@@ -195,6 +212,28 @@ def _mean(values) -> float:
     return float(np.mean(values)) if values else math.nan
 
 
+WILSON_Z = 1.959964  # the 95 % two-sided normal quantile
+
+
+def wilson_interval(successes: int, n: int, z: float = WILSON_Z) -> tuple[float, float]:
+    """The Wilson score interval of a success share (Wilson 1927): honest at 0 % and 100 % and for
+    the 10-20 flights of a suite condition, where the normal approximation is not."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def interval_text(row: dict) -> str:
+    """'80-96 %': a row's 95 % Wilson interval of success ('' for rows saved before it was recorded)."""
+    low, high = row.get("success_low"), row.get("success_high")
+    if low is None or high is None or math.isnan(low):
+        return ""
+    return f"{low * 100:.0f}-{high * 100:.0f} %"
+
+
 def summarise(condition: Condition, rows: list[dict], pilot: str, aircraft: str) -> dict:
     """One table row of a condition: success, failures, and what separates good pilots."""
     n = len(rows)
@@ -203,6 +242,7 @@ def summarise(condition: Condition, rows: list[dict], pilot: str, aircraft: str)
     return {
         "condition": condition.name, "pilot": pilot, "aircraft": aircraft, "missions": list(condition.missions),
         "episodes": n, "success": len(successes) / n if n else math.nan,
+        **dict(zip(("success_low", "success_high"), wilson_interval(len(successes), n))),
         **{r: reasons[r] for r in REASONS if r != "success"},
         "time_to_success_s": _median(r["time_to_success_s"] for r in successes),
         "hold_share": _mean(r.get("hold_share") for r in successes),
@@ -219,7 +259,9 @@ def overall(rows: list[dict]) -> dict:
     """Every condition's episodes pooled."""
     episodes = sum(r["episodes"] for r in rows)
     won = sum(r["success"] * r["episodes"] for r in rows if not math.isnan(r["success"]))
+    low, high = wilson_interval(round(won), episodes)
     return {"episodes": episodes, "success": won / episodes if episodes else math.nan,
+            "success_low": low, "success_high": high,
             "worst_condition": min(rows, key=lambda r: r["success"])["condition"] if rows else None,
             "crash": sum(r["crash"] for r in rows)}
 
@@ -247,6 +289,7 @@ def seeds_of(condition_index: int, seed: int) -> int:
 def table_columns() -> Sequence[tuple[str, str, str]]:
     """(key, header, format) of a suite table's columns."""
     return (("condition", "condition", "s"), ("episodes", "n", "d"), ("success", "success", "%"),
+            ("success_interval", "95 % (Wilson)", "s"),
             ("crash", "crash", "d"), ("overtake", "overt.", "d"), ("near_miss", "near", "d"),
             ("timeout", "t/o", "d"), ("time_to_success_s", "t succ (s)", ".0f"),
             ("hold_share", "held 60 s", "%"), ("closest_after_success_m", "closest (m)", ".0f"),
@@ -262,11 +305,17 @@ def format_cell(value, fmt: str) -> str:
     return format(value, fmt)
 
 
+def row_cells(row: dict) -> list[str]:
+    """A suite row's cells, in the order of :func:`table_columns` (terminal and Markdown alike)."""
+    return [interval_text(row) or "–" if k == "success_interval" else format_cell(row.get(k), f)
+            for k, _, f in table_columns()]
+
+
 def markdown_table(rows: list[dict]) -> str:
     cols = table_columns()
     lines = ["| " + " | ".join(h for _, h, _ in cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
-        lines.append("| " + " | ".join(format_cell(r.get(k), f) for k, _, f in cols) + " |")
+        lines.append("| " + " | ".join(row_cells(r)) + " |")
     return "\n".join(lines)
 
 
@@ -289,8 +338,11 @@ def compare_markdown(results: Sequence[dict]) -> str:
             held = format_cell(row.get("hold_share"), "%")
             fails = ", ".join(f"{row[k]} {k.replace('_', ' ')}" for k in ("crash", "overtake", "near_miss", "timeout")
                               if row.get(k))
-            cells.append(f"**{format_cell(row['success'], '%')}** (held {held}" + (f"; {fails})" if fails else ")"))
+            interval = interval_text(row)
+            cells.append(f"**{format_cell(row['success'], '%')}**" + (f" [{interval}]" if interval else "")
+                         + f" (held {held}" + (f"; {fails})" if fails else ")"))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append("| **overall** | " + " | ".join(
-        f"**{format_cell(r['overall']['success'], '%')}** of {r['overall']['episodes']}" for r in results) + " |")
+        f"**{format_cell(r['overall']['success'], '%')}** of {r['overall']['episodes']}"
+        + (f" [{interval_text(r['overall'])}]" if interval_text(r["overall"]) else "") for r in results) + " |")
     return "\n".join(lines)

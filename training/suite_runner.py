@@ -91,7 +91,7 @@ def _fly(pilot_set: PilotSet, suite: Suite, index: int, episode: int, seed: int)
     if key not in _CACHE:
         _CACHE[key] = condition.build_scenario(f"{suite.source}: {condition.name}")
     env = MissionEnv(condition_aircraft(condition, pilot_aircraft(pilot_set)), list(condition.missions),
-                     reward="task", scenario=_CACHE[key], sensor=condition.sensor, noise_scale=condition.noise,
+                     reward="task", scenario=_CACHE[key], sensor=condition.telemetry, noise_scale=condition.noise,
                      alt_offset_ft=condition.alt_offset_ft, after_success_s=suite.after_success_s,
                      reference="mission" if len({id(p) for p in pilots}) > 1 else "flight")
     per_phase = phase_pilots(pilots, env.missions)

@@ -26,11 +26,11 @@ from .protocol_version import MSG_ID as PROTOCOL_VERSION_ID
 
 class CommandService:
     """Commands for one system. ``streams``: message id -> this system's stream name;
-    ``build(stream)`` builds a stream's current message; ``once``: message id -> builder of
+    ``build(stream, link)`` builds a stream's current message for ``link`` (a degraded link's own picture); ``once``: message id -> builder of
     a message sent only on request (AUTOPILOT_VERSION, PROTOCOL_VERSION); ``set_mode(base_mode,
     custom_mode)`` selects a flight mode and returns the MAV_RESULT (None: no modes)."""
 
-    def __init__(self, dialect, schedule: StreamSchedule, streams: dict[int, str], build: Callable[[str], object],
+    def __init__(self, dialect, schedule: StreamSchedule, streams: dict[int, str], build: Callable[[str, str], object],
                  once: dict[int, Callable[[], object]] | None = None,
                  set_mode: Callable[[float, float], int] | None = None):
         d = self.d = dialect
@@ -39,12 +39,12 @@ class CommandService:
         self._handlers = {
             d.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_interval,
             d.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_interval,
-            d.MAV_CMD_REQUEST_MESSAGE: lambda link, msg, now: self._message(int(msg.param1)),
+            d.MAV_CMD_REQUEST_MESSAGE: lambda link, msg, now: self._message(int(msg.param1), link),
             # the deprecated one-message requests, as MAV_CMD_REQUEST_MESSAGE of their message
             d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-                lambda link, msg, now: self._message(d.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
-            d.MAV_CMD_REQUEST_PROTOCOL_VERSION: lambda link, msg, now: self._message(PROTOCOL_VERSION_ID),
-            d.MAV_CMD_GET_HOME_POSITION: lambda link, msg, now: self._message(d.MAVLINK_MSG_ID_HOME_POSITION),
+                lambda link, msg, now: self._message(d.MAVLINK_MSG_ID_AUTOPILOT_VERSION, link),
+            d.MAV_CMD_REQUEST_PROTOCOL_VERSION: lambda link, msg, now: self._message(PROTOCOL_VERSION_ID, link),
+            d.MAV_CMD_GET_HOME_POSITION: lambda link, msg, now: self._message(d.MAVLINK_MSG_ID_HOME_POSITION, link),
         }
         if set_mode is not None:  # param1: base_mode (MAV_MODE_FLAG), param2: custom_mode
             self._handlers[d.MAV_CMD_DO_SET_MODE] = lambda link, msg, now: ([], set_mode(msg.param1, msg.param2))
@@ -71,10 +71,10 @@ class CommandService:
         interval_us = 0 if stream is None else self.schedule.interval_us(link, stream)  # 0: not available
         return [self.d.MAVLink_message_interval_message(msg_id, interval_us)], self.d.MAV_RESULT_ACCEPTED
 
-    def _message(self, msg_id: int) -> tuple[list, int]:
+    def _message(self, msg_id: int, link: str) -> tuple[list, int]:
         if msg_id in self.once:
             return [self.once[msg_id]()], self.d.MAV_RESULT_ACCEPTED
         stream = self.streams.get(msg_id)
         if stream is None:
             return [], self.d.MAV_RESULT_UNSUPPORTED
-        return [self.build(stream)], self.d.MAV_RESULT_ACCEPTED
+        return [self.build(stream, link)], self.d.MAV_RESULT_ACCEPTED

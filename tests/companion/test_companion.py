@@ -243,8 +243,8 @@ def test_a_stalled_lockstep_flight_ends_with_its_reason_within_seconds(tmp_path)
     assert statuses[-1]["phase"] == "stopped" and statuses[-1]["reason"] == stalled[0]["reason"]
 
 
-@pytest.mark.parametrize("aircraft, modules", [("uav_type1", ["type1-approach", "type1-track"]),
-                                               ("uav_type2", ["type2-approach", "type2-track"])])
+@pytest.mark.parametrize("aircraft, modules", [("uav_type1", ["pursuit-approach", "pursuit-track"]),
+                                               ("uav_type2", ["pursuit-approach", "pursuit-track"])])
 def test_without_modules_the_companion_flies_the_shipped_graph_of_the_vehicles_aircraft(aircraft, modules, tmp_path):
     summary = tmp_path / "companion.json"
     with SitlProcess(tmp_path, "--aircraft", aircraft, "--scenario", "track", "--lockstep") as sitl:

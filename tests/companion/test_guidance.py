@@ -261,3 +261,45 @@ def test_a_stabilised_law_without_the_vehicles_limits_is_refused(tmp_path):
     (folder / "module.json").write_text(json.dumps(data))
     with pytest.raises(ModuleError, match=r"\[stabilised\] roll_limit_deg and pitch_limit_deg"):
         load_pilot(folder)
+
+
+def test_a_law_that_does_not_fly_tracks_what_was_flown_instead_of_winding_up():
+    """DAgger's teacher labels a student's flight: bumpless tracking keeps its integrators where
+    the flown actions put them (GuidancePilot.track), not at their limits."""
+    from modpilot.training.env import MissionEnv
+
+    def shadow(tracking: bool) -> np.ndarray:
+        env = MissionEnv("uav_type1", ["track-hold"], reward="task")
+        obs, _ = env.reset(seed=11)
+        law = load_pilot("baseline/pursuit-track")
+        law.reset(trim_throttle=env.world.trim.throttle_norm)
+        flown = np.array([0.0, 0.0, 0.45, 0.0], dtype=np.float32)  # hands-off at a low throttle flies instead
+        labels = []
+        for _ in range(300):
+            labels.append(law.act(obs))
+            if tracking:
+                law.track(flown)
+            obs, *_ = env.step(flown)
+        return np.array(labels)
+
+    wound, tracked = shadow(False), shadow(True)
+    # untracked, the pitch loop's integrator runs to its limit against a flight path it never controls
+    assert abs(wound[-100:, 1]).min() > 0.5
+    # tracked, its commands stay those of a loop that had been flying: near the flown stick
+    assert abs(tracked[-100:, 1]).max() < 0.1
+
+
+def test_tracking_its_own_action_changes_nothing():
+    from modpilot.training.env import MissionEnv
+
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task")
+    obs, _ = env.reset(seed=12)
+    a, b = load_pilot("baseline/pursuit-track"), load_pilot("baseline/pursuit-track")
+    for law in (a, b):
+        law.reset(trim_throttle=env.world.trim.throttle_norm)
+    for _ in range(100):
+        action = a.act(obs)
+        assert np.allclose(action, b.act(obs), atol=1e-6)
+        if 0.0 < action[2] < 1.0 and abs(action[0]) < 1.0 and abs(action[1]) < 1.0:
+            b.track(action)
+        obs, *_ = env.step(action)

@@ -35,3 +35,12 @@ def test_aircraft_json_lists_ours():
     r = run("aircraft", "--json")
     assert r.returncode == 0
     assert list(json.loads(r.stdout))[:2] == ["uav_type1", "uav_type2"]
+
+
+def test_a_bad_link_is_refused_with_the_field_and_its_range_before_anything_starts(tmp_path):
+    r = run("sitl", "--instance", "97", "--link", '{"target_delay_s": 3.0}')
+    assert r.returncode == 2 and "link.target_delay_s = 3.0: expected 0..2 s" in r.stderr, r.stderr
+    bad = tmp_path / "link.toml"
+    bad.write_text("[link]\nown_delay_s = -0.5\n")
+    r = run("eval", "baseline/pursuit-track", "--episodes", "1", "--link", str(bad))
+    assert r.returncode == 2 and "link.own_delay_s = -0.5: expected 0..1 s" in r.stderr, r.stderr

@@ -62,16 +62,16 @@ def test_demo_flies_the_shipped_modules_and_writes_the_flight(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert proc.returncode == summary["exit_code"], out + err
     assert summary["result"] == "success" and proc.returncode == 0, out + err + json.dumps(summary)
-    assert "mission SUCCESS" in out and "type1-approach -> type1-track" in out
-    assert summary["modules"] == ["type1-approach", "type1-track"] and len(summary["handovers"]) == 1
-    assert summary["handovers"][0]["from"] == "type1-approach" and summary["manual_control_received"] > 100
+    assert "mission SUCCESS" in out and "pursuit-approach -> pursuit-track" in out
+    assert summary["modules"] == ["pursuit-approach", "pursuit-track"] and len(summary["handovers"]) == 1
+    assert summary["handovers"][0]["from"] == "pursuit-approach" and summary["manual_control_received"] > 100
     assert summary["sim_s"] > 10 and summary["final"]["D_m"] < 3000
     flight = read_flight(summary["files"]["tlog"])
-    assert flight.names == ["type1-approach", "type1-track"] and {s["phase"] for s in flight.samples} == {0, 1}
+    assert flight.names == ["pursuit-approach", "pursuit-track"] and {s["phase"] for s in flight.samples} == {0, 1}
     assert abs(flight.samples[-1]["t_s"] - summary["sim_s"]) < 2.0
     assert matplotlib.image.imread(summary["files"]["plot"]).shape[:2] == (880, 1650)
     acmi = Path(summary["files"]["acmi"]).read_text()
-    assert acmi.startswith("FileType=text/acmi/tacview\nFileVersion=2.2\n") and "type1-track flying" in acmi
+    assert acmi.startswith("FileType=text/acmi/tacview\nFileVersion=2.2\n") and "pursuit-track flying" in acmi
     assert not _processes_of(inst), _processes_of(inst)
     assert _ports_free(inst)
 

@@ -194,3 +194,23 @@ def _point(ic):
 def _target_state(d):
     t = d.target
     return Target().reset(t.lat_deg, t.lon_deg, t.alt_m, t.heading_rad, t.speed_mps)
+
+
+def test_a_repeated_segment_list_draws_each_copy_afresh_and_checks_its_fields():
+    data = scenario_data("track-any")
+    weave = [{"duration_s": [10.0, 30.0], "turn_rate_deg_s": [2.0, 4.0]},
+             {"duration_s": [10.0, 30.0], "turn_rate_deg_s": [-4.0, -2.0]}]
+    data["target"]["segments"] = [{"duration_s": 5.0}, {"repeat": 3, "segments": weave}, {"turn_rate_deg_s": 0.0}]
+    draw = parse_scenario(data, "weave").draw(np.random.default_rng(2))
+    segments = draw.target.segments
+    assert len(segments) == 8 and segments[0].duration_s == 5.0 and segments[-1].turn_rate_deg_s == 0.0
+    rates = [s.turn_rate_deg_s for s in segments[1:-1]]
+    assert all(2 <= abs(r) <= 4 for r in rates) and len(set(rates)) == 6  # each copy its own draw
+    assert [r > 0 for r in rates] == [True, False] * 3
+    assert "target.segments[6].turn_rate_deg_s" in draw.values
+    for bad, message in [({"repeat": 0, "segments": weave}, r"repeat = 0: expected a count 1\.\.1000"),
+                         ({"repeat": 2, "segments": [{"turn_rate_deg_s": 1.0}]}, r"missing field .*duration_s"),
+                         ({"repeat": 2, "segment": weave}, r"unknown field\(s\) target\.segments\[0\]\.segment;")]:
+        data["target"]["segments"] = [bad]
+        with pytest.raises(ScenarioError, match=message):
+            parse_scenario(data, "bad weave")

@@ -169,7 +169,7 @@ def commands(once=None):
     streams = {i: s for (i, tgt), s in stream_ids(mav).items() if not tgt}
     built = []
 
-    def build(stream):
+    def build(stream, link):
         built.append(stream)
         return mav.MAVLink_statustext_message(mav.MAV_SEVERITY_INFO, stream.encode())
     return CommandService(mav, schedule, streams, build, once), schedule, built
@@ -288,7 +288,7 @@ def test_do_set_mode_is_accepted_for_a_mode_it_flies_and_denied_otherwise():
         return result
 
     schedule = StreamSchedule(1 / 40, ["gcs"], mav)
-    own_ship = CommandService(mav, schedule, {}, lambda stream: None, set_mode=set_mode)
+    own_ship = CommandService(mav, schedule, {}, lambda stream, link: None, set_mode=set_mode)
     flag = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     for custom_mode, result in [(CustomMode.STABILISED, mav.MAV_RESULT_ACCEPTED), (7, mav.MAV_RESULT_DENIED),
                                 (CustomMode.FAILSAFE, mav.MAV_RESULT_DENIED), (CustomMode.MANUAL,
@@ -299,7 +299,7 @@ def test_do_set_mode_is_accepted_for_a_mode_it_flies_and_denied_otherwise():
     (ack,) = own_ship.handle("gcs", command(mav.MAV_CMD_DO_SET_MODE, 0, CustomMode.STABILISED), 0)
     assert ack.result == mav.MAV_RESULT_DENIED  # no MAV_MODE_FLAG_CUSTOM_MODE_ENABLED: not one of ours
     assert ModeService(mav, ("manual",)).request(flag, CustomMode.STABILISED) == (mav.MAV_RESULT_DENIED, None)
-    target = CommandService(mav, schedule, {}, lambda stream: None)  # the target has no modes
+    target = CommandService(mav, schedule, {}, lambda stream, link: None)  # the target has no modes
     (ack,) = target.handle("gcs", command(mav.MAV_CMD_DO_SET_MODE, flag, CustomMode.STABILISED), 0)
     assert ack.result == mav.MAV_RESULT_UNSUPPORTED
     set_mode_msg = wire(mav.MAVLink_set_mode_message(1, flag, CustomMode.STABILISED))

@@ -33,7 +33,7 @@ def two_iterations(tmp_path_factory):
 def test_the_run_writes_a_learned_module_its_best_and_its_records(two_iterations):
     run, module, lines = two_iterations
     contract = read_contract(module)
-    assert (contract.kind, contract.algo, contract.features, contract.flight_mode) == ("learned", "dagger", "ego-v1",
+    assert (contract.kind, contract.algo, contract.features, contract.flight_mode) == ("learned", "dagger", "ego-v2",
                                                                                        "manual")
     assert contract.episodes == 4 and contract.command == "test"
     assert contract.hyperparameters["teacher"] == "baseline/pursuit-track"  # a shipped name, no machine path
@@ -45,7 +45,9 @@ def test_the_run_writes_a_learned_module_its_best_and_its_records(two_iterations
     assert len(evaluations) == 2 and float(evaluations[-1]["process_cpu_minutes"]) > 0
     assert read_contract(run / "best").kind == "learned"
     assert json.loads((run / "best" / "evaluation.json").read_text())["episodes"] == 2
-    assert lines[-1].startswith("stopped: --episodes 4 flown")
+    stopped = next(line for line in lines if line.startswith("stopped:"))
+    assert stopped == "stopped: --episodes 4 flown"
+    assert "2 iterations, 4 flights" in lines[-2] and lines[-1].startswith("  next: modpilot eval")
     load_pilot(run / "best")  # flies as shipped
 
 
@@ -67,7 +69,10 @@ def test_a_resumed_run_continues_exactly_as_one_that_never_stopped(two_iteration
 def test_a_spent_cpu_budget_stops_a_resume_at_once_and_says_how_much_was_spent(two_iterations):
     run, _, _ = two_iterations
     _, lines = _run(run, episodes=None, env_steps=10**9, cpu_minutes=0.01)
-    assert lines[-1].startswith("stopped: --cpu-minutes 0.01 spent")
+    stopped = next(line for line in lines if line.startswith("stopped:"))
+    # said, with how to go on: the budget counts the whole run
+    assert stopped.startswith("stopped: --cpu-minutes 0.01 spent") and "nothing to do" in stopped
+    assert "give a larger one to continue (e.g. --cpu-minutes" in stopped
     assert json.loads((run / "checkpoint" / "state.json").read_text())["iteration"] == 2  # nothing more flown
 
 
@@ -93,6 +98,6 @@ def test_a_learned_module_ships_with_its_network_records_and_a_card_that_says_wh
     assert {"module.json", "network.pt", "iterations.csv", "evaluations.csv", "learning_curve.png",
             "selection.json", "eval.json", "MODEL_CARD.md"} <= {p.name for p in out.iterdir()}
     card = (out / "MODEL_CARD.md").read_text()
-    assert "the network decides every action" in card and "`ego-v1`" in card and "flight mode: `manual`" in card
+    assert "the network decides every action" in card and "`ego-v2`" in card and "flight mode: `manual`" in card
     assert "taught by `baseline/pursuit-track`" in card
     assert load_pilot(out).contract.kind == "learned"

@@ -1,5 +1,9 @@
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from stable_baselines3.common.env_checker import check_env
 
 from modpilot.companion.observation import STATE_SIZE
 from modpilot.training.env import MissionEnv
@@ -45,3 +49,86 @@ def test_bad_sensor_fields_are_refused(bad):
         SensorModel(**bad)
     with pytest.raises(ValueError, match="unknown"):
         SensorModel.from_dict({"delay": 1})
+
+
+# --------------------------------------------------------------------------- one link for env and SITL
+GOLDEN = json.loads((Path(__file__).parent / "data" / "sensing_golden.json").read_text())
+
+
+def sensor_of(expression: str):
+    from modpilot.training.sensing import LINK_GRADE, SensorFamily  # noqa: F401 (named in the golden file)
+
+    return eval(expression)
+
+
+@pytest.mark.parametrize("key", sorted(GOLDEN["flights"]))
+def test_the_sensor_settings_fly_as_before_the_link_model_bit_for_bit(key):
+    """Numbers recorded from training/sensing.py's own queue and noise, before sitl.link_model replaced them."""
+    record = GOLDEN["flights"][key]
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task", sensor=sensor_of(record["sensor"]))
+    obs, _ = env.reset(seed=record["seed"])
+    action = np.array([0.1, -0.02, 0.8, 0.0], dtype=np.float32)
+    for _ in range(40):
+        obs, *_ = env.step(action)
+    own, target = env.seen
+    assert repr(env.sensor_used) == record["used"]
+    assert obs[-STATE_SIZE:].tolist() == pytest.approx(record["obs_last"], abs=1e-9)  # equal here, to the bit
+    assert (own.lat_deg, own.phi_rad, target.lat_deg, target.lon_deg) == pytest.approx((
+        record["seen_last_own_lat"], record["seen_last_own_phi"], record["seen_last_tgt_lat"],
+        record["seen_last_tgt_lon"]), abs=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(GOLDEN["law"]))
+def test_the_generalist_suites_sensor_conditions_fly_the_same_flights(name):
+    from modpilot.training.suite import load_suite
+    from modpilot.training.suite_runner import PilotSet, _fly
+
+    suite = load_suite("generalist")
+    index = next(i for i, c in enumerate(suite.conditions) if c.name == name)
+    _, row = _fly(PilotSet(baseline="pursuit"), suite, index, 0, 50_000 + 1000 * index)
+    record = GOLDEN["law"][name]
+    assert (row["reason"], row["steps"]) == (record["reason"], record["steps"])
+    assert [row[k] for k in ("score", "D_km", "AA_deg", "HCA_deg")] == pytest.approx(
+        [record[k] for k in ("score", "D_km", "AA_deg", "HCA_deg")], rel=1e-9)
+
+
+def test_the_env_shows_own_ship_and_target_late_apart_the_target_at_its_report_rate():
+    from modpilot.sitl.link_model import LinkModel
+
+    env = MissionEnv("uav_type1", ["track"], sensor=LinkModel(own_delay_s=0.4, target_delay_s=1.0,
+                                                              target_report_hz=1.0))
+    check_env(env, warn=False)
+    env.reset(seed=2)
+    truth, seen = [env.world.state], [env.seen]
+    for _ in range(30):
+        env.step(np.array([0.05, 0.0, 0.7, 0.0], dtype=np.float32))
+        truth.append(env.world.state)
+        seen.append(env.seen)
+    for k, (own, target) in enumerate(seen):
+        assert own == truth[max(0, k - 2)].own  # 0.4 s: two agent steps
+        assert target == truth[max(0, (k - 5) // 5 * 5)].target  # 1 s late, a report per second (5 steps)
+
+
+def test_a_link_family_is_drawn_per_episode_and_recorded_with_the_scenarios_draws():
+    from modpilot.sitl.link_spec import parse_link
+
+    family = parse_link({"own_delay_s": [0.0, 1.0], "target_report_hz": [1.0, 2.0], "target_noise_grade": [0, 3]},
+                        "test")
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task", sensor=family)
+    models = []
+    for seed in (1, 2, 1):
+        env.reset(seed=seed)
+        models.append(env.sensor_used)
+    assert models[0] == models[2] != models[1]  # from the episode's seed alone
+    assert 0.0 <= models[0].own_delay_s <= 1.0 and 1.0 <= models[0].target_report_hz <= 2.0
+    env.reset(seed=1)
+    drawn = env.link_drawn  # and in info["drawn"] at the end
+    assert set(drawn) == {"link.own_delay_s", "link.target_report_hz", "link.target_noise_grade"}
+    with pytest.raises(TypeError, match="expected a SensorModel"):
+        MissionEnv("uav_type1", ["track"], sensor={"delay_steps": 1})
+
+
+def test_a_sensor_delay_beyond_what_a_module_holds_is_refused():
+    with pytest.raises(ValueError, match=r"delay_steps=6: expected 0\.\.5 agent steps"):
+        SensorModel(delay_steps=6)

@@ -122,3 +122,63 @@ def test_bad_suite_files_are_refused_with_the_field(tmp_path, change, message):
         load_suite(path)
     with pytest.raises(SuiteError, match="Did you mean 'generalist'"):
         load_suite("generalis")
+
+
+def test_the_wilson_interval_is_honest_at_the_edges_and_shown_in_the_tables():
+    from modpilot.training.suite import compare_markdown, markdown_table, wilson_interval
+
+    low, high = wilson_interval(20, 20)
+    assert high == 1.0 and 0.83 < low < 0.84  # 20 of 20: at least 84 % with 95 % confidence
+    low, high = wilson_interval(17, 20)
+    assert 0.63 < low < 0.65 and 0.94 < high < 0.96
+    assert wilson_interval(0, 10)[0] == 0.0
+    row = {"condition": "c", "episodes": 20, "success": 0.85, "success_low": low, "success_high": high, "crash": 0,
+           "overtake": 2, "near_miss": 0, "timeout": 1, "hold_share": 0.9}
+    assert "| 85% | 64-95 % |" in markdown_table([row])
+    result = {"pilot": "p", "aircraft": "a", "rows": [row],
+              "overall": {"success": 0.85, "episodes": 20, "success_low": low, "success_high": high}}
+    assert "**85%** [64-95 %] (held 90%; 2 overtake, 1 timeout)" in compare_markdown([result])
+
+
+def test_the_robust_suite_spans_the_link_and_rough_air():
+    import numpy as np
+
+    from modpilot.sitl.link_spec import LinkFamily
+    from modpilot.sitl.sampling import bounds
+
+    robust = load_suite("robust")
+    by_kind = {k: [c for c in robust.conditions if c.kinds[0] == k] for k in ("track", "approach")}
+    assert len(by_kind["track"]) >= 10 and all(c.episodes == 20 for c in by_kind["track"] if len(c.kinds) == 1)
+    assert by_kind["approach"] and all(c.episodes == 10 for c in by_kind["approach"])
+    assert any(len(c.kinds) == 2 for c in robust.conditions)  # a chain
+    links = [c.link for c in robust.conditions if c.link is not None]
+    assert all(isinstance(link, LinkFamily) for link in links)
+    assert max(bounds(link.own_delay_s)[1] for link in links) == 1.0
+    assert max(bounds(link.target_delay_s)[1] for link in links) == 2.0
+    assert {bounds(link.target_report_hz) for link in links} >= {(1.0, 2.0)}
+    assert max(link.dropout_s[1] for link in links) == 3.0 and min(link.dropout_s[0] for link in links) == 0.5
+    assert max(bounds(link.target_noise_grade)[1] for link in links) >= 3.0
+    draws = [c.build_scenario("robust").draw(np.random.default_rng(1)) for c in robust.conditions]
+    assert max(d.atmosphere.turbulence.severity for d in draws if d.atmosphere and d.atmosphere.turbulence) >= 5
+    evasive = next(d for c, d in zip(robust.conditions, draws) if "evasive" in c.name)
+    rates = [s.turn_rate_deg_s for s in evasive.target.segments[1:-1]]
+    assert len(rates) == 80 and max(abs(r) for r in rates) <= 4.0 and all(a * b < 0 for a, b in zip(rates, rates[1:]))
+    assert sum(s.duration_s for s in evasive.target.segments[:-1]) > 660  # the whole flight: 600 s + 60 s after
+
+
+@pytest.mark.parametrize("link, message", [
+    ("own_delay_s = 1.5", r"conditions\[1\] \('left turn, near, 1 step late'\): field conditions\.link\.own_delay_s "
+                          r"= 1\.5: expected 0\.\.1 s"),
+    ("target_delay = 1.0", r"Did you mean conditions\.link\.'target_delay_s'"),
+    ("dropout_s = [3.0, 0.5]", r"dropout_s = \[3\.0, 0\.5\]: expected a range \[lo, hi\] with lo <= hi; allowed"),
+    ("target_report_hz = nan", r"target_report_hz = nan: expected 0\.5\.\.50 Hz"),
+])
+def test_a_bad_conditions_link_table_is_refused_naming_the_field_and_the_range(tmp_path, link, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(TINY.replace("[conditions.sensor]\ndelay_steps = 1", f"[conditions.link]\n{link}"))
+    with pytest.raises(SuiteError, match=message):
+        load_suite(path)
+    path.write_text(TINY.replace("[conditions.sensor]\ndelay_steps = 1",
+                                 "[conditions.sensor]\ndelay_steps = 1\n[conditions.link]\nown_delay_s = 0.2"))
+    with pytest.raises(SuiteError, match=r"\[conditions.sensor\] and \[conditions.link\]: expected one of them"):
+        load_suite(path)
