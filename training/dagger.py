@@ -96,7 +96,7 @@ class Stop:
             signal.signal(s, handler)
 
 
-def _contract(cfg: TrainConfig, command: str, state: dict) -> Contract:
+def _contract(cfg: TrainConfig, command: str, state: dict, cpu_s: float | None = None) -> Contract:
     return Contract(kind="learned", algo="dagger", aircraft=cfg.aircraft, missions=list(cfg.missions),
                     reward=cfg.reward, command=command, seed=cfg.seed, init_from=cfg.init_from,
                     features=cfg.features, flight_mode=cfg.flight_mode, env_steps=state["env_steps"],
@@ -107,7 +107,9 @@ def _contract(cfg: TrainConfig, command: str, state: dict) -> Contract:
                                      "dagger_gradient_steps": cfg.dagger_gradient_steps,
                                      "teacher_tracking_s": cfg.teacher_tracking_s,
                                      "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
-                                     "process_cpu_minutes": round(state["cpu_s"] / 60.0, 2)})
+                                     # the training process's CPU up to this network (all sessions)
+                                     "process_cpu_minutes": round((state["cpu_s"] if cpu_s is None else cpu_s) / 60.0,
+                                                                  2)})
 
 
 def _relative(path: str | None) -> str | None:
@@ -220,7 +222,7 @@ class Dagger:
     def _write_module(self, folder: Path, evaluation: dict | None = None) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         self._network().save(folder / NETWORK_FILE)
-        write_contract(folder, _contract(self.cfg, self.command, self.state))
+        write_contract(folder, _contract(self.cfg, self.command, self.state, self._cpu_now()))
         if evaluation is not None:
             (folder / "evaluation.json").write_text(json.dumps(evaluation, indent=2))
 
@@ -276,7 +278,9 @@ class Dagger:
         x = (torch.as_tensor(self.x) - torch.as_tensor(self.mean)) / torch.as_tensor(self.std)
         y = torch.as_tensor(self.y)
         losses = []
-        for _ in range(self.cfg.dagger_gradient_steps):
+        for step in range(self.cfg.dagger_gradient_steps):
+            if step % 100 == 0:
+                self._check_stop()
             idx = torch.randint(len(x), (BATCH_SIZE,))
             loss = ((squash(self.net(x[idx])) - y[idx]) ** 2 * ACTION_WEIGHT).mean()
             self.optimiser.zero_grad()

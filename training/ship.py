@@ -38,7 +38,10 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     contract = read_contract(module)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(module / CONTRACT_FILE, out / CONTRACT_FILE)
+    # the contract as shipped: no machine's paths (the command's run folder as ~/..., modules/ relative)
+    shipped = json.loads((module / CONTRACT_FILE).read_text())
+    shipped["command"] = _portable(shipped.get("command", ""))
+    (out / CONTRACT_FILE).write_text(json.dumps(shipped, indent=2))
     if (module / RESIDUAL_FILE).is_file():  # a residual module ships with its base module: self-contained
         shutil.copyfile(module / RESIDUAL_FILE, out / RESIDUAL_FILE)
         base, _ = read_residual(module)
@@ -89,7 +92,7 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
         suite_md = re.sub(r"^# (.*)$", r"**\1**", (suite_dir / "suite.md").read_text(), count=1, flags=re.M)
     selection = json.loads((out / "selection.json").read_text()) if (out / "selection.json").is_file() else None
     (out / "MODEL_CARD.md").write_text(model_card(out.name, title, contract, report,
-                                                  out / "episodes.csv" if rows else None, notes, str(out),
+                                                  out / "episodes.csv" if rows else None, notes, _shown(out),
                                                   suite_md=suite_md, selection=selection))
     return out
 
@@ -123,10 +126,19 @@ def learning_curve(evaluations_csv: Path, png: Path, title: str) -> None:
 
 
 def _portable(command: str) -> str:
-    """The training command with this checkout's absolute paths (modules/, its folders) made relative."""
+    """The training command with this checkout's absolute paths (modules/, its folders) made relative
+    and the home folder written as ~: a card names no machine's paths."""
     from modpilot.modules import MODULES_DIR
 
-    return command.replace(str(MODULES_DIR.parent) + "/", "")
+    return command.replace(str(MODULES_DIR.parent) + "/", "").replace(str(Path.home()), "~")
+
+
+def _shown(path: Path) -> str:
+    """A path as a card shows it: relative to the working folder when inside it, else with ~."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path).replace(str(Path.home()), "~")
 
 
 def _learned_lines(contract) -> list[str]:
@@ -137,7 +149,7 @@ def _learned_lines(contract) -> list[str]:
         f"{h.get('dagger_gradient_steps')} Adam steps (lr {h.get('learning_rate')}, batch {h.get('batch_size')}) per "
         f"iteration over the aggregated data; telemetry in training: "
         f"{'drawn per flight (perfect, 1-3 steps late, noisy)' if h.get('sensor_mix') else 'perfect'}; "
-        f"{h.get('process_cpu_minutes')} CPU-minutes of the training process in all",
+        f"{h.get('process_cpu_minutes')} CPU-minutes of the training process up to this network",
         "",
         "## What flies at run time",
         "",
@@ -170,9 +182,7 @@ def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv
         "",
         "## How it was trained",
         "",
-        f"- command: `{contract.command}`",
-        *([f"- from a fresh clone (the checkout's own paths made relative): `{_portable(contract.command)}`"]
-          if _portable(contract.command) != contract.command else []),
+        f"- command: `{_portable(contract.command)}` (the checkout's own paths relative, the home folder as ~)",
         f"- seed {contract.seed}; {contract.env_steps:,} env steps; {contract.episodes} episodes; "
         f"{contract.wall_time_s / 60:.1f} min of wall time on {contract.machine}",
         f"- initialised from: {contract.init_from or 'scratch'}",
