@@ -25,7 +25,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from modpilot.mavlink_defs import modpilot as mav  # noqa: E402
-from modpilot.mavlink_defs.identity import ports  # noqa: E402
+from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, COMPANION_COMPID, OWN_SYSID, ports  # noqa: E402
 
 from modpilot.sitl import Controls, World  # noqa: E402
 
@@ -65,7 +65,7 @@ def lockstep_steps_per_s(steps: int, tmp: Path) -> float:
     sock = peer(ports(instance).companion)
     proc = start_sitl(instance, "--lockstep", status=tmp / "lockstep.json")
     decoder = mav.MAVLink(None)
-    encoder = mav.MAVLink(None, srcSystem=1, srcComponent=191)
+    encoder = mav.MAVLink(None, srcSystem=OWN_SYSID, srcComponent=COMPANION_COMPID)
     addr = sock.recvfrom(65535)[1]  # the first telemetry: the vehicle is up
     sock.settimeout(0.05)
     try:  # drain the t = 0 picture
@@ -75,11 +75,11 @@ def lockstep_steps_per_s(steps: int, tmp: Path) -> float:
         pass
     # A minimal companion asks for what it needs (own and target position and attitude,
     # one of each per 0.2 s control period) and turns the rest of its stream off.
-    for sysid, msg_id, interval_us in [(1, mav.MAVLINK_MSG_ID_GPS_RAW_INT, -1), (1, mav.MAVLINK_MSG_ID_VFR_HUD, -1),
-                                       (1, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, -1),
-                                       (1, mav.MAVLINK_MSG_ID_ADSB_VEHICLE, -1)]:
-        sock.sendto(bytes(mav.MAVLink_command_long_message(sysid, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id,
-                                                           interval_us, 0, 0, 0, 0, 0).pack(encoder)), addr)
+    for msg_id in (mav.MAVLINK_MSG_ID_GPS_RAW_INT, mav.MAVLINK_MSG_ID_VFR_HUD, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                   mav.MAVLINK_MSG_ID_ADSB_VEHICLE):  # interval -1: off
+        off = mav.MAVLink_command_long_message(OWN_SYSID, AUTOPILOT_COMPID, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                               msg_id, -1, 0, 0, 0, 0, 0)
+        sock.sendto(bytes(off.pack(encoder)), addr)
     sock.settimeout(0.3)
     try:  # the acknowledgements
         while True:
@@ -89,7 +89,7 @@ def lockstep_steps_per_s(steps: int, tmp: Path) -> float:
     sock.settimeout(10.0)
     start = time.perf_counter()
     for k in range(steps):
-        sock.sendto(bytes(mav.MAVLink_manual_control_message(1, 0, 0, 650, 0, 0).pack(encoder)), addr)
+        sock.sendto(bytes(mav.MAVLink_manual_control_message(OWN_SYSID, 0, 0, 650, 0, 0).pack(encoder)), addr)
         end_ms = 200 * (k + 1)
         deadline = time.perf_counter() + 5.0
         while True:  # wait for the own-ship ATTITUDE at the end of this control period
@@ -98,7 +98,8 @@ def lockstep_steps_per_s(steps: int, tmp: Path) -> float:
                 raise RuntimeError(f"no ATTITUDE at {end_ms} ms after control step {k}")
             data, _ = sock.recvfrom(65535)
             msgs = decoder.parse_buffer(data) or []
-            if any(m.get_type() == "ATTITUDE" and m.get_srcSystem() == 1 and m.time_boot_ms >= end_ms for m in msgs):
+            if any(m.get_type() == "ATTITUDE" and m.get_srcSystem() == OWN_SYSID and m.time_boot_ms >= end_ms
+                   for m in msgs):
                 break
     rate = steps / (time.perf_counter() - start)
     stop(proc)
@@ -133,7 +134,7 @@ def realtime(seconds: float, speed: float, tmp: Path, instance: int) -> dict:
         except socket.timeout:
             continue
         for m in decoder.parse_buffer(data) or []:
-            if m.get_type() == "ATTITUDE" and m.get_srcSystem() == 1:
+            if m.get_type() == "ATTITUDE" and m.get_srcSystem() == OWN_SYSID:
                 attitude_ms.append(m.time_boot_ms)
     wall = time.perf_counter() - wall0
     cpu = cpu_s(proc.pid) - cpu0

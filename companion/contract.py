@@ -15,18 +15,18 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from .action import ACTION_MAPPING_VERSION
+from .kinds import KINDS, MODULE_KINDS
 from .observation import OBSERVATION_SIZE, OBSERVATION_VERSION
 
 CONTRACT_FILE = "module.json"
 MODEL_FILE = "model.zip"
-# What flies a module: a trained SAC actor ("sac", the default of module.json files older than
-# this field) or a classical guidance law with its gains (``companion.guidance``).
-MODULE_KINDS = ("sac", "guidance", "residual", "learned")
+# What flies a module (its "kind": "sac", the default of module.json files older than this field,
+# "guidance", "residual", "learned"): the table of companion.kinds.
 # The flight modes a module can fly in (its contract's ``flight_mode``): "manual" -- the paper's
 # direct stick, the vehicle's default; "stabilised" -- MANUAL_CONTROL x / y are pitch / roll
 # angle targets flown by the vehicle's inner loops (ArduPlane FBWA, PX4 Stabilized).
 FLIGHT_MODES = ("manual", "stabilised")
-ANY_AIRCRAFT = "any"  # a guidance module's aircraft: the law reads no airframe-specific input
+ANY_AIRCRAFT = "any"  # the aircraft of a module whose kind reads no airframe input (kinds: any_aircraft)
 
 
 class ModuleError(ValueError):
@@ -128,9 +128,9 @@ def read_contract(folder: Path) -> Contract:
     if contract.kind not in MODULE_KINDS:
         close = difflib.get_close_matches(str(contract.kind), MODULE_KINDS, n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
+        kinds = ", ".join(f"{kind.name!r}: {kind.summary}" for kind in KINDS.values())
         raise ModuleError(f"{path}: kind = {contract.kind!r} is not a module kind.{hint} Expected one of "
-                          f"{MODULE_KINDS} ('sac': a trained actor, 'guidance': a guidance law, 'residual': a trained "
-                          "correction over a base module, 'learned': a network over estimated features)")
+                          f"{MODULE_KINDS} ({kinds})")
     if contract.flight_mode not in FLIGHT_MODES:
         close = difflib.get_close_matches(str(contract.flight_mode), FLIGHT_MODES, n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
@@ -150,7 +150,8 @@ def check_contract(contract: Contract, *, aircraft: str | None = None, missions:
     if contract.action_mapping_version != ACTION_MAPPING_VERSION:
         problems.append(f"action mapping: module v{contract.action_mapping_version}, "
                         f"this code v{ACTION_MAPPING_VERSION}")
-    any_aircraft = contract.kind == "guidance" and contract.aircraft == ANY_AIRCRAFT
+    kind = KINDS.get(contract.kind)
+    any_aircraft = kind is not None and kind.any_aircraft and contract.aircraft == ANY_AIRCRAFT
     if aircraft is not None and contract.aircraft != aircraft and not any_aircraft:
         problems.append(f"aircraft: module {contract.aircraft!r}, requested {aircraft!r}")
     if missions is not None and list(contract.missions) != list(missions):

@@ -36,10 +36,13 @@ class TargetTrack:
     stack's distinct frames -- after a reset the stack repeats the first frame.
     """
 
-    def __init__(self, window_s: float, step_s: float):
+    def __init__(self, window_s: float, step_s: float, climb_degree: int = 2):
         self.step_s = step_s
         self.points: deque[np.ndarray] = deque(maxlen=max(3, round(window_s / step_s) + 1))
         self._frames: np.ndarray | None = None
+        # the climb rate from a fit of this degree (1: a straight line -- a climb changes slowly, and a
+        # quadratic's slope at the window's end is several times noisier over noisy altitude reports)
+        self.climb_degree = climb_degree
 
     def reset(self) -> None:
         self.points.clear()
@@ -72,6 +75,8 @@ class TargetTrack:
         degree = 2 if n >= 4 else 1
         coef = np.polynomial.polynomial.polyfit(t, pts, degree)  # rows: constant, slope, (curvature)
         vel, climb = coef[1, :2], float(coef[1, 2])
+        if degree == 2 and self.climb_degree == 1:
+            climb = float(np.polynomial.polynomial.polyfit(t, pts[:, 2], 1)[1])
         rate = 0.0
         if degree == 2:
             acc = 2.0 * coef[2, :2]

@@ -106,7 +106,8 @@ class GuidancePilot:
 
     def reset(self, trim_throttle: float | None = None) -> None:
         self.trim_throttle = FALLBACK_THROTTLE if trim_throttle is None else float(trim_throttle)
-        self._track = TargetTrack(self.gains.target_window_s, self.step_s)
+        self._track = TargetTrack(self.gains.target_window_s, self.step_s, round(self.gains.target_climb_fit_degree))
+        self._dz = None  # the low-passed altitude difference (altitude_filter_s)
         self._i_path = self._i_pitch = self._i_bank = self._i_speed = 0.0
         self._beta_steady = 0.0  # the sideslip washout's low-pass state
         self._side = 0.0  # which side of the target a go-around passes (+1 clockwise / -1), 0 = not chosen
@@ -202,7 +203,7 @@ class GuidancePilot:
         s_x = (g.bank_p * bank_err - g.roll_rate_d * pic.p + self._i_bank) * scale
         # Vertical: altitude error -> flight-path angle -> pitch -> elevator (+ = nose down).
         path_max = math.radians(g.path_angle_max_deg)
-        climb_cmd = pic.target_climb + g.altitude_gain_per_s * (pic.rel[2] + cmd.climb_offset)
+        climb_cmd = pic.target_climb + g.altitude_gain_per_s * (self._altitude_difference(pic) + cmd.climb_offset)
         path_cmd = clip(math.asin(clip(climb_cmd / pic.speed, -1.0, 1.0)), -path_max, path_max)
         path_err = path_cmd - pic.gamma
         self._i_path = clip(self._i_path + g.path_i_per_s * path_err * dt, -path_max, path_max)
@@ -250,6 +251,16 @@ class GuidancePilot:
             self._i_pitch += k * (clip(-float(flown[1]) / scale - pitch_terms, -0.3, 0.3) - self._i_pitch)
         self._i_speed += k * (clip(float(flown[2]) - speed_terms, -1.0, 1.0) - self._i_speed)
 
+    def _altitude_difference(self, pic: Picture) -> float:
+        """d^z, low-passed with ``altitude_filter_s`` (a first-order filter: noisy ADS-B altitudes)."""
+        dz = float(pic.rel[2])
+        if self.gains.altitude_filter_s <= 0.0:
+            return dz
+        if self._dz is None:
+            self._dz = dz
+        self._dz += (dz - self._dz) * min(1.0, self.step_s / self.gains.altitude_filter_s)
+        return self._dz
+
     def _control_scale(self, pic: Picture) -> float:
         """Surface effectiveness goes with dynamic pressure: gains scale by q_ref / q."""
         g = self.gains
@@ -284,12 +295,12 @@ def _contract(mode: str) -> Contract:
 
 
 def load_guidance(folder: str | Path, aircraft: str | None = None, mission: str | None = None,
-                  agent_step_s: float | None = None):
+                  agent_step_s: float | None = None, contract: Contract | None = None):
     """The pilot of a guidance module folder (``module.json`` + ``guidance.toml``)."""
     from .missions import MissionError, load_mission
 
     folder = Path(folder)
-    contract = read_contract(folder)
+    contract = contract or read_contract(folder)
     check_contract(contract, aircraft=aircraft, where=str(folder))
     path = folder / GUIDANCE_FILE
     try:

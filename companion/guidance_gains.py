@@ -20,6 +20,8 @@ class GuidanceGains:
 
     # -- estimation
     target_window_s: float = 6.0  # the target's track is fitted over this much of its past
+    target_climb_fit_degree: float = 2.0  # 1: its climb rate from a straight-line fit (noisy reports), 2: quadratic
+    altitude_filter_s: float = 0.0  # low-pass time constant of the altitude difference d^z (0: none)
     # -- geometry of the aim point
     standoff_m: float = 2000.0  # aim point behind the target's tail
     pursuit_range_m: float = 2500.0  # inside this (horizontal) range the aim point is the target
@@ -84,6 +86,9 @@ class GuidanceGains:
                 raise ModuleError(f"{where}: unknown gain {key!r}.{hint}")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ModuleError(f"{where}: gain {key} = {value!r}: expected a finite number")
+        if data.get("target_climb_fit_degree", 2) not in (1, 2):
+            raise ModuleError(f"{where}: gain target_climb_fit_degree = {data['target_climb_fit_degree']!r}: "
+                              "expected 1 (a straight line) or 2 (a quadratic)")
         return replace(self, **{k: float(v) for k, v in data.items()})
 
 

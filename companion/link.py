@@ -4,9 +4,10 @@ Listens on the SITL's companion stream (udp 127.0.0.1:14540 for instance 0, ``po
 talks to one vehicle: the source address of the first HEARTBEAT from the own-ship autopilot
 (``identity.OWN_SYSID`` / ``AUTOPILOT_COMPID``). From then on only that address is heard:
 datagrams from any other socket (junk, a spoofer, a second SITL) are counted and dropped, so
-they can neither feed the picture nor redirect our MANUAL_CONTROL. Each datagram is parsed
-on its own (``mavlink_defs.framing.DatagramParser``, as ``sitl.udp`` does): a truncated or
-corrupted frame is one bad datagram and cannot swallow the next one.
+they can neither feed the picture nor redirect our MANUAL_CONTROL. The socket is
+``mavlink_defs.udp.UdpEndpoint``, as the SITL's are: each datagram is parsed on its own (a
+truncated or corrupted frame is one bad datagram and cannot swallow the next one), at most
+``MAX_DATAGRAMS_PER_POLL`` per poll.
 
 It keeps the latest picture of the own-ship and the target (``TARGET_SYSID``, the SITL's
 kinematic target) from GLOBAL_POSITION_INT and ATTITUDE, plus HOME_POSITION (decoded into SI by
@@ -18,24 +19,19 @@ PARAM_VALUE); ``set_mode`` asks it for a flight mode (MAV_CMD_DO_SET_MODE -> COM
 """
 from __future__ import annotations
 
-import errno
 import math
-import select
-import socket
 import time
 from dataclasses import dataclass
 
-from modpilot.mavlink_defs.framing import DatagramParser, pack
+from modpilot.mavlink_defs.framing import pack
 from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, BROADCAST, COMPANION_COMPID, OWN_SYSID,
                                             TARGET_COMPID, TARGET_SYSID, ports)
 from modpilot.mavlink_defs.manual_control import StickCommand, stick_to_manual_control
 from modpilot.mavlink_defs.modes import NO_CUSTOM_MODE, set_mode_params
-from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 from modpilot.mavlink_defs.signing import sign_outgoing
 from modpilot.mavlink_defs.telemetry import decode_attitude, decode_global_position_int, decode_home_position
+from modpilot.mavlink_defs.udp import LOOPBACK, UdpEndpoint
 
-MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot hold the loop in one poll
-RECEIVE_BUFFER_BYTES = 1 << 20  # room for bursts (best effort: the kernel may cap it)
 PARAM_RETRY_S = 0.5  # PARAM_REQUEST_READ is sent again this often until PARAM_VALUE comes
 COMMAND_RETRY_S = 0.5  # a COMMAND_LONG is sent again this often (confirmation + 1) until its COMMAND_ACK comes
 
@@ -86,26 +82,14 @@ class LinkCounters:
 
 
 class VehicleLink:
-    def __init__(self, dialect, instance: int = 0, port: int | None = None, host: str = "127.0.0.1",
+    def __init__(self, dialect, instance: int = 0, port: int | None = None, host: str = LOOPBACK,
                  signing_key: bytes | None = None):
         self.d = dialect
         self.host = host
         self.port = port if port is not None else ports(instance).companion
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.sock.bind((host, self.port))
-        except OSError as exc:
-            self.sock.close()
-            if exc.errno == errno.EADDRINUSE:
-                raise PortInUse(f"{describe_holder(host, self.port, 'udp')}: the companion listens there for its "
-                                "vehicle (stop that process, or fly another --instance)") from None
-            raise
-        try:
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
-        except OSError:
-            pass
-        self.sock.setblocking(False)
-        self.parser = DatagramParser(dialect)  # counts the bad parts by reason; LinkCounters.bad sums them
+        # its parser counts the bad parts by reason; LinkCounters.bad sums them
+        self.udp = UdpEndpoint(dialect, host, self.port, in_use="the companion listens there for its vehicle "
+                               "(stop that process, or fly another --instance)")
         self.encoder = dialect.MAVLink(None, srcSystem=OWN_SYSID, srcComponent=COMPANION_COMPID)
         if signing_key is not None:
             sign_outgoing(self.encoder, signing_key)
@@ -120,7 +104,7 @@ class VehicleLink:
 
     # ------------------------------------------------------------------ input
     def fileno(self) -> int:
-        return self.sock.fileno()
+        return self.udp.fileno()
 
     def poll(self, timeout_s: float = 0.0, until=None) -> list:
         """Read what arrived (waiting up to ``timeout_s`` for the first datagram); update the picture.
@@ -128,21 +112,10 @@ class VehicleLink:
         ``until()`` true stops the draining early (the picture a decision waits for is complete:
         decide now, read the rest after). At most ``MAX_DATAGRAMS_PER_POLL`` datagrams per call.
         """
-        if timeout_s > 0:
-            try:
-                select.select([self.sock], [], [], timeout_s)
-            except InterruptedError:
-                return []
+        if timeout_s > 0 and not self.udp.wait(timeout_s):
+            return []
         out = []
-        for _ in range(MAX_DATAGRAMS_PER_POLL):
-            if until is not None and until():
-                break
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:  # e.g. an ICMP port-unreachable for something we sent
-                continue
+        for data, addr in self.udp.datagrams(until):
             self.counters.datagrams += 1
             if self.vehicle_addr is not None and addr != self.vehicle_addr:
                 self.counters.foreign += 1
@@ -160,7 +133,7 @@ class VehicleLink:
 
     def _parse(self, data: bytes) -> list:
         """The valid messages of one datagram (parsed on its own); its bad parts are counted."""
-        good, bad = self.parser.parse(data)
+        good, bad = self.udp.parser.parse(data)
         self.counters.bad += bad
         return good
 
@@ -268,7 +241,7 @@ class VehicleLink:
     def _send(self, msg) -> None:
         if self.vehicle_addr is None:
             return
-        self.sock.sendto(pack(msg, self.encoder), self.vehicle_addr)
+        self.udp.sendto(pack(msg, self.encoder), self.vehicle_addr)
         self.counters.sent += 1
 
     def request_streams(self, off: tuple[str, ...] = ("GPS_RAW_INT", "VFR_HUD", "LOCAL_POSITION_NED",
@@ -300,7 +273,7 @@ class VehicleLink:
             termination, name.encode()[:16]))
 
     def close(self) -> None:
-        self.sock.close()
+        self.udp.close()
 
 
 def _source(msg) -> tuple[int, int]:

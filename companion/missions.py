@@ -29,11 +29,11 @@ The state these need across steps (how long the condition has held) lives in
 """
 from __future__ import annotations
 
-import difflib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from modpilot.datafiles import named_toml, read_toml, toml_names
 
 from .geometry import Geometry, wrap_pi
 
@@ -186,24 +186,13 @@ class MissionJudge:
 
 
 def available_missions() -> list[str]:
-    return sorted(p.stem for p in MISSION_DIR.glob("*.toml"))
+    return toml_names(MISSION_DIR)
 
 
 def load_mission(name_or_path: str | Path) -> Mission:
     """A shipped mission by name (``approach``, ``track``) or a mission file by path."""
-    path = Path(name_or_path)
-    if not path.suffix:
-        path = MISSION_DIR / f"{name_or_path}.toml"
-        if not path.is_file():
-            close = difflib.get_close_matches(str(name_or_path), available_missions(), n=2)
-            hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-            raise MissionError(f"unknown mission {str(name_or_path)!r}.{hint} "
-                               f"Expected one of {available_missions()} or a .toml path")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise MissionError(f"cannot read mission file {path}: {exc}") from exc
-    return _parse(data, str(path))
+    path = named_toml(name_or_path, MISSION_DIR, "mission", MissionError)
+    return _parse(read_toml(path, "mission", MissionError), str(path))
 
 
 def _si(table: dict, where: str, source: str) -> dict[str, float]:

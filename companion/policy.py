@@ -1,7 +1,9 @@
 """A module as the companion flies it: contract checked, actions deterministic.
 
-``load_pilot`` opens any module folder by its contract's kind (a trained SAC actor here, a
-guidance law in ``companion.guidance``).
+``load_pilot`` opens any module folder: it reads the folder's contract once and hands it to the
+loader of its kind (``companion.kinds``: a trained SAC actor here, a guidance law in
+``companion.guidance``, a residual in ``companion.residual``, a learned network in
+``companion.learned``).
 
 Modules are the folders ``modpilot train`` writes (``module.json`` + ``actor.pt``, the actor
 alone, + ``model.zip``, the whole SB3 model for transfer learning) or ``modpilot ship-module``
@@ -13,68 +15,76 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .actor import ACTOR_FILE, Actor
 from .contract import MODEL_FILE, Contract, ModuleError, check_contract, module_name, read_contract, resolve_module
+from .kinds import loader
 from .observation import OBSERVATION_SIZE
 
 
 def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | None = None):
-    """The pilot of a module folder, by its contract's kind: a :class:`Policy` for a trained
-    SAC module, a ``companion.guidance`` pilot for a guidance module. Every pilot has
-    ``act(observation)``, ``reset(trim_throttle=None)``, ``name``, ``contract`` and
+    """The pilot of a module folder, by its contract's kind (``companion.kinds``): a :class:`Policy`
+    for a trained SAC module, a ``companion.guidance`` pilot for a guidance module, ... Every pilot
+    has ``act(observation)``, ``reset(trim_throttle=None)``, ``name``, ``contract`` and
     ``last_inference_s``."""
     folder = resolve_module(folder)
     contract = read_contract(folder)
-    if contract.kind == "guidance":
-        from .guidance import load_guidance
-
-        return load_guidance(folder, aircraft=aircraft, mission=mission)
-    if contract.kind == "learned":
-        from .learned import load_learned
-
-        return load_learned(folder, aircraft=aircraft, mission=mission, contract=contract)
-    if contract.kind == "residual":
-        from .residual import load_residual
-
-        return load_residual(folder, aircraft=aircraft, mission=mission)
-    return Policy(folder, aircraft=aircraft, mission=mission)
+    return loader(contract.kind)(folder, aircraft=aircraft, mission=mission, contract=contract)
 
 
-# learner name (module.json "algo", `modpilot train --algo`) -> (package, class, pip name):
-# the one table of learners, used by training.algorithms too
+@dataclass(frozen=True)
+class Learner:
+    """One learner of ``modpilot train --algo``: where its class lives and what its actor is."""
+
+    package: str  # the Python package that holds the class
+    cls: str  # the class's name there
+    pip_name: str  # what to install for it
+    plain_actor: bool  # actor.pt can hold its actor (SAC's MLP + mu head; no batch renorm, no flax)
+    jax: bool = False  # a flax actor: SBX's own predict flies it
+    target_networks: bool = True  # takes SAC's tau (CrossQ has no target networks)
+
+
+# learner name (module.json "algo", `modpilot train --algo`) -> Learner: the one table of learners,
+# used by training.algorithms too
 LEARNERS = {
-    "sac": ("stable_baselines3", "SAC", "stable-baselines3"),
-    "tqc": ("sb3_contrib", "TQC", "sb3-contrib"),
-    "crossq": ("sb3_contrib", "CrossQ", "sb3-contrib"),
-    "sbx-sac": ("sbx", "SAC", "sbx-rl"),  # JAX
-    "sbx-crossq": ("sbx", "CrossQ", "sbx-rl"),
+    "sac": Learner("stable_baselines3", "SAC", "stable-baselines3", plain_actor=True),
+    "tqc": Learner("sb3_contrib", "TQC", "sb3-contrib", plain_actor=True),
+    "crossq": Learner("sb3_contrib", "CrossQ", "sb3-contrib", plain_actor=False, target_networks=False),
+    "sbx-sac": Learner("sbx", "SAC", "sbx-rl", plain_actor=False, jax=True),  # JAX
+    "sbx-crossq": Learner("sbx", "CrossQ", "sbx-rl", plain_actor=False, jax=True, target_networks=False),
 }
+
+
+def learner(algo: str) -> Learner:
+    """The row of learner ``algo``; an unknown name is a :class:`ModuleError`."""
+    if algo not in LEARNERS:
+        raise ModuleError(f"unknown learner {algo!r}: expected one of {list(LEARNERS)}")
+    return LEARNERS[algo]
 
 
 def learner_class(algo: str):
     """The SB3-style class of learner ``algo`` (what saved a module's model.zip); its library
     is imported only here, when asked for."""
-    if algo not in LEARNERS:
-        raise ModuleError(f"unknown learner {algo!r}: expected one of {list(LEARNERS)}")
-    package, name, pip_name = LEARNERS[algo]
+    row = learner(algo)
     try:
-        library = __import__(package)
+        library = __import__(row.package)
     except ImportError as exc:
-        raise ModuleError(f"learner {algo!r} needs {pip_name}: pip install {pip_name}") from exc
-    return getattr(library, name)
+        raise ModuleError(f"learner {algo!r} needs {row.pip_name}: pip install {row.pip_name}") from exc
+    return getattr(library, row.cls)
 
 
 class Policy:
-    def __init__(self, folder: str | Path, aircraft: str | None = None, mission: str | None = None):
+    def __init__(self, folder: str | Path, aircraft: str | None = None, mission: str | None = None,
+                 contract: Contract | None = None):
         import torch
 
         torch.set_num_threads(1)
         self.folder = Path(folder)
-        self.contract: Contract = read_contract(self.folder)
+        self.contract: Contract = contract or read_contract(self.folder)
         if self.contract.kind != "sac":
             raise ModuleError(f"{self.folder} is a {self.contract.kind!r} module, not a trained actor: "
                               "open it with companion.policy.load_pilot")
@@ -90,7 +100,7 @@ class Policy:
                 self._actor = Actor(self.folder / ACTOR_FILE)
             elif (self.folder / MODEL_FILE).is_file():
                 self._sb3 = learner_class(self.contract.algo).load(self.folder / MODEL_FILE, device="cpu")
-                self._jax = self.contract.algo.startswith("sbx-")  # a flax actor: SBX's own predict
+                self._jax = learner(self.contract.algo).jax  # a flax actor: SBX's own predict
                 if not self._jax:
                     self._sb3.actor.eval()
             else:

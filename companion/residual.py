@@ -1,11 +1,13 @@
 """A residual module: a trained network's correction added to a base pilot's command.
 
-``action = clip(base(obs) + scale * network(obs))`` per axis (s_x, s_y, tau, rho), within the
-action box of ``companion.action``. The base is any pilot (the classical guidance law of
-``modules/baseline``); the network is a SAC actor (``actor.pt``) trained by ``modpilot train
---residual-over BASE`` on the residual alone. A network that outputs zero flies exactly the
-base: learning starts from the base's competence and can only spend its ``scale`` of
-authority where the law is weak (delays, noise, hard turns).
+``action = clip(base(obs) + scale * clip(network(obs), -1, 1))`` per axis (s_x, s_y, tau, rho),
+within the action box of ``companion.action``: :func:`combine`, the one formula, which the
+training env (``training.residual_env``) flies too, with the one default scale
+``DEFAULT_SCALE``. The base is any pilot (the classical guidance law of ``modules/baseline``);
+the network is a SAC actor (``actor.pt``) trained by ``modpilot train --residual-over BASE`` on
+the residual alone. A network that outputs zero flies exactly the base: learning starts from
+the base's competence and can only spend its ``scale`` of authority where the law is weak
+(delays, noise, hard turns).
 
 A residual module folder holds ``module.json`` (kind ``residual``), ``actor.pt`` and
 ``residual.toml``::
@@ -27,10 +29,18 @@ import numpy as np
 
 from .action import ACTION_HIGH, ACTION_LOW
 from .actor import ACTOR_FILE, Actor
-from .contract import ModuleError, check_contract, module_name, read_contract
+from .contract import Contract, ModuleError, check_contract, module_name, read_contract
+from .policy import load_pilot
 
 RESIDUAL_FILE = "residual.toml"
 DEFAULT_SCALE = (0.3, 0.3, 0.2, 0.2)  # stick x, stick y, throttle, rudder
+
+
+def combine(base, correction, scale) -> np.ndarray:
+    """The residual's command: ``base`` plus ``scale`` x ``correction`` clipped to [-1, 1], clipped
+    to the action box (float32, per axis s_x, s_y, tau, rho)."""
+    correction = np.clip(np.asarray(correction, dtype=np.float32), -1.0, 1.0)
+    return np.clip(np.asarray(base, dtype=np.float32) + scale * correction, ACTION_LOW, ACTION_HIGH)
 
 
 class ResidualPilot:
@@ -49,9 +59,7 @@ class ResidualPilot:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         started = time.perf_counter()
-        base = np.asarray(self.base.act(observation), dtype=np.float32)
-        correction = np.clip(np.asarray(self.correction(observation), dtype=np.float32), -1.0, 1.0)
-        action = np.clip(base + self.scale * correction, ACTION_LOW, ACTION_HIGH)
+        action = combine(self.base.act(observation), self.correction(observation), self.scale)
         self.last_inference_s = time.perf_counter() - started
         return action
 
@@ -76,12 +84,11 @@ def write_residual(folder: Path, base: str, scale) -> None:
         f'base = "{base}"\nscale = [{values}]\n')
 
 
-def load_residual(folder: str | Path, aircraft: str | None = None, mission: str | None = None) -> ResidualPilot:
-    """The pilot of a residual module folder: its base (by ``load_pilot``) and its ``actor.pt``."""
-    from .policy import load_pilot
-
+def load_residual(folder: str | Path, aircraft: str | None = None, mission: str | None = None,
+                  contract: Contract | None = None) -> ResidualPilot:
+    """The pilot of a residual module folder: its base (any module, by ``load_pilot``) and its ``actor.pt``."""
     folder = Path(folder)
-    contract = read_contract(folder)
+    contract = contract or read_contract(folder)
     check_contract(contract, aircraft=aircraft, where=str(folder),
                    missions=None if mission is None else [mission])
     base_folder, scale = read_residual(folder)

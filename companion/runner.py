@@ -31,6 +31,11 @@ handover and at the mission's end.
 
 Errors that end a flight (:class:`CompanionError`, a busy port, no vehicle) are raised with
 their reason after the last status is published; ``modpilot companion`` prints it and exits 2.
+
+A person watching (``report``, a callable taking one line; ``modpilot companion`` prints each line
+as it comes): the address it waits for the vehicle on, before it waits; the vehicle heard and the
+modules it flies; every handover, a lost and a regained link, and the mission's end, success or
+failure, each with the vehicle's sim time.
 """
 from __future__ import annotations
 
@@ -41,6 +46,7 @@ import statistics
 import time
 from collections import deque
 from dataclasses import dataclass
+from typing import Callable
 
 from modpilot.mavlink_defs.identity import AIRCRAFT_PARAM, RUN_ID_PARAM, aircraft_from_code, check_run_id
 from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE
@@ -59,6 +65,7 @@ STOPPED = "stopped"  # the zenoh status's phase after a CompanionError (MAVLink:
 
 
 LOCKSTEP_STALE_S = 2.0  # lockstep: telemetry this old after a command is a lost link (< stall_s: 5 s)
+AIRCRAFT_READ_S = 2.0  # modules given: wait at most this long for MP_AIRCRAFT, which is only recorded
 
 class CompanionError(RuntimeError):
     """The companion cannot fly on (exit 2); the message is the reason, shown to a person."""
@@ -119,7 +126,8 @@ class Companion:
     """``specs``: the modules to fly; None: the graph ``graph_for(aircraft)`` returns for the
     aircraft the vehicle reports (MP_AIRCRAFT), chosen once the vehicle is heard."""
 
-    def __init__(self, cfg: CompanionConfig, specs: list[ModuleSpec] | None, dialect=None, graph_for=None):
+    def __init__(self, cfg: CompanionConfig, specs: list[ModuleSpec] | None, dialect=None, graph_for=None,
+                 report: Callable[[str], None] | None = None):
         if dialect is None:
             from modpilot.mavlink_defs import modpilot as dialect
         cfg.validate()
@@ -127,6 +135,7 @@ class Companion:
             raise ValueError("no modules: give specs, or graph_for(aircraft) to choose them by the vehicle's aircraft")
         self.cfg, self.d = cfg, dialect
         self.graph_for = graph_for
+        self.report = report  # one line for a person, as it happens (None: say nothing)
         key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
         # the ports first: a stray process holding them is reported before seconds of loading
         self.link = VehicleLink(dialect, cfg.instance, signing_key=key)
@@ -167,6 +176,13 @@ class Companion:
         self.pilot = ModularPilot(specs, self.policies)
 
     # ------------------------------------------------------------------ reporting
+    def _say(self, text: str) -> None:
+        if self.report is not None:
+            self.report(text)
+
+    def _sim_time(self) -> str:
+        return f"t={max(0, self.link.own.attitude_ms) / 1000:.1f} s"
+
     def _event(self, kind: str, **fields) -> None:
         record = {"event": kind, "t_ms": self.link.own.attitude_ms, **fields}
         self.events.append(record)
@@ -219,16 +235,23 @@ class Companion:
                 if self.cfg.zenoh_wait_s > 0:
                     self.status.wait_for_subscribers(self.cfg.zenoh_wait_s)
             connect_deadline = time.monotonic() + self.cfg.connect_timeout_s
-            self.link.wait_vehicle(self.cfg.connect_timeout_s)
+            self._say(f"waiting for the vehicle on udp {self.link.host}:{self.link.port}…")
+            host, port = self.link.wait_vehicle(self.cfg.connect_timeout_s)
             self._check_run_id()
             if self.pilot is None:
                 self._choose_graph()
+            else:
+                self._read_aircraft()
             self.link.wait_ready(max(1.0, connect_deadline - time.monotonic()))
             self._waiting = False
             self.link.request_streams()  # what we do not read, the vehicle need not send us
             self._fly_in_module_mode(report=False)  # before the first module flies: "started" says it
             self.mission_phase = Phase.FLYING
             self._event("started", modules=[s.name for s in self.pilot.specs], flight_mode=self.flight_mode)
+            aircraft = f" ({self.aircraft})" if self.aircraft else ""
+            self._say(f"vehicle at udp {host}:{port}{aircraft}, {self._sim_time()}: flying "
+                      f"{' -> '.join(f'{s.name} ({s.mission.name})' for s in self.pilot.specs)} in the "
+                      f"{self.flight_mode} mode")
             return self._loop()
         except _StopWaiting:
             return 1  # stopped before the flight began: no mission flown
@@ -265,6 +288,15 @@ class Companion:
             raise WrongVehicle(f"the vehicle at udp {host}:{port} reports {RUN_ID_PARAM} = {value:g}, expected "
                                f"{expected}: another SITL sends to udp port {self.link.port} (a stray `modpilot sitl "
                                f"--instance {self.cfg.instance}`?); stop it and start again")
+
+    def _read_aircraft(self) -> None:
+        """Modules given: the aircraft the vehicle reports (MP_AIRCRAFT) is only recorded (the status's
+        ``aircraft``); a vehicle without the parameter (not a modpilot SITL) flies all the same."""
+        try:
+            self.aircraft = aircraft_from_code(self.link.read_param(AIRCRAFT_PARAM, min(self.cfg.param_timeout_s,
+                                                                                        AIRCRAFT_READ_S)))
+        except NoVehicle:
+            self.aircraft = None
 
     def _choose_graph(self) -> None:
         """No modules given: fly the graph of the aircraft the vehicle says it flies (MP_AIRCRAFT)."""
@@ -313,9 +345,12 @@ class Companion:
             if stale and not self.link_lost and ended_at is None:
                 self.link_lost, self.mission_phase = True, Phase.LINK_LOST
                 self._event("link_lost", own_age_s=_age(own), target_age_s=_age(tgt))
+                self._say(f"link lost at {self._sim_time()}: telemetry older than {stale_s:g} s, no commands sent "
+                          "(the vehicle's failsafe flies it)")
             elif not stale and self.link_lost:
                 self.link_lost, self.mission_phase = False, Phase.FLYING
                 self._event("link_regained")
+                self._say(f"link regained at {self._sim_time()}: {self.pilot.spec.name} flies on")
                 next_decision_ms = max(next_decision_ms, min(own.attitude_ms, own.position_ms))
             picture_ms = self._picture_ms()
             if picture_ms > progress_ms:
@@ -340,6 +375,9 @@ class Companion:
                     self.link.send_statustext(self.d.MAV_SEVERITY_INFO if self.mission_phase == Phase.SUCCEEDED
                                               else self.d.MAV_SEVERITY_WARNING,
                                               f"mission {self.mission_phase.label}: {self.pilot.termination}")
+                    self._say(f"mission {self.mission_phase.label} ({self.pilot.termination}) at {self._sim_time()}: "
+                              f"{self.pilot.spec.name} ({self.pilot.spec.mission.name}) after "
+                              f"{self.pilot.phase_steps} steps, {self.pilot.decisions} decisions in all")
                 if self.cfg.max_decisions is not None and self.pilot.decisions >= self.cfg.max_decisions:
                     ended_at = ended_at or time.monotonic()
             now = time.monotonic()
@@ -382,6 +420,8 @@ class Companion:
             if kind == "handover":  # the SITL starts the target's next manoeuvre on this report
                 self._module_status()
                 self.link.send_statustext(self.d.MAV_SEVERITY_INFO, f"handover {e['from']} -> {e['to']}")
+                after = f" (after {e['steps']} steps)" if "steps" in e else ""
+                self._say(f"handover {e['from']} -> {e['to']} at {self._sim_time()}{after}")
             self._event(kind, **e)
         if stick is not None:
             self._fly_in_module_mode()  # a handover to a module of another mode: before its first command

@@ -18,6 +18,8 @@
 * ``signing``: the signing key file, the signing clock's epoch, signature checks.
 * ``tlog``: the .tlog writer and reader (the SITL and the monitor write, records read).
 * ``port_holder``: who holds a busy port, for the error message.
+* ``udp``: ``UdpEndpoint``, the one MAVLink UDP socket (loopback by default, 1 MiB receive
+  buffer, bounded drain, per-datagram parsing, ``PortInUse``) of the SITL, companion and monitor.
 
 Every side (sitl, companion, training, the ``modpilot`` tools) imports these and copies none;
 ``tests/mavlink_defs/test_no_literals.py`` fails on a sysid, port or mode number written elsewhere.

@@ -50,11 +50,6 @@ def ports(instance: int) -> Ports:
     return Ports(GCS_PORT_BASE + shift, COMPANION_PORT_BASE + shift, ZENOH_PORT_BASE + shift)
 
 
-def custom_modes(dialect) -> tuple[int, int]:
-    """(the default mode MANUAL, failsafe): the HEARTBEAT custom_mode values of our dialect."""
-    return dialect.MODPILOT_CUSTOM_MODE_MANUAL, dialect.MODPILOT_CUSTOM_MODE_FAILSAFE
-
-
 # ---------------------------------------------------------------- what the vehicle says about itself
 # Read-only parameters of the SITL (PARAM_VALUE, MAV_PARAM_TYPE_REAL32), so that any ground
 # station or companion can ask with the standard parameter protocol:

@@ -9,6 +9,11 @@ factor (``--speed 1`` is real time, for someone watching in a ground station on 
 The companion's exit code is the mission's result. Every child is stopped when the demo
 ends, fails or is interrupted.
 
+Before any process starts or the output folder is made, :meth:`Demo.check` reads what the
+two processes would refuse -- the scenario (a shipped name, with its did-you-mean, or a file),
+the module graph with its modules' contracts and missions, the link -- so a bad one fails at
+once with the reason each process would give, and leaves no half-filled run folder.
+
 It checks that the vehicle the companion flies is the one it started: a random run id goes
 to the SITL (``--run-id``, its MP_RUN_ID parameter) and to the companion (``--expect-run-id``),
 which refuses any other vehicle (a stray SITL). A child that exits 2 (a busy port, a refused
@@ -33,6 +38,7 @@ from modpilot.mavlink_defs.identity import RUN_ID_MAX, check_run_id, ports
 from modpilot.mavlink_defs.port_holder import require_free
 from modpilot.modules import MODULES_DIR  # the shipped modules, in the checkout or the installed package
 from modpilot.sitl.state import M_TO_FT
+from modpilot.training.config import DEFAULT_NOISE_SCALE
 
 from .monitor import ZenohWatcher
 
@@ -73,7 +79,7 @@ class DemoConfig:
     scenario: str = "approach+track"
     graph: str | None = None  # default: the shipped graph of the aircraft
     seed: int = 0
-    noise: float = 0.0
+    noise: float = DEFAULT_NOISE_SCALE  # start-noise scale N of Table 4: the evaluation's
     alt_offset_ft: float = 0.0
     speed: float | None = None  # None: lockstep
     instance: int = 0
@@ -91,10 +97,9 @@ class DemoConfig:
                 return shipped_graph(self.aircraft)
             except NoShippedGraph as exc:
                 raise DemoError(str(exc)) from None
-        path = Path(self.graph)
-        if not path.is_file():
-            raise DemoError(f"module graph {path} not found (expected a TOML of [[modules]] name/path/mission)")
-        return path
+        # a file, or a shipped graph by its checkout path or name (modules/paper/type1.toml): load_graph's
+        # lookup, which the companion makes too (Demo.check reads it; a missing one is its error)
+        return Path(self.graph)
 
 
 def default_out() -> Path:
@@ -140,9 +145,27 @@ class Demo:
         self._interrupted = True
 
     # ------------------------------------------------------------------ the flight
+    def check(self) -> Path:
+        """The demo's inputs, read as the SITL and the companion will read them: the scenario
+        (``sitl.scenario``: an unknown name gets a did-you-mean, a file its field errors), the module
+        graph (``companion.modules.load_graph``: each module's contract and the mission it flies) and
+        the link (``sitl.link_spec``). Raises their errors (ValueErrors); returns the graph's path.
+        Nothing is started and nothing written."""
+        from modpilot.companion.modules import load_graph
+        from modpilot.sitl.scenario import load_scenario
+
+        load_scenario(self.cfg.scenario)
+        graph = self.cfg.graph_path()
+        load_graph(graph)
+        if self.cfg.link:
+            from modpilot.sitl.link_spec import load_link
+
+            load_link(self.cfg.link)
+        return graph
+
     def run(self) -> dict:
         cfg = self.cfg
-        graph = cfg.graph_path()
+        graph = self.check()  # before a process starts or the folder is made: a bad input leaves nothing
         self._check_ports_free()
         self.out.mkdir(parents=True, exist_ok=True)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}

@@ -11,11 +11,9 @@ again when packets return (a restarted SITL sends from a new port; we answer who
 """
 from __future__ import annotations
 
-import errno
 import json
 import math
 import select
-import socket
 import threading
 import time
 from collections import deque
@@ -24,13 +22,14 @@ from pathlib import Path
 
 from modpilot.companion.geometry import relative_geometry
 from modpilot.companion.status import default_endpoint
-from modpilot.mavlink_defs.framing import DatagramParser, pack
+from modpilot.mavlink_defs.framing import pack
 from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, COMPANION_COMPID, GCS_COMPID, GCS_SYSID, OWN_SYSID,
                                             TARGET_COMPID, TARGET_SYSID, ports)
 from modpilot.mavlink_defs.modes import NO_CUSTOM_MODE, CustomMode, enum_label
-from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
+from modpilot.mavlink_defs.port_holder import PortInUse
 from modpilot.mavlink_defs.telemetry import decode_attitude, decode_global_position_int
 from modpilot.mavlink_defs.tlog import TlogWriter
+from modpilot.mavlink_defs.udp import LOOPBACK, UdpEndpoint
 
 VEHICLE_SOURCES = ((OWN_SYSID, AUTOPILOT_COMPID), (TARGET_SYSID, TARGET_COMPID))  # whose sequence gaps count as lost
 LOST_AFTER_S = 3.0  # no packet for this long: the stream is lost
@@ -100,29 +99,21 @@ class EventLog:
 
 
 class MavlinkVehicle:
-    """One vehicle's ground-station stream: a UDP socket bound where the SITL sends."""
+    """One vehicle's ground-station stream: a UDP socket (``mavlink_defs.udp``) bound where the SITL sends."""
 
-    def __init__(self, instance: int, dialect, host: str = "127.0.0.1", port: int | None = None,
+    def __init__(self, instance: int, dialect, host: str = LOOPBACK, port: int | None = None,
                  tlog: TlogWriter | None = None, on_event=None):
         self.instance = instance
         self.d = dialect
         self.port = port if port is not None else gcs_port(instance)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            self.sock.bind((host, self.port))
+            self.udp = UdpEndpoint(dialect, host, self.port, in_use="only one ground station can listen there; "
+                                   "beside MAVProxy or QGroundControl fan the stream out with MAVProxy --out and "
+                                   "pass --listen HOST:PORT")
+        except PortInUse:
+            raise
         except OSError as exc:
-            self.sock.close()
-            if exc.errno != errno.EADDRINUSE:
-                raise OSError(f"cannot listen on udp {host}:{self.port}: {exc.strerror}") from None
-            raise PortInUse(f"{describe_holder(host, self.port, 'udp')}: only one ground station can listen there; "
-                            "beside MAVProxy or QGroundControl fan the stream out with MAVProxy --out and pass "
-                            "--listen HOST:PORT") from None
-        try:  # room for bursts while the screen redraws (best effort: the kernel may cap it)
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        except OSError:
-            pass
-        self.sock.setblocking(False)
-        self.parser = DatagramParser(dialect)
+            raise OSError(f"cannot listen on udp {host}:{self.port}: {exc.strerror}") from None
         self.encoder = dialect.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self.tlog = tlog
         self.on_event = on_event or (lambda *a, **k: None)
@@ -139,16 +130,10 @@ class MavlinkVehicle:
         self._started_wall = time.monotonic()
 
     def fileno(self) -> int:
-        return self.sock.fileno()
+        return self.udp.fileno()
 
     def read(self) -> None:
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
+        for data, addr in self.udp.datagrams():
             now = time.monotonic()
             if self.peer != addr and self.peer is not None:
                 self.on_event(self.instance, "mavlink", f"telemetry now from {addr[0]}:{addr[1]} (vehicle restarted?)")
@@ -158,7 +143,7 @@ class MavlinkVehicle:
                 self.lost_reported = False
                 self.on_event(self.instance, "mavlink", "telemetry back")
             self.last_rx_wall = now
-            messages, bad = self.parser.parse(data)  # each datagram on its own, as the SITL and companion do
+            messages, bad = self.udp.parser.parse(data)  # each datagram on its own, as the SITL and companion do
             self.bad += bad
             for msg in messages:
                 self._take(msg, now)
@@ -219,7 +204,7 @@ class MavlinkVehicle:
                                                custom_mode=NO_CUSTOM_MODE, system_status=self.d.MAV_STATE_ACTIVE,
                                                mavlink_version=3)
         try:
-            self.sock.sendto(pack(msg, self.encoder), self.peer)
+            self.udp.sendto(pack(msg, self.encoder), self.peer)
         except OSError:
             pass
 
@@ -242,7 +227,7 @@ class MavlinkVehicle:
         return "lost" if now - self.last_rx_wall > LOST_AFTER_S else "ok"
 
     def close(self) -> None:
-        self.sock.close()
+        self.udp.close()
 
 
 class ZenohWatcher:

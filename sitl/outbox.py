@@ -75,9 +75,12 @@ class Outbox:
             link.send(msg, sysid, AUTOPILOT_COMPID, t_s)
 
     def broadcast(self, msg, sysid: int, t_s: float) -> None:
-        """One message on every link (e.g. the failsafe's STATUSTEXT)."""
+        """One message on every link (e.g. the failsafe's STATUSTEXT), and once into the flight record:
+        the links' copies are one message, not one per link (as a stream message is recorded once)."""
         for link in self.links:
-            link.send(msg, sysid, AUTOPILOT_COMPID, t_s)
+            link.send_bytes(link.pack(msg, sysid, AUTOPILOT_COMPID), t_s, log=False)
+        if self.tlog is not None:
+            self.tlog.write(t_s, self._tlog_pack(msg, sysid))
 
     def forward(self, came_on: UdpLink, msg, t_s: float) -> None:
         """Relay a received message, bytes unchanged, to every other link (as an autopilot

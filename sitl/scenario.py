@@ -7,7 +7,8 @@ unit in the name in the paper's units (ft, ft/s, deg, km, kt) and are converted 
 here, once. Any numeric field may be a range ``[lo, hi]`` and a segment list a choice
 among named lists, drawn per flight by :meth:`Scenario.draw` (``sitl.sampling``).
 Unknown or missing fields, wrong types and ``lo > hi`` are errors naming the file and
-the field.
+the field; an unknown field gets a "did you mean", also when it is a misspelt required one
+(``sped_fps``: the missing ``speed_fps`` and the unknown key beside it are named together).
 
 Noise model (the paper's Table 4 "noise" column), on top of the drawn start: every noisy
 field starts at ``drawn + U(lo, hi) * scale``; ``scale`` is the curriculum's success
@@ -22,11 +23,13 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import tomllib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from modpilot.datafiles import named_toml, read_toml, toml_names
 
 from .atmosphere import Atmosphere, AtmosphereSpec, parse_atmosphere
 from .errors import ScenarioError
@@ -50,6 +53,14 @@ _NOISE_FIELDS = {
 }
 # [own_ship] fields in draw order: default (... = required); checked by InitialConditions
 _OWN_SHIP_FIELDS = {"lat_deg": ..., "lon_deg": ..., "alt_ft": ..., "u_fps": ..., "heading_deg": 0.0}
+# The keys of each table (what the parsers below read), for the did-you-mean of an error that an
+# unknown key caused (a misspelt required field); docs/scenarios.md is the schema.
+_TOP_KEYS = ("name", "description", "own_ship", "target", "atmosphere")
+_OWN_SHIP_KEYS = (*_OWN_SHIP_FIELDS, "noise")
+_TARGET_KEYS = ("range_km", "bearing_deg", "relative_bearing_deg", "alt_offset_ft", "heading_deg", "aspect_deg",
+                "speed_fps", "floor_ft", "ceiling_ft", "acceleration_fps2", "manoeuvre", "segments", "after_handover",
+                "after_handover_segments")
+_MANOEUVRE_KEYS = ("kind", "start_s", "rate_deg_s", "turn_deg", "reverse_s")
 
 
 @dataclass(frozen=True)
@@ -162,32 +173,17 @@ def _place_target(own: InitialConditions, t: dict[str, float], segments: tuple[S
 
 # ------------------------------------------------------------------ files
 def available_scenarios() -> list[str]:
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+    return toml_names(SCENARIO_DIR)
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
     """The file of a shipped scenario (by name: ``approach``, ``track-any``, ...) or a path."""
-    path = Path(name_or_path)
-    if path.suffix:
-        return path
-    path = SCENARIO_DIR / f"{name_or_path}.toml"
-    if not path.is_file():
-        close = difflib.get_close_matches(str(name_or_path), available_scenarios(), n=2)
-        hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-        raise ScenarioError(
-            f"unknown scenario {str(name_or_path)!r}.{hint} Expected one of "
-            f"{available_scenarios()} or the path of a .toml file"
-        )
-    return path
+    return named_toml(name_or_path, SCENARIO_DIR, "scenario", ScenarioError, or_path="the path of a .toml file")
 
 
 def scenario_data(name_or_path: str | Path) -> dict:
     """The raw TOML data of a shipped scenario or a file (to merge overrides into)."""
-    path = scenario_path(name_or_path)
-    try:
-        return tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ScenarioError(f"cannot read scenario file {path}: {exc}") from exc
+    return read_toml(scenario_path(name_or_path), "scenario", ScenarioError)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -200,8 +196,11 @@ def parse_scenario(data: dict, source: str) -> Scenario:
     """A scenario from its TOML data; ``source`` (a path, or a description of where the
     data came from) names it in errors."""
     top = Table(data, "", source)
-    own_table = Table(top.get("own_ship", dict), "own_ship.", source)
-    own = {k: own_table.number(k, default) for k, default in _OWN_SHIP_FIELDS.items()}
+    with _unknown_keys_named(top, _TOP_KEYS):
+        own_data, target_data = top.get("own_ship", dict), top.get("target", dict)
+    own_table = Table(own_data, "own_ship.", source)
+    with _unknown_keys_named(own_table, _OWN_SHIP_KEYS):
+        own = {k: own_table.number(k, default) for k, default in _OWN_SHIP_FIELDS.items()}
     noise = _noise(own_table.get("noise", dict, {}), source)
     own_table.finish()
     for corner in (0, 1):  # the envelope check on both ends of every range
@@ -209,14 +208,17 @@ def parse_scenario(data: dict, source: str) -> Scenario:
             _own_ic({k: bounds(v)[corner] for k, v in own.items()}).validate()
         except ValueError as exc:
             raise ScenarioError(f"{source}: own_ship: {exc}") from exc
-    tgt = Table(top.get("target", dict), "target.", source)
-    target = _target_fields(tgt)
+    tgt = Table(target_data, "target.", source)
+    with _unknown_keys_named(tgt, _TARGET_KEYS):
+        target = _target_fields(tgt)
     segments = _flight(tgt, "manoeuvre", "segments", source) or SegmentChoice.fixed((Segment(),))
     after = _flight(tgt, "after_handover", "after_handover_segments", source)
     tgt.finish()
     atmosphere = parse_atmosphere(top.get("atmosphere", dict), source) if top.has("atmosphere") else None
+    with _unknown_keys_named(top, _TOP_KEYS):
+        name = top.get("name", str)
     scenario = Scenario(
-        name=top.get("name", str),
+        name=name,
         description=top.get("description", str, ""),
         own_ship_spec=own,
         target_spec=target,
@@ -263,9 +265,10 @@ def _flight(t: Table, manoeuvre_key: str, segments_key: str, source: str) -> Seg
 
 def _manoeuvre(data: dict, where: str, source: str) -> Manoeuvre:
     t = Table(data, where, source)
-    fields = dict(kind=t.get("kind", str), start_s=t.get("start_s", float, 0.0),
-                  rate_deg_s=t.get("rate_deg_s", float, 0.0), turn_deg=t.get("turn_deg", float, 0.0),
-                  reverse_s=t.get("reverse_s", float, 30.0))
+    with _unknown_keys_named(t, _MANOEUVRE_KEYS):
+        fields = dict(kind=t.get("kind", str), start_s=t.get("start_s", float, 0.0),
+                      rate_deg_s=t.get("rate_deg_s", float, 0.0), turn_deg=t.get("turn_deg", float, 0.0),
+                      reverse_s=t.get("reverse_s", float, 30.0))
     t.finish()
     try:
         return Manoeuvre(**fields)
@@ -287,3 +290,24 @@ def _noise(data: dict, source: str) -> dict[str, tuple[float, float]]:
         noise[key] = (float(pair[0]), float(pair[1]))
     table.finish()
     return noise
+
+
+@contextmanager
+def _unknown_keys_named(table: Table, keys: tuple[str, ...]):
+    """An error while reading ``table`` (a missing field, a wrong value) in a table that holds keys it does
+    not know: the unknown keys are named beside the error, each with its "did you mean" -- ``sped_fps``
+    is why ``speed_fps`` is missing. (Unknown keys of a table that reads well: ``Table.finish``.)"""
+    try:
+        yield
+    except ScenarioError as exc:
+        unknown = sorted(set(table.data) - set(keys))
+        if not unknown:
+            raise
+        named = []
+        for key in unknown:
+            close = difflib.get_close_matches(key, keys, n=1)
+            hint = (f" (did you mean {table.where}{close[0]}{'' if close[0] in table.data else ', which is missing'}?)"
+                    if close else "")
+            named.append(f"{table.where}{key}{hint}")
+        raise ScenarioError(f"{exc}; unknown field{'s' if len(named) > 1 else ''} {', '.join(named)}: expected "
+                            f"among {sorted(keys)}") from None

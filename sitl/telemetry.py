@@ -75,7 +75,11 @@ class TelemetryBuilder:
         sensors = (d.MAV_SYS_STATUS_SENSOR_3D_GYRO | d.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                    | d.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | d.MAV_SYS_STATUS_SENSOR_GPS
                    | d.MAV_SYS_STATUS_SENSOR_RC_RECEIVER)
-        return d.MAVLink_sys_status_message(sensors, sensors, sensors, load_permille, UINT16_MAX, -1, -1,
+        # No geofence (present and enabled clear), and none breached: the health bit set, as ArduPilot
+        # sends it. Ground stations read a clear MAV_SYS_STATUS_GEOFENCE health bit as a breach whatever
+        # "present" says (MAVProxy's fence module: "fence breach").
+        health = sensors | d.MAV_SYS_STATUS_GEOFENCE
+        return d.MAVLink_sys_status_message(sensors, sensors, health, load_permille, UINT16_MAX, -1, -1,
                                             drop_rate_cpermille, errors_comm, 0, 0, 0, 0)
 
     def system_time(self, t_s: float) -> object:

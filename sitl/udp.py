@@ -6,25 +6,24 @@ socket (only the peer's replies: a connected UDP socket filters the rest). Every
 datagram is decoded with the dialect passed in; nothing bad in it stops the vehicle: it is
 counted and dropped.
 
-Each datagram is parsed on its own (``mavlink_defs.framing.DatagramParser``, counting the bad
-parts by reason into the link's counters). Signing (MAVLink 2, ``mavlink_defs.signing``): when
-a key is given, incoming messages are verified here, not by pymavlink's parser -- pymavlink
-updates a stream's replay timestamp *before* checking the signature, so one forged frame with
-a future timestamp would lock out the real sender.
-We update the timestamp only after the signature checks out.
+The socket is ``mavlink_defs.udp.UdpEndpoint`` (bound, 1 MiB receive buffer, bounded drain),
+as the companion's and the monitor's are; each datagram is parsed on its own
+(``mavlink_defs.framing.DatagramParser``, counting the bad parts by reason into the link's
+counters). Signing (MAVLink 2, ``mavlink_defs.signing``): when a key is given, incoming
+messages are verified here, not by pymavlink's parser -- pymavlink updates a stream's replay
+timestamp *before* checking the signature, so one forged frame with a future timestamp would
+lock out the real sender. We update the timestamp only after the signature checks out.
 """
 from __future__ import annotations
 
-import socket
 import time
 from collections import Counter
 from dataclasses import dataclass
 
-from modpilot.mavlink_defs.framing import DatagramParser, pack
+from modpilot.mavlink_defs.framing import pack
 from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID
 from modpilot.mavlink_defs.signing import check_signature, sign_outgoing
-
-MAX_DATAGRAMS_PER_POLL = 2000  # a flood cannot starve the streams
+from modpilot.mavlink_defs.udp import UdpEndpoint
 
 
 @dataclass(frozen=True)
@@ -35,7 +34,7 @@ class Endpoint:
     peer_port: int
 
 
-class UdpLink:
+class UdpLink(UdpEndpoint):
     """A named MAVLink endpoint. ``poll()`` returns the valid messages that arrived."""
 
     def __init__(self, name: str, endpoint: Endpoint, dialect, signing_key: bytes | None = None,
@@ -43,22 +42,14 @@ class UdpLink:
         self.name = name
         self.endpoint = endpoint
         self.dialect = dialect
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:  # room for bursts (best effort: the kernel may cap it)
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        except OSError:
-            pass
-        self.sock.bind((endpoint.bind_host, endpoint.bind_port))
+        self.peer = (endpoint.peer_host, endpoint.peer_port)
+        self.counters: Counter[str] = Counter()  # the parser's too: bad_crc, bad_data, unknown_msgid, truncated
         # Connected to the peer: replies from it arrive here, and the kernel reports "port
         # unreachable" when nobody listens there, so an unheard stream can pause.
-        self.sock.connect((endpoint.peer_host, endpoint.peer_port))
-        self.sock.setblocking(False)
-        self.bound_port = self.sock.getsockname()[1]
-        self.peer = (endpoint.peer_host, endpoint.peer_port)
+        super().__init__(dialect, endpoint.bind_host, endpoint.bind_port, peer=self.peer, counters=self.counters)
+        self.bound_port = self.port
         self.reply_peer: tuple[str, int] | None = None
         self.key = signing_key
-        self.counters: Counter[str] = Counter()
-        self.parser = DatagramParser(dialect, self.counters)  # bad_crc, bad_data, unknown_msgid, truncated
         self._replay: dict[tuple[int, int, int], int] = {}
         self._encoders: dict[tuple[int, int], object] = {}
         self.tlog = tlog
@@ -101,24 +92,10 @@ class UdpLink:
             self.tlog.write(sim_time_s, data)
 
     # ------------------------------------------------------------------ receiving
-    def fileno(self) -> int:
-        return self.sock.fileno()
-
     def poll(self, sim_time_s: float = 0.0) -> list:
         """Drain the socket (bounded); return the messages that passed every check."""
         good = []
-        for _ in range(MAX_DATAGRAMS_PER_POLL):
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                break
-            except ConnectionRefusedError:  # an ICMP port-unreachable for something we sent
-                self.counters["no_listener"] += 1
-                self.listener_gone_until = time.perf_counter() + 1.0
-                continue
-            except OSError:
-                self.counters["recv_errors"] += 1
-                continue
+        for data, addr in self.datagrams():
             self.counters["datagrams"] += 1
             self.reply_peer = addr
             messages, _ = self.parser.parse(data)  # the bad parts are counted by reason
@@ -128,6 +105,13 @@ class UdpLink:
                     if self.tlog is not None:
                         self.tlog.write(sim_time_s, bytes(msg.get_msgbuf()))
         return good
+
+    def receive_failed(self, exc: OSError) -> None:
+        if isinstance(exc, ConnectionRefusedError):  # an ICMP port-unreachable for something we sent
+            self.counters["no_listener"] += 1
+            self.listener_gone_until = time.perf_counter() + 1.0
+        else:
+            self.counters["recv_errors"] += 1
 
     def _accept(self, msg) -> bool:
         if self.key is not None and msg.get_type() != "HEARTBEAT" and not self._signature_ok(msg):
@@ -149,6 +133,3 @@ class UdpLink:
             return False
         self._replay[stream] = signature.timestamp
         return True
-
-    def close(self) -> None:
-        self.sock.close()

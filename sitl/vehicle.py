@@ -43,9 +43,10 @@ noisy picture, at their usual rates and stamped with the sim time they are sent 
 streams the estimate it has; a dropout freezes what it carries). The ground-station stream, the
 flight record (``tlog``) and the world stay true.
 
-Requests (``sitl.services``): parameters, commands, the mission protocol of an empty store
-and TIMESYNC, answered on the link they came from; what a ground station's first
-conversation asks and gets is tabled in ``docs/ground-station.md``.
+Requests (``sitl.services``): parameters, commands, the mission protocol of an empty store,
+TIMESYNC and MAVFTP (refused with a NAK: no files are served), answered on the link they came
+from; what a ground station's first conversation asks and gets is tabled in
+``docs/ground-station.md``.
 """
 from __future__ import annotations
 
@@ -58,6 +59,7 @@ import socket
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -74,7 +76,7 @@ from .link_model import LINK_SEED_SALT, Link, LinkModel
 from .link_spec import LinkFamily, load_link
 from .loop import Pacer
 from .outbox import Outbox
-from .services import (CommandService, MissionService, ModeService, ParameterService, protocol_version,
+from .services import (CommandService, MissionService, ModeService, ParameterService, ftp_reply, protocol_version,
                        timesync_reply, vehicle_modes, vehicle_parameters)
 from .services.params import param_name
 from .services.protocol_version import MSG_ID as PROTOCOL_VERSION_ID
@@ -154,11 +156,16 @@ def open_links(cfg: VehicleConfig, dialect, key: bytes | None) -> list[UdpLink]:
 
 
 class Vehicle:
-    """The world, its two links and the services that answer them; ``run()`` flies it."""
+    """The world, its two links and the services that answer them; ``run()`` flies it.
 
-    def __init__(self, cfg: VehicleConfig, dialect=None):
+    ``report``: called with one line of text when who flies the vehicle changes -- the failsafe
+    takes over (no MANUAL_CONTROL: the companion stopped, or none came yet) or hands back -- for
+    a person watching the SITL's output (``modpilot sitl`` prints it); None: nothing is said."""
+
+    def __init__(self, cfg: VehicleConfig, dialect=None, report: Callable[[str], None] | None = None):
         cfg.validate()
         self.cfg, self.d = cfg, dialect if dialect is not None else default_dialect
+        self.report = report
         self.link_family: LinkFamily | None = load_link(cfg.link) if cfg.link else None  # a bad file: at once
         key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
         self._lock = hold_instance(cfg)  # first: a stray SITL is named before JSBSim loads
@@ -211,7 +218,7 @@ class Vehicle:
             "PARAM_REQUEST_LIST": self._on_param_request_list, "PARAM_REQUEST_READ": self._on_param_request_read,
             "PARAM_SET": self._on_param_set, "TIMESYNC": self._on_timesync,
             "REQUEST_DATA_STREAM": self._on_request_data_stream, "SYSTEM_TIME": self._on_system_time,
-            "SET_MODE": self._on_set_mode,
+            "SET_MODE": self._on_set_mode, "FILE_TRANSFER_PROTOCOL": self._on_file_transfer,
             **dict.fromkeys(MissionService.MESSAGES, self._on_mission),
         }
         # What the target (sysid 2) answers: its stream rates and messages, an empty mission store.
@@ -301,6 +308,7 @@ class Vehicle:
         if self.control.engage_if_silent(self.sim_s):
             self._broadcast_text(self.d.MAV_SEVERITY_CRITICAL, f"Failsafe: no MANUAL_CONTROL for "
                                  f"{self.control.failsafe_timeout_s:g} s, wings level")
+            self._say_failsafe()
         self.world.set_flight_mode(self.control.world_mode)  # a change (failsafe, DO_SET_MODE) restarts the loops
         self.state = self.world.step(self.control.controls(self.state.own))
         if self.link is not None:
@@ -316,39 +324,17 @@ class Vehicle:
 
     def _build(self, stream: str, seen: bool = False):
         """(message, sysid) of ``stream`` now: from the true states, or (``seen``) what the link shows."""
-        t, tb = self.sim_s, self.telemetry
+        build = _BUILDERS.get(stream)
+        if build is None:
+            raise KeyError(f"stream {stream!r}: expected one of {', '.join(DEFAULT_RATES_HZ)}")
         own, tgt = self.seen if seen else (self.state.own, self.state.target)
-        if stream == "HEARTBEAT":
-            failsafe = self.control.failsafe  # system_status and custom_mode say who flies, and how
-            status = self.d.MAV_STATE_CRITICAL if failsafe else self.d.MAV_STATE_ACTIVE
-            mode = CustomMode.FAILSAFE if failsafe else flight_mode(self.control.flight_mode)
-            return tb.heartbeat(status, mode), OWN_SYSID
-        if stream == "TARGET_HEARTBEAT":
-            return tb.heartbeat(self.d.MAV_STATE_ACTIVE, CustomMode.TARGET), TARGET_SYSID
-        if stream == "TARGET_GLOBAL_POSITION_INT":
-            return tb.global_position_int(t, tgt), TARGET_SYSID
-        if stream == "TARGET_ATTITUDE":
-            return tb.attitude(t, tgt), TARGET_SYSID
-        if stream == "ATTITUDE":
-            return tb.attitude(t, own), OWN_SYSID
-        if stream == "GLOBAL_POSITION_INT":
-            return tb.global_position_int(t, own), OWN_SYSID
-        if stream == "LOCAL_POSITION_NED":
-            return tb.local_position_ned(t, own), OWN_SYSID
-        if stream == "GPS_RAW_INT":
-            return tb.gps_raw_int(t, own), OWN_SYSID
-        if stream == "VFR_HUD":
-            return tb.vfr_hud(own, self.control.throttle_norm), OWN_SYSID
-        if stream == "ADSB_VEHICLE":
-            # ADSB_VEHICLE.tslc: seconds since the report the receiver holds was true
-            return tb.adsb_vehicle(tgt, self.link.target_report_age_s(t) if seen else 0.0), OWN_SYSID
-        if stream == "SYS_STATUS":
-            return tb.sys_status(self._load_permille(), self._drop_rate(), self._errors()), OWN_SYSID
-        if stream == "SYSTEM_TIME":
-            return tb.system_time(t), OWN_SYSID
-        if stream == "HOME_POSITION":
-            return tb.home_position(t), OWN_SYSID
-        raise KeyError(f"stream {stream!r}: expected one of {', '.join(DEFAULT_RATES_HZ)}")
+        return build(self, self.telemetry, self.sim_s, own, tgt, seen)
+
+    def _heartbeat(self):
+        failsafe = self.control.failsafe  # system_status and custom_mode say who flies, and how
+        status = self.d.MAV_STATE_CRITICAL if failsafe else self.d.MAV_STATE_ACTIVE
+        mode = CustomMode.FAILSAFE if failsafe else flight_mode(self.control.flight_mode)
+        return self.telemetry.heartbeat(status, mode)
 
     def _emit_due(self, force: bool = False) -> None:
         self.outbox.emit_due(self.ticks, self.sim_s, self._build, force)
@@ -407,6 +393,23 @@ class Vehicle:
     def _on_manual_control(self, link, msg) -> None:
         if self.control.on_manual_control(msg, self.sim_s, link.counters):
             self._broadcast_text(self.d.MAV_SEVERITY_NOTICE, "Failsafe cleared: MANUAL_CONTROL resumed")
+            if self.report is not None:
+                self.report(f"sim time {self.sim_s:.1f} s: MANUAL_CONTROL resumed: the companion flies the vehicle "
+                            f"again ({self.control.flight_mode})")
+
+    def _say_failsafe(self) -> None:
+        """The failsafe engaged: one line for a person, whether a companion flew before (it stopped or
+        went silent) or none has commanded yet."""
+        if self.report is None:
+            return
+        c, t = self.control, self.sim_s
+        if c.accepted:
+            self.report(f"sim time {t:.1f} s: no MANUAL_CONTROL for {c.failsafe_timeout_s:g} s after {c.accepted} "
+                        "accepted (the companion stopped or its link is lost): the vehicle flies on in the failsafe, "
+                        "wings level at trim throttle, until MANUAL_CONTROL resumes")
+        else:
+            self.report(f"sim time {t:.1f} s: no MANUAL_CONTROL yet: the failsafe flies the vehicle, wings level at "
+                        "trim throttle, until a companion commands it")
 
     def _on_modpilot_module_status(self, link, msg) -> None:
         """The companion reports its modules (our dialect): a new handover starts the target's
@@ -470,6 +473,10 @@ class Vehicle:
                                  f"PARAM_SET {param_name(msg.param_id)}={float(msg.param_value):g} refused")
         self._reply(link, replies)  # the protocol's answer: the value now in force
 
+    def _on_file_transfer(self, link, msg) -> None:
+        # MAVFTP: no files here; a NAK at once, so that a ground station falls back without retrying
+        self._reply(link, ftp_reply(self.d, msg))
+
     def _on_timesync(self, link, msg) -> None:
         self._reply(link, timesync_reply(self.d, msg, self.sim_s))
 
@@ -504,3 +511,26 @@ class Vehicle:
         for link in self.links:
             link.close()
         self._lock.close()
+
+
+# stream -> (vehicle, telemetry builder, sim time, own, target, seen) -> (message, sysid): what
+# Vehicle._build sends for each stream of DEFAULT_RATES_HZ (a request's answer, or its rate's turn)
+_BUILDERS = {
+    "HEARTBEAT": lambda v, tb, t, own, tgt, seen: (v._heartbeat(), OWN_SYSID),
+    "TARGET_HEARTBEAT": lambda v, tb, t, own, tgt, seen: (tb.heartbeat(v.d.MAV_STATE_ACTIVE, CustomMode.TARGET),
+                                                           TARGET_SYSID),
+    "TARGET_GLOBAL_POSITION_INT": lambda v, tb, t, own, tgt, seen: (tb.global_position_int(t, tgt), TARGET_SYSID),
+    "TARGET_ATTITUDE": lambda v, tb, t, own, tgt, seen: (tb.attitude(t, tgt), TARGET_SYSID),
+    "ATTITUDE": lambda v, tb, t, own, tgt, seen: (tb.attitude(t, own), OWN_SYSID),
+    "GLOBAL_POSITION_INT": lambda v, tb, t, own, tgt, seen: (tb.global_position_int(t, own), OWN_SYSID),
+    "LOCAL_POSITION_NED": lambda v, tb, t, own, tgt, seen: (tb.local_position_ned(t, own), OWN_SYSID),
+    "GPS_RAW_INT": lambda v, tb, t, own, tgt, seen: (tb.gps_raw_int(t, own), OWN_SYSID),
+    "VFR_HUD": lambda v, tb, t, own, tgt, seen: (tb.vfr_hud(own, v.control.throttle_norm), OWN_SYSID),
+    # ADSB_VEHICLE.tslc: seconds since the report the receiver holds was true
+    "ADSB_VEHICLE": lambda v, tb, t, own, tgt, seen: (tb.adsb_vehicle(tgt, v.link.target_report_age_s(t) if seen
+                                                                      else 0.0), OWN_SYSID),
+    "SYS_STATUS": lambda v, tb, t, own, tgt, seen: (tb.sys_status(v._load_permille(), v._drop_rate(), v._errors()),
+                                                     OWN_SYSID),
+    "SYSTEM_TIME": lambda v, tb, t, own, tgt, seen: (tb.system_time(t), OWN_SYSID),
+    "HOME_POSITION": lambda v, tb, t, own, tgt, seen: (tb.home_position(t), OWN_SYSID),
+}

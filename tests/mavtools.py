@@ -19,12 +19,15 @@ from modpilot.mavlink_defs import modpilot as mavlink2  # our dialect (common.xm
 from modpilot.mavlink_defs.framing import pack
 from modpilot.mavlink_defs.identity import ports
 
-_next_instance = [int(os.environ.get("MODPILOT_TEST_INSTANCE_BASE", "20"))]
+_BASE = int(os.environ.get("MODPILOT_TEST_INSTANCE_BASE", "20"))
+_next_instance = [_BASE]
 
 
 def fresh_instance() -> int:
     """A SITL instance number no other test in this run uses (mavlink_defs.identity.ports)."""
     _next_instance[0] += 1
+    if _next_instance[0] > 99:  # ports + 20 x instance, 0..99 (mavlink_defs.identity): wrap to the base
+        _next_instance[0] = _BASE
     return _next_instance[0]
 
 

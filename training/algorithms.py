@@ -21,11 +21,10 @@ measures (docs/training.md).
 """
 from __future__ import annotations
 
-from modpilot.companion.policy import LEARNERS, learner_class
+from modpilot.companion.policy import LEARNERS, learner, learner_class
 
 ALGOS = tuple(LEARNERS)
-PLAIN_ACTOR = {"sac": True, "tqc": True, "crossq": False,  # actor.pt can hold the actor
-               "sbx-sac": False, "sbx-crossq": False}
+PLAIN_ACTOR = {name: row.plain_actor for name, row in LEARNERS.items()}  # actor.pt can hold the actor
 
 
 def algorithm_class(name: str):
@@ -35,6 +34,6 @@ def algorithm_class(name: str):
 
 def constructor_kwargs(name: str, kwargs: dict) -> dict:
     """SAC's keyword arguments adapted to learner ``name`` (CrossQ has no target networks: no tau)."""
-    if name in ("crossq", "sbx-crossq"):
+    if not learner(name).target_networks:
         return {k: v for k, v in kwargs.items() if k != "tau"}
     return kwargs

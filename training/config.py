@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from modpilot.companion.missions import load_mission
+from modpilot.companion.residual import DEFAULT_SCALE
 
 from .rewards import REWARD_VARIANTS
 
@@ -47,6 +48,15 @@ DEFAULT_TEACHERS = {("approach", "manual"): "baseline/pursuit-approach", ("track
                     ("approach", "stabilised"): "baseline/pursuit-approach-stabilised",
                     ("track", "stabilised"): "baseline/pursuit-track-stabilised"}
 DAGGER_LEARNING_RATE = 1e-3  # supervised regression: Adam's usual step, not SAC's 3e-4
+DAGGER_EVAL_EVERY = 10_000  # --algo dagger evaluates its student this often unless told (the best iterate is kept)
+CURRICULUM_COUNTS = ("condition", "score")  # what makes the curriculum's N grow: the condition, or a score >= R_s
+
+# How a module is judged by `modpilot eval` and in a shipped module's eval.json (training.evaluate,
+# training.ship): here, without their imports, so that the command line shows them as its defaults.
+EVAL_EPISODES = 100  # flights
+EVAL_SEED = 10_000  # episode i flies seed EVAL_SEED + i
+DEFAULT_NOISE_SCALE = 10.0  # the start noise of Table 4 x 10 (e.g. u +-20 ft/s, altitude +-50 ft)
+SNAPSHOTS = ("module", "best")  # what ships: RUN/module, the run's last state; RUN/best, its best evaluation
 
 
 @dataclass
@@ -85,7 +95,7 @@ class TrainConfig:
     critic_warmup_steps: int = 5000  # gradient steps on the teacher's flights with the actor held still
     ent_coef: str = "auto"  # SAC's entropy coefficient ("auto", "auto_0.05", or a number)
     residual_over: str | None = None  # a base module: learn a correction to its command (companion.residual)
-    residual_scale: list[float] = field(default_factory=lambda: [0.3, 0.3, 0.2, 0.2])  # s_x, s_y, tau, rho
+    residual_scale: list[float] = field(default_factory=lambda: list(DEFAULT_SCALE))  # s_x, s_y, tau, rho
     sensor_mix: bool = False  # train on telemetry drawn per episode: perfect, 1-3 steps late, noisy (training.sensing)
     # --algo dagger (training.dagger): a learned module imitating a teacher on the states it visits itself
     teacher: str | None = None  # the module that labels (default: the guidance law of the mission's kind)
@@ -95,6 +105,14 @@ class TrainConfig:
     teacher_tracking_s: float | None = None  # the teacher's anti-windup time constant on a student's flight (None: at once)
     features: str = "ego-v2"  # the learned module's input (companion.features)
     flight_mode: str = "manual"  # the vehicle mode the learned module flies in (companion.contract.FLIGHT_MODES)
+    link: list[str] | None = None  # link families (sitl.link_spec files or JSON), one drawn per flight (training.sensing.LinkMix)
+    privileged_teacher: bool = False  # the teacher labels from the true state, the student sees the link (--link)
+
+    @property
+    def kind(self) -> str:
+        """The module kind this run makes (companion.kinds): "learned" (--algo dagger), "residual"
+        (a correction over residual_over) or "sac"."""
+        return "learned" if self.algo == DAGGER else "residual" if self.residual_over else "sac"
 
     def validate(self) -> None:
         from .algorithms import ALGOS
@@ -103,9 +121,11 @@ class TrainConfig:
             raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS + (DAGGER,)}")
         if self.algo == DAGGER:
             self._validate_dagger()
+        elif self.link is not None or self.privileged_teacher:
+            raise ValueError("link / privileged_teacher: --algo dagger only (SAC trains on --sensor-mix)")
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
-        if self.curriculum_counts not in ("condition", "score"):
+        if self.curriculum_counts not in CURRICULUM_COUNTS:
             raise ValueError(f"curriculum_counts={self.curriculum_counts!r}: expected 'condition' or 'score'")
         for name in ("wall_minutes", "cpu_minutes"):
             if getattr(self, name) is not None and getattr(self, name) <= 0:
@@ -135,7 +155,7 @@ class TrainConfig:
         if self.imitate and self.init_from:
             raise ValueError("imitate and init_from both set the first weights: choose one")
 
-    def _validate_dagger(self) -> None:
+    def _validate_dagger(self) -> None:  # noqa: C901 -- one check per option
         from modpilot.companion.contract import FLIGHT_MODES
         from modpilot.companion.features import FEATURE_SETS
 
@@ -149,8 +169,18 @@ class TrainConfig:
             raise ValueError(f"dagger_episodes={self.dagger_episodes!r}, dagger_gradient_steps="
                              f"{self.dagger_gradient_steps!r}, dagger_beta={self.dagger_beta!r}: expected > 0, > 0 "
                              "and in [0, 1]")
+        if self.link is not None:
+            if self.sensor_mix:
+                raise ValueError("link and sensor_mix both draw the student's telemetry: choose one")
+            from .sensing import load_links
+
+            load_links(self.link)  # a bad file or field: now, before anything is written
+        if self.privileged_teacher and self.link is None and not self.sensor_mix:
+            raise ValueError("privileged_teacher: the teacher sees the true state where the student's telemetry is "
+                             "degraded; give link (or sensor_mix) too")
         if self.teacher is None:
             self.teacher = DEFAULT_TEACHERS[load_mission(self.missions[0]).kind, self.flight_mode]
         from modpilot.companion.contract import resolve_module
 
         self.teacher = str(resolve_module(self.teacher))
+

@@ -8,7 +8,11 @@ over a feature set (``companion.features``; the student is a ``companion.learned
    family; the teacher flies a whole flight with probability ``beta ** iteration`` (always in
    iteration 0), the student otherwise. The teacher is run alongside on every step either way
    -- on the same observation, keeping its own state (target track, integrators) -- and its
-   action labels the student's features of that state. A teacher with control loops tracks the
+   action labels the student's features of that state. Over a degraded link (``link``: a
+   family of ``sitl.link_spec`` drawn per flight) a *privileged* teacher (``privileged_teacher``)
+   sees the true state instead (teacher-student distillation with an asymmetric observation):
+   its label is what to do where the aircraft really is, learned by a student that sees only
+   the late, sparse, noisy telemetry. A teacher with control loops tracks the
    action that was flown (``GuidancePilot.track``: its integrators follow the student's, as a PID
    in tracking mode), so that its label is what it would do from the state the student made,
    not an answer wound up against errors it never controlled;
@@ -64,7 +68,7 @@ from .config import TrainConfig
 from .env import MissionEnv
 from .eval_callback import EVAL_FIELDS, EVAL_SEED
 from .evaluate import fly_episode
-from .sensing import SensorFamily
+from .sensing import SensorFamily, load_links
 
 ITERATION_FIELDS = ("iteration", "env_steps", "episodes", "teacher_flights", "student_flights", "successes",
                     "samples", "loss", "process_cpu_minutes", "wall_s")
@@ -107,6 +111,8 @@ def _contract(cfg: TrainConfig, command: str, state: dict, cpu_s: float | None =
                                      "dagger_gradient_steps": cfg.dagger_gradient_steps,
                                      "teacher_tracking_s": cfg.teacher_tracking_s,
                                      "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
+                                     "link": [_link_text(spec) for spec in cfg.link or []],
+                                     "privileged_teacher": cfg.privileged_teacher,
                                      # the training process's CPU up to this network (all sessions)
                                      "process_cpu_minutes": round((state["cpu_s"] if cpu_s is None else cpu_s) / 60.0,
                                                                   2)})
@@ -124,6 +130,11 @@ def _relative(path: str | None) -> str | None:
         return str(path).replace(str(Path.home()), "~")
 
 
+def _link_text(spec: str) -> str:
+    """A link family for a card: a shipped name or JSON as given, a file as `_relative` writes it."""
+    return spec if spec.lstrip().startswith("{") or not Path(spec).expanduser().exists() else str(_relative(spec))
+
+
 class Dagger:
     """One run: the data, the student, the teacher, the counters; ``run()`` until a budget stops it."""
 
@@ -136,7 +147,8 @@ class Dagger:
         self.mission = load_mission(cfg.missions[0])
         self.step_s = self.mission.agent_step_s
         self.teacher = load_pilot(cfg.teacher, mission=cfg.missions[0])
-        self.sensor = SensorFamily() if cfg.sensor_mix else None
+        # the student's telemetry on training flights: a link family (--link), the sensor mix, or perfect
+        self.sensor = load_links(cfg.link) if cfg.link else SensorFamily() if cfg.sensor_mix else None
         self.size = make_features(cfg.features, self.step_s).size
         torch.manual_seed(cfg.seed)  # the first weights, then the minibatches: all from the run's seed
         self.net = build_network(self.size, cfg.net_arch)
@@ -242,7 +254,11 @@ class Dagger:
 
     def _env(self, sensor=None) -> MissionEnv:
         return MissionEnv(self.cfg.aircraft, [self.mission], reward=self.cfg.reward, sensor=sensor,
-                          flight_mode=self.cfg.flight_mode)
+                          flight_mode=self.cfg.flight_mode, privileged=self.cfg.privileged_teacher)
+
+    def _teacher_view(self, env: MissionEnv, obs: np.ndarray) -> np.ndarray:
+        """What the teacher labels from: the true state's observation when it is privileged, else the student's."""
+        return env.truth if self.cfg.privileged_teacher else obs
 
     def _fly(self, student: LearnedPilot | None, seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
         """One flight (the student's, or the teacher's when ``student`` is None), the teacher labelling each step."""
@@ -257,7 +273,7 @@ class Dagger:
         xs, ys = [], []
         while True:
             self._check_stop()
-            label = np.asarray(self.teacher.act(obs), dtype=np.float32)
+            label = np.asarray(self.teacher.act(self._teacher_view(env, obs)), dtype=np.float32)
             x = features(obs)
             action = label if student is None else student.act(obs)
             if student is not None and hasattr(self.teacher, "track"):
@@ -290,12 +306,14 @@ class Dagger:
         return float(np.mean(losses[-200:]))
 
     def evaluate(self) -> dict:
-        """The student alone, deterministic, on the fixed evaluation seeds (perfect telemetry)."""
+        """The student alone, deterministic, on the fixed evaluation seeds: over the run's link family when
+        it has one (each seed draws the same link every time), else on perfect telemetry."""
         student = self._student()
         rows = []
+        link = load_links(self.cfg.link) if self.cfg.link else None
         for i in range(self.cfg.eval_episodes):
             self._check_stop()
-            env = self._env()
+            env = self._env(link)
             rows.append(fly_episode(env, [student], EVAL_SEED + i))
             env.close()
         n = len(rows)
@@ -361,8 +379,8 @@ class Dagger:
                 self._load()  # the last whole iteration, as a resume will find it
             else:  # nothing whole yet: the run is as new
                 self.state, self.mean = fresh, None
-            reason = (f"interrupted (Ctrl-C / SIGTERM) in iteration {self.state['iteration'] + 1}, which is dropped; "
-                      "the last whole iteration stands: run the same command to resume")
+            reason = (f"interrupted: iteration {self.state['iteration'] + 1} dropped, the last whole iteration "
+                      f"({self.state['iteration']}) stands in {self.run_dir}: run the same command to resume")
         finally:
             self._stop.close()
         s = self.state
@@ -371,6 +389,9 @@ class Dagger:
         if self.mean is not None and s["iteration"]:
             self._write_module(self.run_dir / "module")
             self._checkpoint()
+        if self.interrupted:  # Ctrl-C: one line, the folder as a resume will find it
+            log(reason)
+            return None
         log(f"stopped: {reason}")
         log(f"  {s['iteration']} iterations, {s['episodes']} flights, {s['env_steps']} env steps, "
             f"{s['cpu_s'] / 60.0:.1f} CPU-minutes; best evaluation {_best_text(s['best'])}")

@@ -31,6 +31,8 @@ Sensing
     ``[link]`` table), or the first form, ``SensorModel`` / ``SensorFamily`` (``training.sensing``).
     The link's generator is the episode's (``sensor_used``: the model flown; a family's draws are
     in ``info["drawn"]`` as ``link.<field>``). Rewards and mission ends use the true state.
+    ``privileged=True`` keeps the same observation built from the true state as well, in
+    ``env.truth`` (after each reset and step): what a privileged teacher labels from.
 After success
     ``after_success_s > 0`` (evaluation only): the flight goes on that long after the last
     mission's success, with the same module, to measure how well the condition holds
@@ -99,7 +101,7 @@ class MissionEnv(gym.Env):
                  noise_scale: float = 0.0, alt_offset_ft: float = 0.0, record: bool = False,
                  reference: str = "flight", scenario: str | Scenario | None = None,
                  sensor: Given | None = None, after_success_s: float = 0.0,
-                 flight_mode: str = DEFAULT_FLIGHT_MODE):
+                 flight_mode: str = DEFAULT_FLIGHT_MODE, privileged: bool = False):
         super().__init__()
         if isinstance(missions, (str, Mission)):
             missions = [missions]
@@ -127,7 +129,7 @@ class MissionEnv(gym.Env):
                              "network for all missions) or 'mission' (from each mission's start: a module chain)")
         self.reference = reference
         if sensor is not None and not isinstance(sensor, Given):
-            raise TypeError(f"sensor={sensor!r}: expected a SensorModel, SensorFamily, LinkModel or LinkFamily")
+            raise TypeError(f"sensor={sensor!r}: expected a SensorModel, SensorFamily, LinkModel, LinkFamily or LinkMix")
         self.sensor_model = sensor or SensorModel()
         if after_success_s < 0:
             raise ValueError(f"after_success_s={after_success_s!r}: expected >= 0")
@@ -136,6 +138,10 @@ class MissionEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-CLIP, CLIP, (OBSERVATION_SIZE,), np.float32)
         self.action_space = gym.spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
         self._stack = ObservationStack()
+        # privileged: the same observation built from the true state (``truth``), for a teacher that
+        # labels what a pilot seeing only the link should do (training.dagger --privileged-teacher)
+        self._truth_stack = ObservationStack() if privileged else None
+        self.truth: np.ndarray | None = None
         self.trajectory: list[dict[str, float]] = []
         self.success_score = sum(m.curriculum.success_score for m in self.missions)
         self._weights = [m.step_weights(reward) for m in self.missions]
@@ -207,6 +213,8 @@ class MissionEnv(gym.Env):
         self.trajectory = []
         self._record(state, None)
         obs = self._stack.reset(state_vector(own, relative_geometry(own, target), *self._sequence.reference))
+        if self._truth_stack is not None:
+            self.truth = self._truth_stack.reset(state_vector(state.own, self._geometry, *self._sequence.reference))
         return obs, {"phase": 0}
 
     def step(self, action):
@@ -228,6 +236,8 @@ class MissionEnv(gym.Env):
         self.seen = (own, target)
         seen = g if own is state.own and target is state.target else relative_geometry(own, target)  # perfect: reuse
         obs = self._stack.push(state_vector(own, seen, *self._sequence.reference))
+        if self._truth_stack is not None:
+            self.truth = self._truth_stack.push(state_vector(state.own, g, *self._sequence.reference))
         self._record(state, stick)
         if self._after is not None:
             return self._after_step(g, state, obs)
@@ -244,6 +254,8 @@ class MissionEnv(gym.Env):
             self.world.handover()
             if verdict.moved_m is not None:  # the next module's x, y begin here (companion.observation)
                 obs = self._stack.move_reference(*verdict.moved_m)
+                if self._truth_stack is not None:
+                    self.truth = self._truth_stack.move_reference(*verdict.moved_m)
             return obs, reward, False, False, {"phase": self.phase, "handover": True}
         if reason is None:
             return obs, reward, False, False, {"phase": self.phase}

@@ -12,7 +12,11 @@ no curriculum and no start noise beyond the scenario's own draw, and:
   work shares the cores --, success, failures, median time to success);
 * keeps the best evaluated policy in ``RUN/best/`` (model.zip, actor.pt, module.json with
   its evaluation), so a run that later degrades still ships its best;
-* stops training once success reaches ``stop_at`` (``modpilot train --stop-at 0.95``).
+* stops training once success reaches ``stop_at`` (``modpilot train --stop-at 0.95``);
+* says what it does: a line through ``log`` as an evaluation starts and one with its result
+  (the plain lines of a piped run), and each flight to ``display`` (a bar on a terminal);
+* ends an evaluation mid-flight when ``should_stop()`` says so (Ctrl-C): the evaluation is
+  dropped, nothing is written, and training stops.
 
 The evaluation seeds (``EVAL_SEED`` + i) are disjoint from the training stream (seeded
 from ``--seed``) and from ``modpilot suite``'s (50,000 + ...): the seeds that select or
@@ -34,8 +38,9 @@ from modpilot.companion.actor import ACTOR_FILE, export_actor
 from modpilot.companion.contract import MODEL_FILE, Contract, write_contract
 
 from .algorithms import PLAIN_ACTOR
+from .budget import minutes
 from .env import MissionEnv
-from .evaluate import fly_episode
+from .evaluate import FlightInterrupted, fly_episode
 
 EVAL_SEED = 900_000
 EVAL_FIELDS = ("evaluation", "env_steps", "wall_s", "cpu_minutes", "process_cpu_minutes", "episodes", "success", "crash", "overtake",
@@ -60,8 +65,12 @@ class EvalCallback(BaseCallback):
     def __init__(self, run: Path, aircraft: str, missions: list[str], reward: str, *, every_steps: int,
                  episodes: int, stop_at: float | None, wall_s, cpu_s=None, processes: int = 1,
                  contract: dict | None = None,
-                 scenario: str | None = None, pilot_of=None, finish_module=None):
+                 scenario: str | None = None, pilot_of=None, finish_module=None, log=None, display=None,
+                 should_stop=None):
         super().__init__()
+        self.log, self.display = log or (lambda _text: None), display
+        self.should_stop = should_stop or (lambda: False)
+        self.interrupted = False
         self.run, self.aircraft, self.missions, self.reward = run, aircraft, missions, reward
         self.every, self.episodes, self.stop_at, self.wall_s = every_steps, episodes, stop_at, wall_s
         self.cpu_s = cpu_s or (lambda: self.wall_s() * processes)
@@ -70,7 +79,7 @@ class EvalCallback(BaseCallback):
         self.finish_module = finish_module  # called on best/ after the actor is written
         self.path = run / "evaluations.csv"
         self.best_path = run / "best"
-        self.history = _read(self.path)
+        self.history = read_evaluations(self.path)
         self.best = max((float(r["success"]) for r in self.history), default=-1.0)
         self.last = int(self.history[-1]["env_steps"]) if self.history else 0
         self.reached = False
@@ -82,22 +91,47 @@ class EvalCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last >= self.every:
             self.evaluate()
-        return not self.reached
+        return not (self.reached or self.interrupted)
 
-    def evaluate(self) -> dict:
+    def evaluate(self) -> dict | None:
+        """One evaluation: its row (also in evaluations.csv), or None when ``should_stop`` ended it."""
         self.last = self.num_timesteps
         started = time.perf_counter()
+        number = len(self.history) + 1
+        self.log(f"evaluation {number} at {self.num_timesteps:,} env steps: {self.episodes} flights on fixed seeds ...")
+        try:
+            rows = self._fly()
+        except FlightInterrupted:
+            self.interrupted = True
+            return None
+        finally:
+            if self.display is not None:
+                self.display.evaluated()
+        row = self._row(rows, number, started)
+        self.log(describe(row))
+        return row
+
+    def _fly(self) -> list[dict]:
         pilot = self.pilot_of(self.model)
+        if self.display is not None:
+            self.display.evaluating(self.episodes)
         rows = []
         for i in range(self.episodes):
             env = MissionEnv(self.aircraft, self.missions, reward=self.reward, scenario=self.scenario,
                              reference="flight")
-            rows.append(fly_episode(env, [pilot] * len(self.missions), EVAL_SEED + i))
-            env.close()
+            try:
+                rows.append(fly_episode(env, [pilot] * len(self.missions), EVAL_SEED + i, stop=self.should_stop))
+            finally:
+                env.close()
+            if self.display is not None:
+                self.display.flown()
+        return rows
+
+    def _row(self, rows: list[dict], number: int, started: float) -> dict:
         success = sum(r["success"] for r in rows) / len(rows)
         times = [r["time_to_success_s"] for r in rows if r["success"]]
         wall = self.wall_s()
-        row = {"evaluation": len(self.history) + 1, "env_steps": self.num_timesteps, "wall_s": round(wall, 1),
+        row = {"evaluation": number, "env_steps": self.num_timesteps, "wall_s": round(wall, 1),
                "cpu_minutes": round(wall * self.processes / 60.0, 2),
                "process_cpu_minutes": round(self.cpu_s() / 60.0, 2), "episodes": len(rows),
                "success": round(success, 4),
@@ -129,7 +163,18 @@ class EvalCallback(BaseCallback):
             {**row, "seeds": [EVAL_SEED, EVAL_SEED + self.episodes - 1], "missions": self.missions}, indent=2))
 
 
-def _read(path: Path) -> list[dict]:
+def describe(row: dict) -> str:
+    """One evaluation in a line (``training.dagger``'s words): success, failures by kind, best or not.
+    ``row``: one of evaluations.csv (strings) or as just measured."""
+    counts = ", ".join(f"{row.get(k, 0)} {k.replace('_', ' ')}" for k in ("crash", "overtake", "near_miss", "timeout"))
+    cpu = row.get("process_cpu_minutes") or row.get("cpu_minutes")
+    cpu_text = f", {minutes(float(cpu))} CPU-min" if cpu not in (None, "") else ""
+    return (f"evaluation {row['evaluation']} at {int(row['env_steps']):,} env steps: {float(row['success']):.0%} "
+            f"success of {row['episodes']} ({counts}){cpu_text}" + ("  -> best/" if str(row.get("best")) == "True" else ""))
+
+
+def read_evaluations(path: Path) -> list[dict]:
+    """The rows of a run's evaluations.csv (none when it has none)."""
     if not path.exists():
         return []
     with path.open(newline="") as f:

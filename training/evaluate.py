@@ -27,7 +27,7 @@ import math
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -38,12 +38,12 @@ from modpilot.companion.policy import load_pilot
 from modpilot.mavlink_defs.manual_control import StickCommand
 from modpilot.sitl import Scenario
 
+from .config import DEFAULT_NOISE_SCALE, EVAL_EPISODES
 from .env import MissionEnv
 from .modules import ModuleError
 from .rewards import REWARD_VARIANTS
 from .sensing import Given
 
-DEFAULT_NOISE_SCALE = 10.0  # the start noise of Table 4 x 10 (e.g. u +-20 ft/s, altitude +-50 ft)
 ROW_METRICS = ("time_to_success_s", "stick_rate_per_s", "fuel_used_kg", "dz_m", "hold_share",
                "closest_after_success_m", "after_reason")
 
@@ -104,7 +104,11 @@ def phase_pilots(pilots: Sequence, missions: Sequence[Mission]) -> list:
                       f"({[m.name for m in missions]}): give one module per mission, or one for all")
 
 
-def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
+class FlightInterrupted(Exception):
+    """``fly_episode(stop=...)``: the caller asked to stop mid-flight (Ctrl-C during a training's evaluation)."""
+
+
+def fly_episode(env: MissionEnv, pilots: Sequence, seed: int, stop: Callable[[], bool] | None = None) -> dict:
     """One deterministic flight of ``pilots`` (one per mission phase) in ``env``: its result row.
 
     A chain of modules (distinct pilots per phase) is flown by the companion's own
@@ -112,7 +116,8 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
     keeps its own observation history, judges its own handover and sends its stick -- what
     is evaluated is what flies the vehicle. The env stays the referee, on the true state.
     One pilot for every phase (a module trained on a combined mission) flies the env's
-    observation. Each pilot flies in its contract's flight mode (``_fly_in``).
+    observation. Each pilot flies in its contract's flight mode (``_fly_in``). ``stop`` is asked
+    before every agent step; when it says True the flight ends with :class:`FlightInterrupted`.
     """
     obs, info = env.reset(seed=seed)
     _fly_in(env, pilots[0])
@@ -129,6 +134,8 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int) -> dict:
     handed_over = False
     stick = None
     while True:
+        if stop is not None and stop():
+            raise FlightInterrupted(f"flight of seed {seed} stopped at step {env.steps}")
         if chain:
             command, _ = modular.decide(*env.seen, *reference)
             _fly_in(env, modular.policies[modular.active])  # the pilot's own handover: its next module's mode
@@ -184,7 +191,7 @@ def default_aircraft(pilots: Sequence) -> str:
     return made_for.pop() if made_for else "uav_type1"
 
 
-def evaluate(modules: Sequence[str | Path], episodes: int = 100, seed: int = 0,
+def evaluate(modules: Sequence[str | Path], episodes: int = EVAL_EPISODES, seed: int = 0,
              noise_scale: float = DEFAULT_NOISE_SCALE, alt_offset_ft: float = 0.0,
              record: bool = False, reward: str | None = None, on_episode=None, *,
              pilots: Sequence | None = None, missions: Sequence[str | Mission] | None = None,

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import statistics
+import sys
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -38,7 +39,8 @@ from modpilot.modules import MODULES_DIR
 
 from .evaluate import DEFAULT_NOISE_SCALE, evaluate
 from .plots import read_episodes, score_curves, score_spread, trajectory_3d
-from .train import TrainConfig, train
+from .budget import PlainProgress
+from .train import TrainConfig, run_training
 
 PLAN_FILE = Path(__file__).resolve().parent / "experiments.toml"
 PROJECT_DIR = MODULES_DIR.parent  # "modules/paper/module1" in the plan: the shipped modules, checkout or package
@@ -48,6 +50,15 @@ TRAJECTORY_SEED = 424_242  # the start the Figure 16/18 plots fly from
 
 class ExperimentError(ValueError):
     """An unknown experiment or profile, or a bad plan file."""
+
+
+class RunInterrupted(Exception):
+    """A run's training was stopped by a signal (Ctrl-C, a sweep stopping its workers): no result is
+    written, and running the experiment again resumes it from its checkpoint."""
+
+
+def _stderr(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
 
 
 @dataclass
@@ -239,7 +250,12 @@ def _train(i, spec, prof, folder: Path, out: Path, seed: int, progress: bool) ->
                           init_from=str(module_folder(out, spec["init_from"], seed, prof))
                           if spec.get("init_from") else None,
                           **knobs)
-        module = train(cfg, command=f"modpilot experiment {i}", progress_bar=progress)
+        outcome = run_training(cfg, command=f"modpilot experiment {i}",
+                               display=PlainProgress(_stderr) if progress else None)
+        if outcome.signal:  # stopped by hand or by the sweep: not a result (a rerun resumes it)
+            raise RunInterrupted(f"run {i} seed {seed} stopped by {outcome.signal} at {outcome.spent.env_steps} env "
+                                 "steps; its checkpoint stands")
+        module = outcome.module
     rows = read_episodes(run / "episodes.csv")
     success_score = sum(load_mission(m).curriculum.success_score for m in spec["missions"])
     scores = [float(r["score"]) for r in rows] or [float("nan")]

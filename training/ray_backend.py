@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import io
 import os
+import signal
 import tarfile
 from pathlib import Path
 
 from .experiments import run_dependencies, run_folder
-from .sweep import RunFailed, RunKey, RunSpec, execute
+from .sweep import RunFailed, RunKey, RunSpec, execute, ignore_sigint
 
 LEFT_BEHIND = ("checkpoint", "tb")  # stay on the worker's disk
 
@@ -65,11 +66,15 @@ class RayBackend:
 
         self.ray = ray
         self.log = log
-        if address:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
-        else:  # a private cluster on this machine, loopback only
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="WARNING",
-                     _node_ip_address="127.0.0.1")
+        try:
+            if address:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
+            else:  # a private cluster on this machine, loopback only
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, logging_level="WARNING",
+                         _node_ip_address="127.0.0.1")
+        except BaseException:  # Ctrl-C (or a failure) half-way: what was started stops with us
+            ray.shutdown()
+            raise
         total = ray.cluster_resources().get("CPU", workers)
         self.slots = max(1, int(total // cpus_per_run)) if address else workers
         self.remote = ray.remote(num_cpus=cpus_per_run, max_retries=retries)(_task)
@@ -105,7 +110,14 @@ class RayBackend:
         return finished
 
     def shutdown(self) -> None:
-        for ref in list(self.refs):
-            self.ray.cancel(ref, force=True)
-        self.refs.clear()
-        self.ray.shutdown()
+        """Cancel the tasks still running (their workers are killed) and leave the cluster; a private
+        one stops. A second Ctrl-C meanwhile cannot leave a task behind."""
+        previous = ignore_sigint()
+        try:
+            for ref in list(self.refs):
+                self.ray.cancel(ref, force=True)
+            self.refs.clear()
+            self.ray.shutdown()
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)

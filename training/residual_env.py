@@ -1,7 +1,8 @@
 """Training a residual module (``companion.residual``): the env's action is a correction.
 
 ``ResidualEnv(MissionEnv(...), base, scale)`` flies ``base`` (any pilot, e.g. the guidance
-law) and adds ``scale x a`` to its command, where ``a`` in [-1, 1]^4 is what SAC chooses.
+law) and adds ``scale x a`` to its command, where ``a`` in [-1, 1]^4 is what SAC chooses
+(``companion.residual.combine``: the formula the module flies on board).
 The observation, rewards and ends are the mission env's, unchanged. A policy that outputs
 zero flies exactly the base, so SAC starts from the base's competence.
 """
@@ -13,9 +14,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from modpilot.companion.action import ACTION_HIGH, ACTION_LOW
 from modpilot.companion.policy import load_pilot
-from modpilot.companion.residual import ResidualPilot, write_residual
+from modpilot.companion.residual import ResidualPilot, combine, write_residual
 
 from .env import MissionEnv
 
@@ -38,10 +38,7 @@ class ResidualEnv(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        command = np.clip(np.asarray(self.base.act(self._obs), dtype=np.float32)
-                          + self.scale * np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0),
-                          ACTION_LOW, ACTION_HIGH)
-        obs, reward, terminated, truncated, info = self.env.step(command)
+        obs, reward, terminated, truncated, info = self.env.step(combine(self.base.act(self._obs), action, self.scale))
         self._obs = obs
         return obs, reward, terminated, truncated, info
 

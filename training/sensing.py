@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
@@ -24,8 +25,8 @@ from modpilot.sitl.link_model import GRADE, LIMITS, LINK_SEED_SALT, Link, LinkMo
 from modpilot.sitl.link_spec import LinkFamily, load_link, parse_link
 from modpilot.sitl.state import AircraftState
 
-__all__ = ["GRADE", "LINK_GRADE", "LINK_SEED_SALT", "Link", "LinkFamily", "LinkModel", "LinkNoise", "Sensor",
-           "SensorFamily", "SensorModel", "flight_link", "load_link", "parse_link"]
+__all__ = ["GRADE", "LINK_GRADE", "LINK_SEED_SALT", "Link", "LinkFamily", "LinkMix", "LinkModel", "LinkNoise",
+           "LINKS_DIR", "Sensor", "SensorFamily", "SensorModel", "flight_link", "load_link", "load_links", "parse_link"]
 
 
 MAX_DELAY_STEPS = round(LIMITS["own_delay_s"].hi / 0.2)  # 5 agent steps: a module's stack
@@ -119,7 +120,45 @@ class Sensor:
         return self.link.observe(self._steps * self.step_s, own, target)
 
 
-Given = SensorModel | SensorFamily | LinkModel | LinkFamily
+@dataclass(frozen=True)
+class LinkMix:
+    """Links drawn per training flight from several families, one family per flight with equal odds
+    (``modpilot train --algo dagger --link A.toml B.toml``): e.g. the generalist's gentle link and a
+    degraded one, which one ``[link]`` table of uniform ranges cannot say together."""
+
+    families: tuple[LinkFamily, ...]
+
+    def __post_init__(self) -> None:
+        if not self.families:
+            raise ValueError("LinkMix: expected at least one LinkFamily")
+
+    def draw_recorded(self, rng: np.random.Generator) -> tuple[LinkModel, dict[str, float]]:
+        index = int(rng.integers(len(self.families)))
+        model, drawn = self.families[index].draw_recorded(rng)
+        return model, {"link.family": index, **drawn}
+
+
+LINKS_DIR = Path(__file__).parent / "links"  # the link families that ship: training/links/<name>.toml
+
+
+def load_links(specs: str | list[str] | tuple[str, ...]) -> LinkFamily | LinkMix:
+    """One link family as itself, several as a :class:`LinkMix` of them in the order given; each a shipped
+    family by name (``degraded``: ``LINKS_DIR``), a TOML file with a ``[link]`` table, or its JSON."""
+    if isinstance(specs, str):
+        specs = [specs]
+    families = tuple(load_link(_shipped_link(spec)) for spec in specs)
+    return families[0] if len(families) == 1 else LinkMix(families)
+
+
+def _shipped_link(spec: str) -> str:
+    text = spec.strip()
+    if text.startswith("{") or Path(text).expanduser().exists():
+        return spec
+    shipped = LINKS_DIR / f"{text.removesuffix('.toml')}.toml"
+    return str(shipped) if shipped.is_file() else spec
+
+
+Given = SensorModel | SensorFamily | LinkModel | LinkFamily | LinkMix
 
 
 def flight_link(given: Given | None, world_seed: int, step_s: float) -> tuple[SensorModel | LinkModel, Link, dict]:
@@ -128,13 +167,13 @@ def flight_link(given: Given | None, world_seed: int, step_s: float) -> tuple[Se
     rng = np.random.default_rng(world_seed ^ LINK_SEED_SALT)
     given = given if given is not None else SensorModel()
     drawn: dict = {}
-    if isinstance(given, LinkFamily):
+    if isinstance(given, (LinkFamily, LinkMix)):
         used, drawn = given.draw_recorded(rng)
     elif isinstance(given, SensorFamily):
         used = given.draw(rng)
     elif isinstance(given, (SensorModel, LinkModel)):
         used = given
     else:
-        raise TypeError(f"sensor={given!r}: expected a SensorModel, SensorFamily, LinkModel or LinkFamily")
+        raise TypeError(f"sensor={given!r}: expected a SensorModel, SensorFamily, LinkModel, LinkFamily or LinkMix")
     model = used.link_model(step_s) if isinstance(used, SensorModel) else used
     return used, Link(model, rng), drawn

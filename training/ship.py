@@ -16,20 +16,17 @@ from pathlib import Path
 
 from modpilot.companion.actor import ACTOR_FILE, Actor, export_actor
 from modpilot.companion.contract import CONTRACT_FILE, MODEL_FILE, ModuleError, read_contract
+from modpilot.companion.kinds import KINDS, entry_point
 from modpilot.companion.residual import RESIDUAL_FILE, read_residual
 
-from .evaluate import DEFAULT_NOISE_SCALE, EvalReport, evaluate
+from .config import DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED, SNAPSHOTS
+from .evaluate import EvalReport, evaluate
 from .plots import blocks_markdown, episode_blocks, read_episodes, score_curves
 
-EVAL_SEED = 10_000
 
-
-SNAPSHOTS = ("module", "best")  # RUN/module: the run's last state; RUN/best: its best evaluation (--eval-every)
-
-
-def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes: int = 100,
+def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes: int = EVAL_EPISODES,
                 seed: int = EVAL_SEED, noise_scale: float = DEFAULT_NOISE_SCALE, notes: str = "",
-                on_episode=None, snapshot: str = "module", suite_dir: str | Path | None = None) -> Path:
+                on_episode=None, snapshot: str = SNAPSHOTS[0], suite_dir: str | Path | None = None) -> Path:
     """Ship ``RUN/<snapshot>`` to ``out``; ``suite_dir`` (a ``modpilot suite --out`` folder) adds its table."""
     run = Path(run_dir).expanduser()
     if snapshot not in SNAPSHOTS:
@@ -42,34 +39,12 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     shipped = json.loads((module / CONTRACT_FILE).read_text())
     shipped["command"] = _portable(shipped.get("command", ""))
     (out / CONTRACT_FILE).write_text(json.dumps(shipped, indent=2))
-    if (module / RESIDUAL_FILE).is_file():  # a residual module ships with its base module: self-contained
-        shutil.copyfile(module / RESIDUAL_FILE, out / RESIDUAL_FILE)
-        base, _ = read_residual(module)
-        if base.parent == module.resolve():
-            shutil.copytree(base, out / base.name, dirs_exist_ok=True)
     if (module / "evaluation.json").is_file():  # the evaluation that selected this snapshot
         shutil.copyfile(module / "evaluation.json", out / "selection.json")
-    if contract.kind == "learned":  # a network over features: network.pt and the DAgger run's records
-        from modpilot.companion.learned import NETWORK_FILE, load_learned
-
-        shutil.copyfile(module / NETWORK_FILE, out / NETWORK_FILE)
-        load_learned(out)  # it loads
-        for record in ("iterations.csv", "evaluations.csv"):
-            if (run / record).is_file():
-                shutil.copyfile(run / record, out / record)
-        if (run / "evaluations.csv").is_file():
-            learning_curve(run / "evaluations.csv", out / "learning_curve.png",
-                           title or f"{out.name}: {contract.aircraft}, {' + '.join(contract.missions)}")
-    elif (module / ACTOR_FILE).is_file():
-        shutil.copyfile(module / ACTOR_FILE, out / ACTOR_FILE)
-    elif (module / MODEL_FILE).is_file():
-        from stable_baselines3 import SAC
-
-        export_actor(SAC.load(module / MODEL_FILE, device="cpu"), out / ACTOR_FILE)
-    else:
+    shipper = KINDS[contract.kind].shipper  # the kind's files (companion.kinds)
+    if shipper is None:  # a kind no run makes (a guidance law is written by hand)
         raise ModuleError(f"{module}: neither {ACTOR_FILE} nor {MODEL_FILE}: not a trained module")
-    if contract.kind != "learned":
-        Actor(out / ACTOR_FILE)  # it loads
+    entry_point(shipper)(run, module, out, contract, title)
     episodes_csv = run / "episodes.csv"
     rows = read_episodes(episodes_csv) if episodes_csv.exists() else []
     if rows:
@@ -95,6 +70,44 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
                                                   out / "episodes.csv" if rows else None, notes, _shown(out),
                                                   suite_md=suite_md, selection=selection))
     return out
+
+
+# ---------------------------------------------------------------- the kinds' shippers (companion.kinds)
+def ship_actor(run: Path, module: Path, out: Path, contract, title: str) -> None:
+    """A trained actor: ``actor.pt`` (exported from ``model.zip`` when the run predates it), checked to load."""
+    if (module / ACTOR_FILE).is_file():
+        shutil.copyfile(module / ACTOR_FILE, out / ACTOR_FILE)
+    elif (module / MODEL_FILE).is_file():
+        from stable_baselines3 import SAC
+
+        export_actor(SAC.load(module / MODEL_FILE, device="cpu"), out / ACTOR_FILE)
+    else:
+        raise ModuleError(f"{module}: neither {ACTOR_FILE} nor {MODEL_FILE}: not a trained module")
+    Actor(out / ACTOR_FILE)  # it loads
+
+
+def ship_residual(run: Path, module: Path, out: Path, contract, title: str) -> None:
+    """A residual: ``residual.toml`` and its base module (self-contained), then its actor."""
+    if (module / RESIDUAL_FILE).is_file():
+        shutil.copyfile(module / RESIDUAL_FILE, out / RESIDUAL_FILE)
+        base, _ = read_residual(module)
+        if base.parent == module.resolve():
+            shutil.copytree(base, out / base.name, dirs_exist_ok=True)
+    ship_actor(run, module, out, contract, title)
+
+
+def ship_learned(run: Path, module: Path, out: Path, contract, title: str) -> None:
+    """A network over features: ``network.pt`` (checked to load) and the DAgger run's records and curve."""
+    from modpilot.companion.learned import NETWORK_FILE, load_learned
+
+    shutil.copyfile(module / NETWORK_FILE, out / NETWORK_FILE)
+    load_learned(out)  # it loads
+    for record in ("iterations.csv", "evaluations.csv"):
+        if (run / record).is_file():
+            shutil.copyfile(run / record, out / record)
+    if (run / "evaluations.csv").is_file():
+        learning_curve(run / "evaluations.csv", out / "learning_curve.png",
+                       title or f"{out.name}: {contract.aircraft}, {' + '.join(contract.missions)}")
 
 
 def learning_curve(evaluations_csv: Path, png: Path, title: str) -> None:

@@ -38,9 +38,7 @@ only, so a suite is deterministic for a seed whatever the number of worker proce
 from __future__ import annotations
 
 import copy
-import difflib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -48,6 +46,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from modpilot.companion.missions import REASONS, load_mission
+from modpilot.datafiles import named_toml, read_toml, toml_names
 from modpilot.sitl.scenario import parse_scenario, scenario_data
 
 from .sensing import LinkFamily, SensorModel, parse_link
@@ -126,24 +125,13 @@ def deep_merge(base: dict, overrides: dict) -> dict:
 
 
 def available_suites() -> list[str]:
-    return sorted(p.stem for p in SUITE_DIR.glob("*.toml"))
+    return toml_names(SUITE_DIR)
 
 
 def load_suite(name_or_path: str | Path, episodes: int | None = None) -> Suite:
     """A shipped suite by name or a suite file; ``episodes`` replaces every condition's count."""
-    path = Path(name_or_path)
-    if not path.suffix:
-        path = SUITE_DIR / f"{name_or_path}.toml"
-        if not path.is_file():
-            close = difflib.get_close_matches(str(name_or_path), available_suites(), n=2)
-            hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
-            raise SuiteError(f"unknown suite {str(name_or_path)!r}.{hint} Expected one of "
-                             f"{available_suites()} or a .toml path")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise SuiteError(f"cannot read suite file {path}: {exc}") from exc
-    return _parse(data, str(path), episodes)
+    path = named_toml(name_or_path, SUITE_DIR, "suite", SuiteError)
+    return _parse(read_toml(path, "suite", SuiteError), str(path), episodes)
 
 
 def _parse(data: dict, source: str, episodes: int | None) -> Suite:

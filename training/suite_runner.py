@@ -5,14 +5,21 @@ and its modules), a graph's modules, or a baseline by name (``pursuit``: the cla
 guidance modules of ``modules/baseline``; ``hands-off``: neutral stick at trim
 throttle). Work is split by episode; each episode builds its own env from its seed, so
 the table is the same for any number of workers.
+
+Ctrl-C is the parent's alone: the workers start with SIGINT ignored (no traceback of theirs),
+and whatever ends a suite early -- Ctrl-C to the parent or to the whole process group, an
+error -- stops them at once (``worker_pool``) instead of letting them fly what is queued.
 """
 from __future__ import annotations
 
 import multiprocessing
+import signal
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Iterator, Sequence
 
 from modpilot.companion.policy import load_pilot
 from modpilot.modules import MODULES_DIR
@@ -103,7 +110,64 @@ def _fly(pilot_set: PilotSet, suite: Suite, index: int, episode: int, seed: int)
 def _init_worker() -> None:
     import torch
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited already (submit_all); here for a worker spawned later
     torch.set_num_threads(1)
+
+
+STOP_GRACE_S = 1.0  # a terminated worker's time to exit before it is killed
+
+
+@contextmanager
+def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """A pool of ``workers`` spawned processes (fresh interpreters: no inherited torch/JSBSim state)
+    that leaves Ctrl-C to this process and does not outlive a block that ends early: its workers are
+    cancelled, terminated and, after ``STOP_GRACE_S``, killed. Submit with :func:`submit_all`."""
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker)
+    try:
+        yield pool
+    except BaseException:
+        stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def submit_all(pool: ProcessPoolExecutor, fn: Callable, calls: Sequence[tuple]) -> list:
+    """``pool.submit(fn, *args)`` for each ``args``, with SIGINT ignored meanwhile: the workers spawned
+    by these submits inherit the ignore from their first instruction on, so a Ctrl-C to the whole
+    process group reaches only this process (which stops them)."""
+    with _sigint_ignored():
+        return [pool.submit(fn, *args) for args in calls]
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel what is queued and end the workers now, a second Ctrl-C notwithstanding."""
+    with _sigint_ignored():
+        # the workers' handles: ProcessPoolExecutor has no public one before Python 3.14 (terminate_workers)
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        deadline = time.monotonic() + STOP_GRACE_S
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join()
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: signals are the main thread's business
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def run_suite(suite: Suite, pilot_set: PilotSet, seed: int = 0, workers: int = 1,
@@ -122,9 +186,8 @@ def run_suite(suite: Suite, pilot_set: PilotSet, seed: int = 0, workers: int = 1
             if on_progress:
                 on_progress(suite.conditions[i].name, row)
     else:
-        context = multiprocessing.get_context("spawn")  # fresh interpreters: no inherited torch/JSBSim state
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker) as pool:
-            futures = [pool.submit(_fly, pilot_set, suite, i, e, s) for i, e, s in items]
+        with worker_pool(workers) as pool:
+            futures = submit_all(pool, _fly, [(pilot_set, suite, i, e, s) for i, e, s in items])
             for future in as_completed(futures):
                 i, row = future.result()
                 episodes[i].append(row)

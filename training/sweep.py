@@ -11,7 +11,10 @@ resumes from the run's last checkpoint (``modpilot train``'s own resume).
 Backends:
 
 * ``LocalBackend(workers)``: each run is a child process ``python -m modpilot.training.sweep``,
-  ``workers`` at a time (two on a 2-core machine), one torch thread each.
+  ``workers`` at a time (two on a 2-core machine), one torch thread each, in a session of its
+  own: Ctrl-C reaches the sweep alone, which stops its workers (SIGTERM: a training run writes
+  its checkpoint and exits; killed after ``STOP_GRACE_S``). An interrupted run writes no
+  ``result.json``: the next sweep resumes it.
 * ``training.ray_backend.RayBackend``: each run is a Ray task with the CPUs it needs; Ray
   retries tasks whose worker died. The only module that imports Ray.
 """
@@ -20,14 +23,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .experiments import ExperimentError, Result, load_plan, order, run_dependencies, run_folder, run_one, \
-    write_report
+from .experiments import ExperimentError, Result, RunInterrupted, load_plan, order, run_dependencies, run_folder, \
+    run_one, write_report
 from .modules import ModuleError
 
 ATTEMPTS_FILE = "attempts.txt"  # in the run folder: one line per start of the run
@@ -105,7 +109,8 @@ class LocalBackend:
         if spec.plan_file:
             args += ["--plan", spec.plan_file]
         env = {**os.environ, "JSBSIM_DEBUG": "0", "OMP_NUM_THREADS": str(spec.torch_threads)}
-        proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+        proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                                start_new_session=True)  # our Ctrl-C is not theirs: shutdown() stops them
         log.close()
         self.running[spec.key] = (proc, spec, tries)
 
@@ -136,17 +141,37 @@ class LocalBackend:
         return finished
 
     def shutdown(self) -> None:
-        for proc, _, _ in self.running.values():
-            if proc.poll() is None:
-                proc.terminate()
-        for proc, _, _ in self.running.values():
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-        self.running.clear()
+        """Stop the workers still running: SIGTERM (a training writes its checkpoint), SIGKILL after
+        ``STOP_GRACE_S``; a second Ctrl-C meanwhile cannot leave one behind."""
+        previous = ignore_sigint()
+        try:
+            procs = [proc for proc, _, _ in self.running.values()]
+            for proc in procs:
+                if proc.poll() is None:
+                    proc.terminate()
+                    proc.send_signal(signal.SIGCONT)  # a stopped worker (Ctrl-Z) handles its SIGTERM now
+            deadline = time.monotonic() + STOP_GRACE_S
+            for proc in procs:
+                try:
+                    proc.wait(max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            self.running.clear()
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
 
 
+def ignore_sigint():
+    """SIG_IGN for SIGINT; the handler it replaces (None off the main thread, where signals cannot be set)."""
+    try:
+        return signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:
+        return None
+
+
+STOP_GRACE_S = 10.0  # a stopped worker's time to write its checkpoint before it is killed
 CONFIG_ERROR_EXIT = 2  # a worker's configuration error (ExperimentError, ModuleError): reported once, not retried
 
 
@@ -229,7 +254,16 @@ def main(argv: list[str] | None = None) -> int:
     except (ExperimentError, ModuleError) as exc:  # a configuration error: retrying cannot help
         print(f"error: {exc}", file=sys.stderr)
         return CONFIG_ERROR_EXIT
+    except (RunInterrupted, KeyboardInterrupt) as exc:  # stopped by the sweep (or by hand): no result.json
+        print(f"interrupted: {exc or 'Ctrl-C'}", file=sys.stderr)
+        import gc
+
+        gc.freeze()  # the exit need not collect torch's objects one by one: the sweep waits for it
+        return INTERRUPTED_EXIT
     return 0
+
+
+INTERRUPTED_EXIT = 130
 
 
 if __name__ == "__main__":

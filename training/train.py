@@ -10,152 +10,51 @@ A run folder holds::
     best/                the best evaluated policy: model.zip + actor.pt + module.json + evaluation.json
     module/              the trained module at the end: model.zip + module.json (contract)
 
-Ctrl-C (SIGINT) or SIGTERM stops a run cleanly: a last checkpoint and the module are
-written. Starting the same command again resumes from ``checkpoint/`` (model, replay
-buffer, curriculum state, episode count; the CSV is cut back to the checkpoint), also
-after a hard kill, which loses at most ``checkpoint_every`` env steps.
+Ctrl-C (SIGINT) or SIGTERM stops a run cleanly within an env step (an evaluation in flight is
+dropped): a last checkpoint and the module are written. Starting the same command again resumes
+from ``checkpoint/`` (model, replay buffer, curriculum state, episode count; the CSV is cut back
+to the checkpoint), also after a hard kill, which loses at most ``checkpoint_every`` env steps.
 Checkpoint files are written to a temporary name and renamed, so a kill mid-write never
 leaves a broken checkpoint behind. A run that fails before its first step (a bad option, a
 source module that cannot be transferred: ``training.transfer``) leaves no folder behind.
+The budget counts the whole run, every session together (``training.budget``): a resumed run
+whose budget is spent does nothing, writes nothing and says how to give it more.
+
+What a run says (through ``log``): the evaluations as they start and end, and at the end why it
+stopped, its steps, episodes and CPU-minutes, its last and best evaluation and the command to
+evaluate or ship it; its progress towards the limit that stops it goes to ``display``
+(``training.budget.PlainProgress``: lines; ``modpilot.progress.TrainingProgress``: a bar).
+The callbacks (episode log, checkpoint, signals, progress) are in ``training.train_callbacks``.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import shlex
 import shutil
-import signal
 import sys
-import time
-from dataclasses import asdict
+from contextlib import nullcontext
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
 
 from modpilot.companion.actor import ACTOR_FILE, export_actor
 from modpilot.companion.missions import load_mission
 
+from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
+from .budget import PlainProgress, Spent, count, minutes, nothing_left, stop_reason
+from .config import TrainConfig
 from .curriculum import Algorithm2, CurriculumCallback
 from .env import MissionEnv
-from .config import TrainConfig
-from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
-from .eval_callback import EvalCallback
+from .eval_callback import EvalCallback, read_evaluations
+from .modules import MODEL_FILE, Contract, ModuleError, write_contract
 from .residual_env import ResidualEnv, finish_residual_module, residual_pilot
 from .sensing import SensorFamily
-from .modules import MODEL_FILE, Contract, ModuleError, write_contract
+from .train_callbacks import EPISODE_FIELDS, BudgetProgress, Checkpoint, EpisodeLog, SignalStop, StopOnSignal
 from .transfer import check_source, transfer_weights
-
-EPISODE_FIELDS = ("episode", "env_steps", "steps", "score", "reason", "success", "score_success",
-                  "zone_km", "noise_scale", "D_km", "AA_deg", "HCA_deg", "wall_s")
-
-
-class EpisodeLog(BaseCallback):
-    """Appends one CSV row per finished episode; stops at an episode budget."""
-
-    def __init__(self, path: Path, start_episode: int, algorithm: Algorithm2 | None,
-                 max_episodes: int | None, wall_offset_s: float, max_wall_s: float | None = None,
-                 cpu_offset_s: float = 0.0, max_cpu_s: float | None = None):
-        super().__init__()
-        self.path, self.episode = path, start_episode
-        self.algorithm, self.max_episodes, self.max_wall_s = algorithm, max_episodes, max_wall_s
-        self.wall_offset_s, self.cpu_offset_s, self.max_cpu_s = wall_offset_s, cpu_offset_s, max_cpu_s
-        self.started, self.started_cpu = time.perf_counter(), time.process_time()
-
-    def _on_training_start(self) -> None:
-        new = not self.path.exists()
-        self.file = self.path.open("a", newline="")
-        self.writer = csv.DictWriter(self.file, fieldnames=EPISODE_FIELDS)
-        if new:
-            self.writer.writeheader()
-
-    def _on_step(self) -> bool:
-        for done, info in zip(self.locals["dones"], self.locals["infos"]):
-            if not done or "reason" not in info:
-                continue
-            self.episode += 1
-            row = {k: info.get(k) for k in EPISODE_FIELDS}
-            row.update(episode=self.episode, env_steps=self.num_timesteps,
-                       wall_s=round(self.wall_s(), 1))
-            self.writer.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()})
-            self.file.flush()
-            self.logger.record("episode/score", info["score"])
-            self.logger.record("episode/success", float(info["success"]))
-        if self.max_episodes is not None and self.episode >= self.max_episodes:
-            return False
-        if self.max_cpu_s is not None and self.cpu_s() >= self.max_cpu_s:
-            return False
-        return self.max_wall_s is None or self.wall_s() < self.max_wall_s
-
-    def wall_s(self) -> float:
-        return self.wall_offset_s + time.perf_counter() - self.started
-
-    def cpu_s(self) -> float:
-        """CPU seconds (user + system, all threads) this run has used: unlike wall x processes, not
-        inflated when other work shares the cores."""
-        return self.cpu_offset_s + time.process_time() - self.started_cpu
-
-    def _on_training_end(self) -> None:
-        self.file.close()
-
-
-class StopOnSignal(BaseCallback):
-    """SIGINT / SIGTERM end training cleanly: the checkpoint and the module are written."""
-
-    def __init__(self):
-        super().__init__()
-        self.requested = False
-
-    def _on_training_start(self) -> None:
-        self._previous = {sig: signal.signal(sig, self._request) for sig in (signal.SIGINT, signal.SIGTERM)}
-
-    def _request(self, *_args) -> None:
-        self.requested = True
-
-    def _on_step(self) -> bool:
-        return not self.requested
-
-    def _on_training_end(self) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-
-
-class Checkpoint(BaseCallback):
-    """Every ``every`` env steps (and at the end): model, replay buffer, curriculum, progress."""
-
-    def __init__(self, folder: Path, every: int, log: EpisodeLog, algorithm: Algorithm2 | None):
-        super().__init__()
-        self.folder, self.every, self.log, self.algorithm = folder, every, log, algorithm
-        self.last = 0
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps - self.last >= self.every:
-            self.save()
-        return True
-
-    def _on_training_end(self) -> None:
-        self.save()
-
-    def save(self) -> None:
-        self.last = self.num_timesteps
-        self.folder.mkdir(parents=True, exist_ok=True)
-        _atomic(self.folder / MODEL_FILE, lambda p: self.model.save(p))
-        _atomic(self.folder / "replay_buffer.pkl", lambda p: self.model.save_replay_buffer(p))
-        if self.algorithm is not None:
-            self.algorithm.save(self.folder / "curriculum.json")
-        progress = {"env_steps": self.num_timesteps, "episodes": self.log.episode,
-                    "wall_s": self.log.wall_s(), "cpu_s": self.log.cpu_s()}
-        _atomic(self.folder / "progress.json", lambda p: Path(p).write_text(json.dumps(progress)))
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    write(tmp)
-    if not tmp.exists() and tmp.with_suffix(tmp.suffix + ".zip").exists():  # SB3 appends .zip
-        tmp = tmp.with_suffix(tmp.suffix + ".zip")
-    tmp.replace(path)
 
 
 def _missions_digest(missions: list[str]) -> str:
@@ -174,75 +73,239 @@ def _truncate_csv(path: Path, episodes: int) -> None:
     path.write_text("".join(lines[: 1 + episodes]))
 
 
-def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True) -> Path:
-    """Run (or resume) training; returns the module folder."""
+@dataclass(frozen=True)
+class TrainOutcome:
+    """What one call of :func:`run_training` did."""
+
+    module: Path  # RUN/module
+    stop_reason: str  # why training stopped: a limit spent, --stop-at reached, a signal
+    signal: str | None  # "SIGINT" / "SIGTERM" when a signal stopped it (the checkpoint and module are written)
+    trained: bool  # False: the budget was spent before this session; nothing was trained
+    written: bool  # RUN/module was written in this session
+    spent: Spent  # the run's totals, every session together
+    session: Spent  # this session's part of them
+    evaluations: tuple[dict, ...] = ()  # RUN/evaluations.csv
+
+
+def _stderr(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def train(cfg: TrainConfig, command: str = "", progress_bar: bool = True, *, log=None, display=None) -> Path:
+    """Run (or resume) training; returns the module folder. ``progress_bar``: without a ``display``,
+    plain progress lines through ``log`` (default: stderr). :func:`run_training` says what happened."""
+    log = log or _stderr
+    if display is None and progress_bar:
+        display = PlainProgress(log)
+    return run_training(cfg, command, log=log, display=display).module
+
+
+def run_training(cfg: TrainConfig, command: str = "", *, log=None, display=None) -> TrainOutcome:
+    """Run (or resume) training until a limit of the budget, ``--stop-at`` or a signal stops it;
+    say why and what came of it through ``log`` (default: stderr)."""
+    log = log or _stderr
     cfg.validate()
+    _require_modules(cfg)
     torch.set_num_threads(cfg.torch_threads)
     run = Path(cfg.run_dir).expanduser()
     ckpt = run / "checkpoint"
     resuming = (ckpt / "progress.json").exists()
+    saved = _saved_config(run, cfg) if resuming else None
     if resuming:
-        try:
-            saved = json.loads((run / "config.json").read_text())
-        except (OSError, ValueError) as exc:
-            raise ModuleError(f"corrupt run config {run / 'config.json'}: {exc}") from exc
-        # a run saved before a field existed ran with that field's default
-        saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
-        ignored = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "missions_sha256")
-        if {k: v for k, v in saved.items() if k not in ignored} != \
-                {k: v for k, v in asdict(cfg).items() if k not in ignored}:
-            raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
-                             "resume with the same options, or choose another --run-dir")
+        idle = _nothing_to_do(cfg, run, ckpt, log)
+        if idle is not None:
+            return idle
     source = check_source(cfg) if cfg.init_from and not resuming else None  # before anything is written
     created = not run.exists()
     run.mkdir(parents=True, exist_ok=True)
     try:
-        env, model, algorithm, progress = _set_up(cfg, run, ckpt, resuming, source, saved if resuming else None)
+        env, model, algorithm, progress = _set_up(cfg, run, ckpt, resuming, source, saved)
     except BaseException:
         if created:  # a run that never started leaves no folder behind (a bare config.json misleads)
             shutil.rmtree(run, ignore_errors=True)
         raise
-    log = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
-                     None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0,
-                     cpu_offset_s=progress.get("cpu_s", progress["wall_s"]),  # older runs: wall as CPU
-                     max_cpu_s=None if cfg.cpu_minutes is None else cfg.cpu_minutes * 60.0)
-    contract = dict(kind="residual" if cfg.residual_over else "sac", algo=cfg.algo, aircraft=cfg.aircraft, missions=list(cfg.missions), reward=cfg.reward,
-                    command=command or shlex.join(sys.argv), seed=cfg.seed, init_from=cfg.init_from or cfg.imitate,
-                    hyperparameters=_hyperparameters(cfg))
-    residual_hooks = {}
-    if cfg.residual_over:
-        residual_hooks = dict(pilot_of=lambda model: residual_pilot(model, cfg.residual_over, cfg.residual_scale),
-                              finish_module=lambda folder: finish_residual_module(folder, cfg.residual_over,
-                                                                                  cfg.residual_scale))
-    evaluator = None
-    if cfg.eval_every:
-        evaluator = EvalCallback(run, cfg.aircraft, list(cfg.missions), cfg.reward, every_steps=cfg.eval_every,
-                                 episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=log.wall_s, cpu_s=log.cpu_s,
-                                 contract=contract, **residual_hooks)
-    callbacks = CallbackList([StopOnSignal(), log, Checkpoint(ckpt, cfg.checkpoint_every, log, algorithm)]
-                             + ([CurriculumCallback(algorithm)] if algorithm else [])
-                             + ([evaluator] if evaluator else []))
+    start = Spent.of(progress)
+    episodes = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
+                          None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0, cpu_offset_s=start.cpu_s,
+                          max_cpu_s=None if cfg.cpu_minutes is None else cfg.cpu_minutes * 60.0)
+    contract = _contract(cfg, command)
+    stop = SignalStop()
+    evaluator = _evaluator(cfg, run, episodes, contract, log, display, stop) if cfg.eval_every else None
     budget = cfg.env_steps if cfg.episodes is None else 10**12  # episodes: the log stops it
     remaining = max(0, budget - progress["env_steps"]) if cfg.episodes is None else budget
-    if remaining and (cfg.episodes is None or progress["episodes"] < cfg.episodes):
-        model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=progress_bar,
-                    reset_num_timesteps=not resuming, tb_log_name=cfg.algo)
-    final = json.loads((ckpt / "progress.json").read_text()) if (ckpt / "progress.json").exists() else progress
+    trained = bool(remaining) and (cfg.episodes is None or progress["episodes"] < cfg.episodes)
+    with stop:  # from here until the module is written, a signal asks training to stop (and no more)
+        if trained:
+            callbacks = _callbacks(cfg, ckpt, episodes, algorithm, stop, evaluator, display)
+            with display if display is not None else nullcontext():
+                model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=False,
+                            reset_num_timesteps=not resuming, tb_log_name=cfg.algo)
+        final = Spent.of(json.loads((ckpt / "progress.json").read_text())) if (ckpt / "progress.json").exists() \
+            else start
+        module = _write_module(cfg, run, model, contract, final)
+    env.close()
+    outcome = TrainOutcome(module, _why_stopped(cfg, final, stop, evaluator, trained), stop.received, trained, True,
+                           final, _minus(final, start), tuple(read_evaluations(run / "evaluations.csv")))
+    for line in summary(outcome, run):
+        log(line)
+    return outcome
+
+
+def _callbacks(cfg: TrainConfig, ckpt: Path, episodes: EpisodeLog, algorithm: Algorithm2 | None, stop: SignalStop,
+               evaluator: EvalCallback | None, display) -> CallbackList:
+    return CallbackList([StopOnSignal(stop), episodes, Checkpoint(ckpt, cfg.checkpoint_every, episodes, algorithm)]
+                        + ([CurriculumCallback(algorithm)] if algorithm else [])
+                        + ([BudgetProgress(cfg, episodes, display)] if display is not None else [])  # bar first
+                        + ([evaluator] if evaluator else []))
+
+
+def _why_stopped(cfg: TrainConfig, final: Spent, stop: SignalStop, evaluator: EvalCallback | None,
+                 trained: bool) -> str:
+    if stop.received:
+        return "interrupted (Ctrl-C)" if stop.received == "SIGINT" else f"stopped by {stop.received}"
+    if evaluator is not None and evaluator.reached:
+        return f"--stop-at {cfg.stop_at:g} reached ({evaluator.best:.0%})"
+    if not trained:  # spent before this session; its module is written from the checkpoint now
+        return nothing_left(cfg, final) or "nothing to train"
+    return stop_reason(cfg, final) or "training ended"
+
+
+def _require_modules(cfg: TrainConfig) -> None:
+    """A module option naming no folder and no shipped module: the error with its did-you-mean
+    (``companion.contract.resolve_module``, as ``modpilot eval`` gives it)."""
+    from modpilot.companion.contract import resolve_module
+
+    for name in ("init_from", "imitate", "residual_over"):
+        value = getattr(cfg, name)
+        if value and not Path(value).expanduser().exists():
+            try:
+                resolve_module(value)
+            except ModuleError as exc:
+                raise ModuleError(f"--{name.replace('_', '-')}: {exc}") from None
+
+
+def _saved_config(run: Path, cfg: TrainConfig) -> dict:
+    """The run's config.json, refused when it differs from ``cfg`` in more than the budget."""
+    try:
+        saved = json.loads((run / "config.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ModuleError(f"corrupt run config {run / 'config.json'}: {exc}") from exc
+    # a run saved before a field existed ran with that field's default
+    saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
+    ignored = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "missions_sha256")
+    if {k: v for k, v in saved.items() if k not in ignored} != \
+            {k: v for k, v in asdict(cfg).items() if k not in ignored}:
+        raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
+                         "resume with the same options, or choose another --run-dir")
+    return saved
+
+
+def _read_progress(ckpt: Path) -> dict:
+    try:
+        return json.loads((ckpt / "progress.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ModuleError(f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
+                          "move the folder aside to start afresh, or restore the checkpoint") from exc
+
+
+def _nothing_to_do(cfg: TrainConfig, run: Path, ckpt: Path, log) -> TrainOutcome | None:
+    """A resumed run whose budget was spent before this session, with its module written: said in
+    one line (and the summary), nothing loaded, nothing written. None when there is work to do."""
+    progress = _read_progress(ckpt)
+    spent = Spent.of(progress)
+    evaluations = read_evaluations(run / "evaluations.csv")
+    best = max((float(r["success"]) for r in evaluations), default=None)
+    reason = nothing_left(cfg, spent, best)
+    module = run / "module"
+    if reason is None or _module_steps(module) != spent.env_steps:
+        return None  # budget left, or a module to write from the checkpoint (a kill before it was)
+    outcome = TrainOutcome(module, reason, None, False, False, spent, Spent(0, 0, 0.0, 0.0), tuple(evaluations))
+    for line in summary(outcome, run):
+        log(line)
+    return outcome
+
+
+def _module_steps(module: Path) -> int | None:
+    try:
+        return int(json.loads((module / "module.json").read_text())["env_steps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _minus(total: Spent, before: Spent) -> Spent:
+    return Spent(total.env_steps - before.env_steps, total.episodes - before.episodes,
+                 total.wall_s - before.wall_s, total.cpu_s - before.cpu_s)
+
+
+def _contract(cfg: TrainConfig, command: str) -> dict:
+    return dict(kind=cfg.kind, algo=cfg.algo, aircraft=cfg.aircraft,
+                missions=list(cfg.missions), reward=cfg.reward, command=command or shlex.join(sys.argv),
+                seed=cfg.seed, init_from=cfg.init_from or cfg.imitate, hyperparameters=_hyperparameters(cfg))
+
+
+def _evaluator(cfg: TrainConfig, run: Path, episodes: EpisodeLog, contract: dict, log, display,
+               stop: SignalStop) -> EvalCallback:
+    hooks = {}
+    if cfg.residual_over:
+        hooks = dict(pilot_of=lambda model: residual_pilot(model, cfg.residual_over, cfg.residual_scale),
+                     finish_module=lambda folder: finish_residual_module(folder, cfg.residual_over, cfg.residual_scale))
+    return EvalCallback(run, cfg.aircraft, list(cfg.missions), cfg.reward, every_steps=cfg.eval_every,
+                        episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=episodes.wall_s, cpu_s=episodes.cpu_s,
+                        contract=contract, log=log, display=display, should_stop=lambda: stop.requested, **hooks)
+
+
+def _write_module(cfg: TrainConfig, run: Path, model, contract: dict, final: Spent) -> Path:
     module = run / "module"
     module.mkdir(exist_ok=True)
     model.save(module / MODEL_FILE)
     if PLAIN_ACTOR[cfg.algo]:
         export_actor(model, module / ACTOR_FILE)
-    write_contract(module, Contract(**contract, env_steps=final["env_steps"], episodes=final["episodes"],
-                                    wall_time_s=round(final["wall_s"], 1)))
+    write_contract(module, Contract(**contract, env_steps=final.env_steps, episodes=final.episodes,
+                                    wall_time_s=round(final.wall_s, 1)))
     if cfg.residual_over:
         finish_residual_module(module, cfg.residual_over, cfg.residual_scale)
-    env.close()
     return module
 
 
+def summary(outcome: TrainOutcome, run: Path) -> list[str]:
+    """What a session did, in ``training.dagger``'s words: why it stopped, the run's figures, its
+    evaluations and the next command. Ctrl-C: one line."""
+    s = outcome.spent
+    figures = f"{count(s.env_steps, 'env step')}, {count(s.episodes, 'episode')}, {minutes(s.cpu_s / 60.0)} CPU-minutes"
+    if outcome.signal == "SIGINT":
+        return [f"interrupted: {figures}; the checkpoint and {outcome.module} are written -- run the same command "
+                "to resume"]
+    if not outcome.trained:
+        return [f"stopped: {outcome.stop_reason}", f"  {figures}; {_evaluations_text(outcome.evaluations)}",
+                _next_text(outcome, run)]
+    session = outcome.session
+    return [f"stopped: {outcome.stop_reason}",
+            f"  {figures} (this session: {count(session.env_steps, 'env step')}, {count(session.episodes, 'episode')}, "
+            f"{minutes(session.cpu_s / 60.0)} CPU-minutes); {_evaluations_text(outcome.evaluations)}",
+            _next_text(outcome, run)]
+
+
+def _evaluations_text(evaluations: tuple[dict, ...]) -> str:
+    if not evaluations:
+        return "no evaluations (--eval-every 0)"
+    last = evaluations[-1]
+    best = max(evaluations, key=lambda r: float(r["success"]))  # the first of the best: the one in best/
+    return (f"last evaluation {float(last['success']):.0%} (evaluation {last['evaluation']} at "
+            f"{int(last['env_steps']):,} env steps), best {float(best['success']):.0%} (evaluation "
+            f"{best['evaluation']}, {minutes(float(best.get('process_cpu_minutes') or 0))} CPU-min)")
+
+
+def _next_text(outcome: TrainOutcome, run: Path) -> str:
+    best = run / "best"
+    if outcome.evaluations and (best / "module.json").is_file():
+        return (f"  next: modpilot eval {best} --episodes 50, or modpilot ship-module {run} OUT --snapshot best "
+                f"(the last state: modpilot eval {outcome.module})")
+    return f"  next: modpilot eval {outcome.module} --episodes 50, or modpilot ship-module {run} OUT"
+
+
 def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, saved: dict | None):
-    """config.json, the env and the model (new, transferred, imitated or resumed from the checkpoint)."""
+    """config.json, the env and the model (new, transferred, imitated or resumed from the checkpoint);
+    where it starts from is said on stderr, before the run's own lines."""
     missions_sha = _missions_digest(cfg.missions)
     if resuming and saved.get("missions_sha256", missions_sha) != missions_sha:
         raise ValueError(f"the mission file(s) {cfg.missions} changed since {run} started (their rewards "
@@ -271,8 +334,10 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
                 f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
                 "move the folder aside to start afresh, or restore the checkpoint") from exc
         _truncate_csv(run / "episodes.csv", progress["episodes"])
-        print(f"resuming {run} from its checkpoint: {progress['env_steps']} env steps, "
-              f"{progress['episodes']} episodes", file=sys.stderr, flush=True)
+        spent = Spent.of(progress)
+        evaluations = _evaluations_text(tuple(read_evaluations(run / "evaluations.csv")))
+        _stderr(f"resuming {run} from its checkpoint: {spent.env_steps} env steps, {spent.episodes} episodes, "
+                f"{minutes(spent.cpu_s / 60.0)} CPU-minutes; {evaluations}")
     else:
         ent_coef = cfg.ent_coef if cfg.ent_coef.startswith("auto") else float(cfg.ent_coef)
         model = algorithm_class(cfg.algo)("MlpPolicy", env, **constructor_kwargs(cfg.algo, dict(
@@ -281,7 +346,7 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
             gradient_steps=cfg.gradient_steps, ent_coef=ent_coef, policy_kwargs={"net_arch": list(cfg.net_arch)},
             seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)))
         if source is not None:  # the paper's weight transfer (training.transfer)
-            print(f"initialised from {transfer_weights(model, source)}", file=sys.stderr, flush=True)
+            _stderr(f"initialised from {transfer_weights(model, source)}")
         if cfg.imitate:  # learn from a teacher first (training.imitation)
             from .imitation import imitate
 
@@ -302,4 +367,4 @@ def _hyperparameters(cfg: TrainConfig) -> dict:
                      "eval_episodes", "stop_at")}
 
 
-__all__ = ["TrainConfig", "train", "ModuleError", "EPISODE_FIELDS"]
+__all__ = ["TrainConfig", "TrainOutcome", "train", "run_training", "summary", "ModuleError", "EPISODE_FIELDS"]

@@ -44,7 +44,7 @@ def check_source(cfg: TrainConfig) -> Source:
     folder = Path(cfg.init_from).expanduser()
     contract = read_contract(folder)
     check_contract(contract, where=str(folder))  # observation layout and action mapping
-    kind = "residual" if cfg.residual_over else "sac"
+    kind = cfg.kind
     if contract.kind == "guidance":
         raise ModuleError(f"--init-from {folder}: a guidance module (a law with gains) has no network weights "
                           f"to transfer; learn from it with --imitate {folder}, or fly over it with "

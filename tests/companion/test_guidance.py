@@ -303,3 +303,43 @@ def test_tracking_its_own_action_changes_nothing():
         if 0.0 < action[2] < 1.0 and abs(action[0]) < 1.0 and abs(action[1]) < 1.0:
             b.track(action)
         obs, *_ = env.step(action)
+
+
+def test_a_straight_line_climb_fit_is_less_noisy_over_noisy_altitude_reports():
+    rng = np.random.default_rng(0)
+    climbs = {1: [], 2: []}
+    for _ in range(200):
+        noise = rng.normal(0.0, 30.0, 61)  # ADS-B grade altitude noise, 12 s of reports
+        for degree in (1, 2):
+            track = TargetTrack(12.0, 0.2, climb_degree=degree)
+            track.points.extend(np.array([100.0 * 0.2 * k, 0.0, 7620.0 + 2.0 * 0.2 * k + n])  # 2 m/s climb
+                                for k, n in enumerate(noise))
+            climbs[degree].append(track.motion()[2])
+    assert abs(np.mean(climbs[1]) - 2.0) < 0.5  # unbiased for a steady climb ...
+    assert np.std(climbs[1]) < 0.4 * np.std(climbs[2])  # ... and far steadier than a quadratic's end slope
+
+
+def test_the_altitude_filter_smooths_the_altitude_difference_and_is_off_by_default(tmp_path):
+    sharp = load_guidance(TRACK)
+    assert (sharp.gains.altitude_filter_s, sharp.gains.target_climb_fit_degree) == (0.0, 2.0)
+    folder = tmp_path / "smooth"
+    shutil.copytree(TRACK, folder)
+    text = (folder / "guidance.toml").read_text().replace("altitude_filter_s = 0.0", "altitude_filter_s = 5.0")
+    (folder / "guidance.toml").write_text(text)
+    smooth = load_guidance(folder)
+    level = {}
+    for pilot in (sharp, smooth):
+        pilot.reset()
+        level[pilot] = pilot.act(stacked(1500.0, 0.0, 0.0, own_mps=100.0))[1]  # no speed surplus to climb off
+    # the target's report jumps 30 m up (ADS-B noise): the filtered law answers with a fraction of the pull-up
+    up_sharp, up_smooth = (level[p] - float(p.act(stacked(1500.0, 0.0, 30.0, own_mps=100.0))[1]) for p in (sharp, smooth))
+    assert up_sharp > 0.0 and 0.0 < up_smooth < 0.3 * up_sharp
+
+
+def test_a_climb_fit_degree_other_than_one_or_two_is_refused(tmp_path):
+    folder = tmp_path / "bad"
+    shutil.copytree(TRACK, folder)
+    text = (folder / "guidance.toml").read_text().replace("target_climb_fit_degree = 2.0", "target_climb_fit_degree = 3.0")
+    (folder / "guidance.toml").write_text(text)
+    with pytest.raises(ModuleError, match="expected 1 .* or 2"):
+        load_guidance(folder)

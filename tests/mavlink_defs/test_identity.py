@@ -1,7 +1,6 @@
 import pytest
 
-from modpilot.mavlink_defs import modpilot as dialect
-from modpilot.mavlink_defs.identity import INSTANCES, InstanceError, custom_modes, ports
+from modpilot.mavlink_defs.identity import INSTANCES, InstanceError, ports
 
 
 def test_no_port_of_any_role_of_any_instance_equals_another():
@@ -16,7 +15,3 @@ def test_no_port_of_any_role_of_any_instance_equals_another():
 def test_an_instance_outside_0_99_is_refused_once_here(bad):
     with pytest.raises(InstanceError, match="0..99"):
         ports(bad)
-
-
-def test_custom_modes_come_from_the_dialect():
-    assert custom_modes(dialect) == (0, 2)  # ArduPlane's MANUAL and STABILIZE: the names MAVProxy shows

@@ -1,6 +1,6 @@
 """No side restates the wire contract: sysids, compids, ports, custom modes, phases and
 terminations are written by name (``mavlink_defs.identity``, ``mavlink_defs.modes``), never as
-bare numbers, in the code of sitl/, companion/, training/ and modpilot/.
+bare numbers, in the code of sitl/, companion/, training/, modpilot/ and bench/.
 
 The scan reads each module's syntax tree (strings, docstrings and comments are not code) and
 reports an int literal
@@ -32,7 +32,7 @@ import pytest
 from modpilot.mavlink_defs import modpilot as dialect
 
 ROOT = Path(__file__).resolve().parents[2]
-SCANNED = ("sitl", "companion", "training", "modpilot")
+SCANNED = ("sitl", "companion", "training", "modpilot", "bench")
 WIRE_NUMBERS = {14540, 14550, 7447, 18570, 191, 190}
 WATCHED_TOKEN = re.compile(r"(?:^|_)(?:sysid|compid|port|custom_mode|mission_phase|termination)s?(?:$|_)", re.I)
 WATCHED_NAMES = {"srcSystem", "srcComponent", "target_system", "target_component", "target", "src", "source",

@@ -140,11 +140,10 @@ def _subparser(name: str) -> argparse.ArgumentParser:
     return sub.choices[name]
 
 
-MINE = ("aircraft", "fly", "train", "ship-module", "training-curve", "experiment", "eval", "plot", "export-acmi", "tlog",
-        "sitl", "companion")
+EVERY_COMMAND = tuple(next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction)).choices)
 
 
-@pytest.mark.parametrize("command", MINE)
+@pytest.mark.parametrize("command", EVERY_COMMAND)
 def test_every_option_has_a_help_text_that_shows_its_default(command):
     for action in _subparser(command)._actions:
         if isinstance(action, argparse._HelpAction):
@@ -173,6 +172,6 @@ def test_training_curve_of_a_run_without_a_finished_episode_says_so(tmp_path):
 
 
 def test_latencies_print_as_people_read_them():
-    from modpilot.cli import _ms
+    from modpilot.commands.vehicle import ms
 
-    assert _ms(1.2345678912345678) == "1.23 ms" and _ms(None) == "n/a"
+    assert ms(1.2345678912345678) == "1.23 ms" and ms(None) == "n/a"

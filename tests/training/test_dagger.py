@@ -101,3 +101,33 @@ def test_a_learned_module_ships_with_its_network_records_and_a_card_that_says_wh
     assert "the network decides every action" in card and "`ego-v2`" in card and "flight mode: `manual`" in card
     assert "taught by `baseline/pursuit-track`" in card
     assert load_pilot(out).contract.kind == "learned"
+
+
+def test_a_privileged_teacher_labels_from_the_truth_while_the_student_sees_the_link(tmp_path):
+    late = '{"own_delay_s": 1.0, "target_delay_s": 1.0}'
+    runs = {}
+    for name, changes in {"perfect": {}, "late": {"link": [late]},
+                          "privileged": {"link": [late], "privileged_teacher": True}}.items():
+        _run(tmp_path / name, episodes=1, dagger_episodes=1, eval_episodes=1, **changes)
+        runs[name] = np.load(tmp_path / name / "checkpoint" / "data.npz")
+    # iteration 0 is the teacher's flight: on the truth it flies (and labels) the perfect flight exactly ...
+    assert np.array_equal(runs["privileged"]["y"], runs["perfect"]["y"])
+    assert not np.array_equal(runs["privileged"]["x"], runs["perfect"]["x"])  # ... which the student sees late
+    assert runs["late"]["y"].shape != runs["perfect"]["y"].shape or not np.array_equal(runs["late"]["y"],
+                                                                                       runs["perfect"]["y"])
+    card = read_contract(tmp_path / "privileged" / "module").hyperparameters
+    assert card["link"] == [late] and card["privileged_teacher"] is True
+
+
+def test_link_options_are_checked_before_anything_is_written(tmp_path):
+    from modpilot.sitl.errors import LinkError
+
+    with pytest.raises(LinkError, match="own_delay_s"):
+        _run(tmp_path / "a", episodes=2, link=['{"own_delay_s": 3.0}'])
+    with pytest.raises(ValueError, match="choose one"):
+        _run(tmp_path / "b", episodes=2, link=["degraded"], sensor_mix=True)
+    with pytest.raises(ValueError, match="give link"):
+        _run(tmp_path / "c", episodes=2, privileged_teacher=True)
+    with pytest.raises(ValueError, match="--algo dagger only"):
+        TrainConfig(**{**TINY, "algo": "sac", "episodes": 2, "link": ["degraded"]}, run_dir=str(tmp_path / "d")).validate()
+    assert not any((tmp_path / n).exists() for n in "abcd")

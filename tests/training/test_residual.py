@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 from modpilot.companion.policy import load_pilot
-from modpilot.companion.residual import ResidualPilot
+from modpilot.companion.residual import DEFAULT_SCALE, ResidualPilot
 from modpilot.training.config import TrainConfig
 from modpilot.training.env import MissionEnv
 from modpilot.training.evaluate import evaluate
+from modpilot.training.residual_env import ResidualEnv
 from modpilot.training.train import train
 
 BASE = "modules/baseline/pursuit-track"
@@ -33,6 +34,23 @@ def test_a_zero_correction_flies_exactly_the_base_and_the_scale_bounds_the_autho
     assert np.all(moved <= np.array([0.3, 0.3, 0.2, 0.2]) + 1e-6)  # clipped to [-1, 1], then scaled
     with pytest.raises(ValueError, match="scale"):
         ResidualPilot(plain, lambda o: np.zeros(4), scale=[0.1, -0.1, 0.0, 0.0])
+
+
+def test_the_env_trains_on_the_command_the_module_flies():
+    """ResidualEnv's step and ResidualPilot's act combine base and correction alike (companion.residual.combine)."""
+    correction = np.array([0.8, -2.0, 0.5, -0.3], dtype=np.float32)  # one axis beyond [-1, 1]: clipped alike
+    trained = ResidualEnv(MissionEnv("uav_type1", ["track"]), BASE, DEFAULT_SCALE)
+    flown, pilot = MissionEnv("uav_type1", ["track"]), ResidualPilot(load_pilot(BASE), lambda o: correction,
+                                                                      DEFAULT_SCALE)
+    obs_t, _ = trained.reset(seed=4)
+    obs_f, _ = flown.reset(seed=4)
+    pilot.reset(trim_throttle=flown.world.trim.throttle_norm)
+    for _ in range(15):
+        assert np.array_equal(obs_t, obs_f)
+        obs_t, *_ = trained.step(correction)
+        obs_f, *_ = flown.step(pilot.act(obs_f))
+    assert np.array_equal(obs_t, obs_f)
+    assert TrainConfig().residual_scale == list(DEFAULT_SCALE)  # what trains by default is what flies by default
 
 
 @pytest.mark.slow

@@ -89,8 +89,11 @@ def test_the_generalist_suites_sensor_conditions_fly_the_same_flights(name):
     _, row = _fly(PilotSet(baseline="pursuit"), suite, index, 0, 50_000 + 1000 * index)
     record = GOLDEN["law"][name]
     assert (row["reason"], row["steps"]) == (record["reason"], record["steps"])
+    # the same flight: the same end, step for step; its last digits are the machine's -- the law's track
+    # fit is a least-squares solve (numpy -> OpenBLAS, whose kernels differ per CPU), and over noisy
+    # telemetry a closed loop of 1,000+ steps carries them to ~1e-4 (measured: 5e-5 on another CPU)
     assert [row[k] for k in ("score", "D_km", "AA_deg", "HCA_deg")] == pytest.approx(
-        [record[k] for k in ("score", "D_km", "AA_deg", "HCA_deg")], rel=1e-9)
+        [record[k] for k in ("score", "D_km", "AA_deg", "HCA_deg")], rel=1e-3)
 
 
 def test_the_env_shows_own_ship_and_target_late_apart_the_target_at_its_report_rate():
@@ -132,3 +135,44 @@ def test_a_link_family_is_drawn_per_episode_and_recorded_with_the_scenarios_draw
 def test_a_sensor_delay_beyond_what_a_module_holds_is_refused():
     with pytest.raises(ValueError, match=r"delay_steps=6: expected 0\.\.5 agent steps"):
         SensorModel(delay_steps=6)
+
+
+def test_a_privileged_env_keeps_the_true_states_observation_beside_the_late_one():
+    from modpilot.sitl.link_model import LinkModel
+
+    late = MissionEnv("uav_type1", ["track"], sensor=LinkModel(own_delay_s=0.4), privileged=True)
+    perfect = MissionEnv("uav_type1", ["track"])
+    obs, _ = late.reset(seed=4)
+    truth, _ = perfect.reset(seed=4)
+    assert np.array_equal(late.truth, truth)
+    action = np.array([0.1, 0.0, 0.7, 0.0], dtype=np.float32)
+    for _ in range(10):
+        obs, *_ = late.step(action)
+        truth, *_ = perfect.step(action)
+        assert np.array_equal(late.truth, truth)  # the same flight, seen without the link
+    assert not np.array_equal(obs, late.truth)  # the pilot's view is 0.4 s behind it
+    assert MissionEnv("uav_type1", ["track"]).truth is None  # kept only when asked for
+
+
+def test_a_link_mix_draws_one_shipped_family_per_flight_from_the_flights_seed():
+    from modpilot.training.sensing import LinkMix, load_links
+
+    mix = load_links(["gentle", "degraded"])  # shipped by name: training/links/
+    assert isinstance(mix, LinkMix) and len(mix.families) == 2
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task", sensor=mix)
+    families = set()
+    for seed in range(12):
+        env.reset(seed=seed)
+        families.add(env.link_drawn["link.family"])
+        if env.link_drawn["link.family"] == 0:  # gentle: every report, at most 0.4 s late
+            assert env.sensor_used.target_report_hz == 0 and env.sensor_used.own_delay_s <= 0.4
+        else:
+            assert 1.0 <= env.sensor_used.target_report_hz <= 2.0
+    assert families == {0, 1}
+    env.reset(seed=5)
+    first = env.sensor_used
+    env.reset(seed=5)
+    assert env.sensor_used == first
+    with pytest.raises(ValueError, match="at least one"):
+        LinkMix(())
+

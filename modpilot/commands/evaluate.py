@@ -1,4 +1,6 @@
-"""``modpilot eval`` and ``modpilot suite``: judge a pilot on seeded flights. (Registered by ``modpilot.cli``.)"""
+"""``modpilot eval``, ``modpilot suite`` and ``modpilot suite-compare``: a pilot judged on seeded flights,
+on a battery of named conditions, and several pilots' suites side by side. The defaults of eval are
+those training.evaluate and ship-module judge a module by (training.config)."""
 from __future__ import annotations
 
 import argparse
@@ -11,8 +13,12 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from modpilot.training.config import DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED
 
-def add_parsers(sub) -> None:
+from .common import ctrl_c_says
+
+
+def add_parser(sub) -> None:
     e = sub.add_parser(
         "eval", help="evaluate a module or a chain of modules on seeded flights",
         description="Fly MODULE (or a chain MODULE MODULE ...: one per mission, handed over at each "
@@ -22,9 +28,10 @@ def add_parsers(sub) -> None:
     e.add_argument("modules", nargs="+", metavar="MODULE",
                    help="module folder(s): written by modpilot train / ship-module, or a guidance module "
                    "(modules/baseline/pursuit-track)")
-    e.add_argument("--episodes", type=int, default=100, help="flights (default: %(default)s)")
-    e.add_argument("--seed", type=int, default=10_000, help="episode i uses seed SEED + i (default: %(default)s)")
-    e.add_argument("--noise", type=float, default=10.0, help="start-noise scale N of Table 4 (default: %(default)s)")
+    e.add_argument("--episodes", type=int, default=EVAL_EPISODES, help="flights (default: %(default)s)")
+    e.add_argument("--seed", type=int, default=EVAL_SEED, help="episode i uses seed SEED + i (default: %(default)s)")
+    e.add_argument("--noise", type=float, default=DEFAULT_NOISE_SCALE,
+                   help="start-noise scale N of Table 4 (default: %(default)s)")
     e.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
     e.add_argument("--scenario", metavar="NAME|FILE",
                    help="fly this scenario (e.g. track-any, approach-any) instead of the missions' own")
@@ -42,6 +49,7 @@ def add_parsers(sub) -> None:
     e.add_argument("--csv", metavar="FILE", help="also write one row per episode to FILE")
     e.add_argument("--save-trajectories", metavar="DIR",
                    help="write one flight record per episode (for modpilot plot / export-acmi)")
+    e.set_defaults(run=run_eval)
 
     s = sub.add_parser(
         "suite", help="fly a pilot on a battery of named conditions (generalist, robust, paper) and tabulate",
@@ -69,7 +77,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--workers", type=int, default=2, help="worker processes (default: %(default)s)")
     s.add_argument("--json", action="store_true", help="print the table as JSON on stdout")
     s.add_argument("--out", metavar="DIR", help="write DIR/suite.json (with every episode), suite.md and suite.png")
-
+    s.set_defaults(run=run_suite)
 
     c = sub.add_parser("suite-compare", help="several suite results side by side: a Markdown table and a picture",
                        description="Read the suite.json that `modpilot suite --out DIR` wrote, for several pilots, "
@@ -78,6 +86,7 @@ def add_parsers(sub) -> None:
     c.add_argument("dirs", nargs="+", metavar="DIR", help="folders written by modpilot suite --out")
     c.add_argument("--png", metavar="FILE", help="also draw the outcomes side by side into FILE")
     c.add_argument("--title", default="", help="the picture's title")
+    c.set_defaults(run=run_suite_compare)
 
 
 def _check_episodes(args) -> None:
@@ -85,11 +94,13 @@ def _check_episodes(args) -> None:
         raise ValueError(f"--episodes {args.episodes}: expected a positive count")
 
 
-def cmd_eval(args: argparse.Namespace, console: Console) -> int:
+# Ctrl-C: the flights so far are dropped
+@ctrl_c_says("the evaluation stopped; no report, nothing written")
+def run_eval(args: argparse.Namespace, console: Console) -> int:
     from modpilot.sitl.link_spec import load_link
     from modpilot.training.evaluate import evaluate
 
-    from .progress import episode_progress
+    from modpilot.progress import episode_progress
 
     _check_episodes(args)
     link = load_link(args.link) if args.link else None  # a bad file: before any module loads
@@ -101,7 +112,7 @@ def cmd_eval(args: argparse.Namespace, console: Console) -> int:
     if args.save_trajectories:
         from modpilot.companion.contract import module_name
 
-        from .records import save_flight
+        from modpilot.records import save_flight
 
         names = [module_name(m) for m in args.modules]
         for row, samples in zip(report.rows, report.trajectories):
@@ -138,14 +149,16 @@ def cmd_eval(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-def cmd_suite(args: argparse.Namespace, console: Console) -> int:
+# Ctrl-C: the workers are stopped (training.suite_runner)
+@ctrl_c_says("the suite stopped, its worker processes with it; no table, nothing written")
+def run_suite(args: argparse.Namespace, console: Console) -> int:
     from dataclasses import replace
 
     from modpilot.companion.modules import load_graph
     from modpilot.training.suite import load_suite, markdown_table, table_columns, format_cell, row_cells
     from modpilot.training.suite_runner import PilotSet, as_json, run_suite
 
-    from .progress import episode_progress
+    from modpilot.progress import episode_progress
 
     _check_episodes(args)
     suite = load_suite(args.suite, episodes=args.episodes)
@@ -175,8 +188,6 @@ def cmd_suite(args: argparse.Namespace, console: Console) -> int:
     if args.json:
         print(json.dumps(as_json(result), indent=2))
         return 0
-    if not console.is_terminal:  # redirected: a table as wide as its columns, not wrapped at 80
-        console = Console(width=250)
     o = result["overall"]
     table = Table(title=escape(f"suite {result['suite']} · {result['pilot']} · {result['aircraft']} · "
                                f"seed {result['seed']} · overall success {format_cell(o['success'], '%')} "
@@ -204,7 +215,7 @@ def _markdown(result: dict, markdown_table) -> str:
     return head + markdown_table(result["rows"]) + skipped
 
 
-def cmd_suite_compare(args: argparse.Namespace, console: Console) -> int:
+def run_suite_compare(args: argparse.Namespace, console: Console) -> int:
     from modpilot.training.suite import compare_markdown
 
     results = []
@@ -220,5 +231,3 @@ def cmd_suite_compare(args: argparse.Namespace, console: Console) -> int:
         suite_chart(results, args.png, title=args.title)
     return 0
 
-
-COMMANDS = {"eval": cmd_eval, "suite": cmd_suite, "suite-compare": cmd_suite_compare}

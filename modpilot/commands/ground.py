@@ -1,5 +1,6 @@
-"""``modpilot monitor``, ``modpilot plot``, ``modpilot export-acmi`` and ``modpilot tlog``: what a person watches
-while a vehicle flies and looks at afterwards. (Registered by ``modpilot.cli``.)"""
+"""``modpilot monitor``, ``plot``, ``demo``, ``export-acmi`` and ``tlog``: what a person runs and watches
+while a vehicle flies, and looks at afterwards. The demo's and the monitor's options fill DemoConfig and
+MonitorConfig field by field; the ports in the help come from ``mavlink_defs.identity``."""
 from __future__ import annotations
 
 import argparse
@@ -11,25 +12,47 @@ from pathlib import Path
 
 from rich.console import Console
 
+from modpilot.companion.runner import CompanionConfig
+from modpilot.companion.status import default_endpoint
+from modpilot.demo import GRAPHS, DemoConfig
+from modpilot.mavlink_defs.identity import PORT_STRIDE, ports
+from modpilot.monitor import MonitorConfig
 
-def add_parsers(sub) -> None:
+from .common import INSTANCE_RANGE, PORT_SHIFT, config_from
+
+GCS = f"{MonitorConfig.listen_host}:{ports(0).gcs}"  # where instance 0's ground-station stream goes
+FANNED = [f"{MonitorConfig.listen_host}:{ports(0).gcs + k}" for k in (1, 2)]  # MAVProxy's --out copies (examples)
+REAL_TIME_MARGIN_S = 300.0  # demo --speed: the wall-clock limit is the flight's sim-time limit / SPEED and this
+
+
+def add_parser(sub) -> None:
+    _add_monitor(sub)
+    _add_plot(sub)
+    _add_demo(sub)
+    _add_export_acmi(sub)
+    _add_tlog(sub)
+
+
+def _add_monitor(sub) -> None:
+    m = MonitorConfig()
     mon = sub.add_parser(
         "monitor", help="live ground-station view of SITL + companion (MAVLink + zenoh)",
         description="Listen like a ground station: the vehicle's MAVLink ground-station stream (udp "
-        "127.0.0.1:14550 + 20 per instance) and the companions' zenoh status and events "
-        "(tcp/127.0.0.1:7447 + 20 per instance). Shows link health, both aircraft, the geometry (D, AA, "
-        "HCA), the active module, the mission phase and the events; keeps running when a source goes "
+        f"{GCS} + {PORT_STRIDE} per instance) and the companions' zenoh status and events "
+        f"({default_endpoint(0)} + {PORT_STRIDE} per instance). Shows link health, both aircraft, the geometry (D, "
+        "AA, HCA), the active module, the mission phase and the events; keeps running when a source goes "
         "away. Only one program can listen on a UDP port: beside MAVProxy or QGroundControl, let "
-        "MAVProxy fan the stream out (mavproxy.py --master udp:127.0.0.1:14550 --out udp:127.0.0.1:14551 "
-        "--out udp:127.0.0.1:14552) and run `modpilot monitor --listen 127.0.0.1:14551`.")
-    mon.add_argument("--instance", type=int, nargs="+", default=[0], metavar="N",
-                     help="vehicle instance(s) to watch (default: 0)")
+        f"MAVProxy fan the stream out (mavproxy.py --master udp:{GCS} --out udp:{FANNED[0]} "
+        f"--out udp:{FANNED[1]}) and run `modpilot monitor --listen {FANNED[0]}`.")
+    mon.add_argument("--instance", dest="instances", type=int, nargs="+", default=m.instances, metavar="N",
+                     help=f"vehicle instance(s) to watch (default: {' '.join(map(str, m.instances))})")
     mon.add_argument("--listen", metavar="HOST:PORT",
-                     help="listen for MAVLink here instead of 127.0.0.1:14550 + 20 N (one instance)")
-    mon.add_argument("--no-zenoh", action="store_true", help="MAVLink only")
-    mon.add_argument("--zenoh-connect", nargs="+", default=[], metavar="ENDPOINT",
-                     help="more zenoh endpoints to reach (a router, another host), e.g. tcp/10.0.0.5:7447; "
-                     "every companion found there is shown")
+                     help=f"listen for MAVLink here instead of {GCS} + {PORT_STRIDE} N (one instance)")
+    mon.add_argument("--no-zenoh", dest="zenoh", action="store_false", default=m.zenoh,
+                     help="MAVLink only (default: zenoh too)")
+    mon.add_argument("--zenoh-connect", nargs="+", default=m.zenoh_connect, metavar="ENDPOINT",
+                     help="more zenoh endpoints to reach (a router, another host), e.g. tcp/10.0.0.5:"
+                     f"{ports(0).zenoh}; every companion found there is shown (default: none)")
     mon.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (replaces the default)")
     mon.add_argument("--record", metavar="DIR", help="write DIR/monitor.tlog (all MAVLink heard) and "
                      "DIR/events.jsonl (events from zenoh and MAVLink)")
@@ -37,10 +60,15 @@ def add_parsers(sub) -> None:
                      "(exit 1 if a vehicle was not heard)")
     mon.add_argument("--json", action="store_true", help="snapshots as JSON (one line each) instead of the "
                      "dashboard")
-    mon.add_argument("--wait", type=float, default=3.0, metavar="S", help="--once: seconds to listen (default 3)")
+    mon.add_argument("--wait", type=float, default=3.0, metavar="S",
+                     help="--once: seconds to listen (default: %(default)g)")
     mon.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
-    mon.add_argument("--refresh-hz", type=float, default=4.0, help="screen (or JSON line) updates per second")
+    mon.add_argument("--refresh-hz", type=float, default=4.0,
+                     help="screen (or JSON line) updates per second (default: %(default)g)")
+    mon.set_defaults(run=run_monitor)
 
+
+def _add_plot(sub) -> None:
     plot = sub.add_parser(
         "plot", help="draw a flight: 3-D trajectories + time series (PNG)",
         description="Draw a recorded flight: the 3-D trajectories of UAV and target (UAV coloured by "
@@ -48,54 +76,66 @@ def add_parsers(sub) -> None:
         "AA, HCA and the four controls. FLIGHT is a tlog (sitl --tlog, monitor --record, MAVProxy), a "
         "flight JSON (eval --save-trajectories, an experiment's trajectory.json, the demo) or a companion "
         "--record file.")
-    plot.add_argument("flight", metavar="FLIGHT", help="the flight file (a .tlog, a flight .json, a .jsonl record)")
-    plot.add_argument("--out", help="PNG path (default: FLIGHT with .png); an existing file is not overwritten "
-                      "without --force")
+    _flight_file(plot, "PNG", ".png", "the PNG")
     plot.add_argument("--title", help="figure title (default: the file name)")
-    plot.add_argument("--force", action="store_true", help="overwrite the PNG if it exists")
+    plot.set_defaults(run=run_plot)
 
+
+def _add_demo(sub) -> None:
+    d = DemoConfig()
     demo = sub.add_parser(
-        "demo", help="SITL + companion fly Mission 1 -> 2 with the shipped modules; result + plots",
+        "demo", help="SITL + companion fly approach -> track with the shipped modules; result + plots",
         description="The main job: start the SITL and the companion as two processes talking MAVLink on "
-        "loopback (companion status over zenoh), fly approach then track with the modules shipped in "
-        "modules/ (type 1: Modules #1 -> #2; type 2: #3 -> #4), show progress, print a summary and write "
-        "the tlog, the plot, the Tacview ACMI and summary.json to an output folder. Exit 0 on mission "
-        "success, 1 on failure, 2 on an error (a busy port, a stray SITL or companion, a stalled flight: the "
-        "reason is printed). Lockstep by default (as fast as the processes go); "
-        "--speed 1 flies in real time: watch it with MAVProxy (mavproxy.py --master udp:127.0.0.1:14550) "
-        "or QGroundControl (UDP, port 14550).")
-    demo.add_argument("--aircraft", default="uav_type1", choices=["uav_type1", "uav_type2"])
-    demo.add_argument("--seed", type=int, default=0, help="start-noise seed (default: %(default)s)")
-    demo.add_argument("--noise", type=float, default=10.0,
+        "loopback (companion status over zenoh), fly approach then track with the default graph of the "
+        "aircraft (modules/type1.toml, modules/type2.toml: today the guidance law in the vehicle's stabilised "
+        "mode, baseline/pursuit-approach-stabilised -> pursuit-track-stabilised, until a learned module beats it; --graph modules/learned/type1.toml flies the "
+        "learned tracking module after the law's approach, --graph modules/paper/type1.toml the paper's Modules "
+        "#1 -> #2), show progress, print a summary and write the tlog, the plot, the Tacview ACMI and "
+        "summary.json to an output folder. The scenario, the graph (its modules and missions) and --link are "
+        "checked before anything starts. Exit 0 on mission success, 1 on failure, 2 on an error (a bad input, a "
+        "busy port, a stray SITL or companion, a stalled flight: the reason is printed). Lockstep by default "
+        "(as fast as the processes go); "
+        f"--speed 1 flies in real time: watch it with MAVProxy (mavproxy.py --master udp:{GCS}) "
+        f"or QGroundControl (UDP, port {ports(0).gcs}).")
+    demo.add_argument("--aircraft", default=d.aircraft, choices=sorted(GRAPHS),
+                      help="the own-ship, and the shipped graph it flies (default: %(default)s)")
+    demo.add_argument("--seed", type=int, default=d.seed, help="start-noise seed (default: %(default)s)")
+    demo.add_argument("--noise", type=float, default=d.noise,
                       help="start-noise scale N of Table 4 (default: %(default)s, the evaluation's)")
-    demo.add_argument("--alt-offset-ft", type=float, default=0.0, help="start altitude offset (Experiment 4: 4000)")
-    demo.add_argument("--speed", type=float, help="K x real time instead of lockstep (1 = real time)")
-    demo.add_argument("--scenario", default="approach+track", help="SITL scenario (default: %(default)s)")
-    demo.add_argument("--graph", help="module graph TOML (default: modules/type1.toml or type2.toml)")
-    demo.add_argument("--instance", type=int, default=0,
-                      help="instance 0..99: ports + 20 x N (default: %(default)s)")
-    demo.add_argument("--out", help="output folder (default: ~/modpilot-runs/demo/<date-time>)")
-    demo.add_argument("--timeout", type=float, help="wall-clock limit in seconds (default: 900 in lockstep; "
-                      "the mission's sim-time limit / SPEED + 5 min with --speed)")
-    demo.add_argument("--stall-timeout", type=float, default=20.0, metavar="S",
+    demo.add_argument("--alt-offset-ft", type=float, default=d.alt_offset_ft,
+                      help="start altitude offset (Experiment 4: 4000)")
+    demo.add_argument("--speed", type=float, default=d.speed, help="K x real time instead of lockstep (1 = real time)")
+    demo.add_argument("--scenario", default=d.scenario, help="SITL scenario: a shipped name or a .toml path, "
+                      "as `modpilot sitl --scenario` (default: %(default)s)")
+    demo.add_argument("--graph", default=d.graph, help="module graph TOML, a path or a shipped one "
+                      "(modules/paper/type1.toml) (default: modules/type1.toml or type2.toml, by --aircraft)")
+    demo.add_argument("--instance", type=int, default=d.instance,
+                      help=f"instance {INSTANCE_RANGE}: ports + {PORT_SHIFT} (default: %(default)s)")
+    demo.add_argument("--out", default=d.out, help="output folder (default: ~/modpilot-runs/demo/<date-time>)")
+    demo.add_argument("--timeout", type=float, help=f"wall-clock limit in seconds (default: {d.timeout_s:g} in "
+                      f"lockstep; the mission's sim-time limit / SPEED + {REAL_TIME_MARGIN_S / 60:g} min with --speed)")
+    demo.add_argument("--stall-timeout", dest="stall_s", type=float, default=d.stall_s, metavar="S",
                       help="end the demo (exit 2) when the flight's sim time has not advanced for S s of wall "
-                      "time (default: %(default)s; the companion's own lockstep watchdog, 5 s, usually speaks "
-                      "first)")
-    demo.add_argument("--link", metavar="FILE|JSON",
+                      "time (default: %(default)s; the companion's own lockstep watchdog, "
+                      f"{CompanionConfig.stall_s:g} s, usually speaks first)")
+    demo.add_argument("--link", metavar="FILE|JSON", default=d.link,
                       help="degrade the companion's telemetry as a real link would (modpilot sitl --link: a [link] "
                       "TOML file or its fields as JSON; docs/scenarios.md); the ground station and tlog stay true")
     demo.add_argument("--quiet", action="store_true", help="no live progress, only the summary")
+    demo.set_defaults(run=run_demo)
 
+
+def _add_export_acmi(sub) -> None:
     acmi = sub.add_parser(
         "export-acmi", help="write a flight as a Tacview ACMI 2.2 file",
         description="Write FLIGHT (a tlog, a flight JSON or a companion record) as a Tacview ACMI 2.2 "
         "text file with the UAV (blue) and the target (red), to replay it in Tacview. Its ReferenceTime is "
         "the flight's start (a tlog's first sample); a simulated flight without a clock (eval) has none.")
-    acmi.add_argument("flight", metavar="FLIGHT", help="the flight file (a .tlog, a flight .json, a .jsonl record)")
-    acmi.add_argument("--out", help="ACMI path (default: FLIGHT with .acmi); an existing file is not overwritten "
-                      "without --force")
-    acmi.add_argument("--force", action="store_true", help="overwrite the ACMI file if it exists")
+    _flight_file(acmi, "ACMI", ".acmi", "the ACMI file")
+    acmi.set_defaults(run=run_export_acmi)
 
+
+def _add_tlog(sub) -> None:
     tlog = sub.add_parser(
         "tlog", help="print a tlog's messages, decoded with modpilot's MAVLink dialect",
         description="Print the messages of a tlog (sitl --tlog, monitor --record, MAVProxy) one per line, as "
@@ -106,6 +146,15 @@ def add_parsers(sub) -> None:
                       help="only these message types, e.g. MODPILOT_MODULE_STATUS STATUSTEXT (default: all)")
     tlog.add_argument("--json", action="store_true", help="one JSON object per line (timestamp, type, sysid, "
                       "compid and the fields)")
+    tlog.set_defaults(run=run_tlog)
+
+
+def _flight_file(parser: argparse.ArgumentParser, what: str, suffix: str, the_file: str) -> None:
+    """FLIGHT, --out and --force: what a picture or an export of a flight file takes (``_output``)."""
+    parser.add_argument("flight", metavar="FLIGHT", help="the flight file (a .tlog, a flight .json, a .jsonl record)")
+    parser.add_argument("--out", help=f"{what} path (default: FLIGHT with {suffix}); an existing file is not "
+                        "overwritten without --force")
+    parser.add_argument("--force", action="store_true", help=f"overwrite {the_file} if it exists")
 
 
 def _output(flight: str, suffix: str, out: str | None, force: bool) -> Path:
@@ -120,16 +169,16 @@ def _output(flight: str, suffix: str, out: str | None, force: bool) -> Path:
     return path
 
 
-def cmd_tlog(args: argparse.Namespace, console: Console) -> int:
-    from .tlogdump import dump_tlog
+def run_tlog(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.tlogdump import dump_tlog
 
     dump_tlog(args.tlog, sys.stdout, types=args.types, as_json=args.json)
     return 0
 
 
-def cmd_plot(args: argparse.Namespace, console: Console) -> int:
-    from .flightplot import plot_flight
-    from .records import read_flight
+def run_plot(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.flightplot import plot_flight
+    from modpilot.records import read_flight
 
     flight = read_flight(args.flight)
     out = plot_flight(flight, _output(args.flight, ".png", args.out, args.force), title=args.title)
@@ -138,9 +187,9 @@ def cmd_plot(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-def cmd_export_acmi(args: argparse.Namespace, console: Console) -> int:
-    from .acmi import write_acmi
-    from .records import read_flight
+def run_export_acmi(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.acmi import write_acmi
+    from modpilot.records import read_flight
 
     flight = read_flight(args.flight)
     out = write_acmi(flight, _output(args.flight, ".acmi", args.out, args.force))
@@ -148,34 +197,30 @@ def cmd_export_acmi(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-def cmd_demo(args: argparse.Namespace, console: Console) -> int:
-    from .demo import Demo, DemoConfig
+def run_demo(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.demo import Demo
+    from modpilot.progress import INTERRUPTED_EXIT
 
     if args.speed is not None and not args.speed > 0:
         raise ValueError(f"--speed {args.speed}: expected > 0")
-    if not args.stall_timeout > 0:
-        raise ValueError(f"--stall-timeout {args.stall_timeout}: expected > 0 s")
-    if args.link:
-        from modpilot.sitl.link_spec import load_link
-
-        load_link(args.link)  # a bad link: now, not in the SITL's log
-    cfg = DemoConfig(aircraft=args.aircraft, scenario=args.scenario, graph=args.graph, seed=args.seed,
-                     noise=args.noise, alt_offset_ft=args.alt_offset_ft, speed=args.speed, instance=args.instance,
-                     out=args.out, stall_s=args.stall_timeout, link=args.link)
+    if not args.stall_s > 0:
+        raise ValueError(f"--stall-timeout {args.stall_s}: expected > 0 s")
+    cfg = config_from(DemoConfig, args)
     if args.timeout is not None:
         cfg.timeout_s = args.timeout
     elif args.speed is not None:  # real time (or K x) takes as long as the flight does
-        cfg.timeout_s = max(cfg.timeout_s, cfg.max_sim_s / args.speed + 300.0)
+        cfg.timeout_s = max(cfg.timeout_s, cfg.max_sim_s / args.speed + REAL_TIME_MARGIN_S)
     demo = Demo(cfg, console=console, live=not args.quiet)
+    graph = demo.check()  # a bad scenario, graph, mission or link: now, before any process or folder
     console.print(f"modpilot demo: {cfg.aircraft}, {cfg.scenario}, seed {cfg.seed}, noise N={cfg.noise:g}, "
                   f"altitude offset {cfg.alt_offset_ft:g} ft, "
                   f"{'lockstep' if cfg.speed is None else f'{cfg.speed:g}x real time'}; modules "
-                  f"{cfg.graph_path()}; output {demo.out}", highlight=False)
+                  f"{graph}; output {demo.out}", highlight=False)
     try:
         summary = demo.run()
     except KeyboardInterrupt:
         console.print(f"interrupted: every process stopped; what was recorded is in {demo.out}", highlight=False)
-        return 130
+        return INTERRUPTED_EXIT
     _print_summary(summary, console)
     return summary["exit_code"]
 
@@ -206,22 +251,21 @@ def _print_summary(s: dict, console: Console) -> None:
 
 def _listen(text: str | None) -> tuple[str, int | None]:
     if text is None:
-        return "127.0.0.1", None
+        return MonitorConfig.listen_host, None
     host, sep, port = text.rpartition(":")
     if not sep or not port.isdigit() or not host:
-        raise ValueError(f"--listen {text!r}: expected HOST:PORT, e.g. 127.0.0.1:14551")
+        raise ValueError(f"--listen {text!r}: expected HOST:PORT, e.g. {FANNED[0]}")
     return host, int(port)
 
 
-def cmd_monitor(args: argparse.Namespace, console: Console) -> int:
-    from .dashboard import render
-    from .monitor import GroundStation, MonitorConfig
+def run_monitor(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.dashboard import render
+    from modpilot.monitor import GroundStation
 
     host, port = _listen(args.listen)
     if args.refresh_hz <= 0:
         raise ValueError(f"--refresh-hz {args.refresh_hz}: expected > 0")
-    cfg = MonitorConfig(instances=args.instance, listen_host=host, listen_port=port, zenoh=not args.no_zenoh,
-                        zenoh_connect=args.zenoh_connect, zenoh_config=args.zenoh_config, record=args.record)
+    cfg = config_from(MonitorConfig, args, listen_host=host, listen_port=port)
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     with GroundStation(cfg) as gs:
@@ -254,6 +298,3 @@ def cmd_monitor(args: argparse.Namespace, console: Console) -> int:
             pass
     return 0
 
-
-COMMANDS = {"demo": cmd_demo, "monitor": cmd_monitor, "plot": cmd_plot, "export-acmi": cmd_export_acmi,
-            "tlog": cmd_tlog}

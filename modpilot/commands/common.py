@@ -1,0 +1,39 @@
+"""What the command groups share: a config dataclass filled from the parsed options, a long run's
+Ctrl-C as one line and exit 130, and the wire's numbers as the help texts say them (from
+``mavlink_defs.identity``, never restated)."""
+from __future__ import annotations
+
+import argparse
+import functools
+from dataclasses import fields
+
+from modpilot.mavlink_defs.identity import INSTANCES, PORT_STRIDE
+from modpilot.progress import interrupted
+
+INSTANCE_RANGE = f"{INSTANCES[0]}..{INSTANCES[-1]}"  # "0..99"
+PER_INSTANCE = f"instance N: ports + {PORT_STRIDE} N"  # how instance N's ports follow from instance 0's
+PORT_SHIFT = f"{PORT_STRIDE} x N"  # "every port + 20 x N"
+
+
+def config_from(cls, args: argparse.Namespace, **computed):
+    """A ``cls`` (a config dataclass) from parsed options: every field from the option whose dest is
+    the field's name -- the option's default is the field's own -- and ``computed`` for the few the
+    command line says another way (a flag's negation, a value resolved from others)."""
+    given = {f.name: getattr(args, f.name) for f in fields(cls) if f.init and hasattr(args, f.name)}
+    return cls(**{**given, **computed})
+
+
+def ctrl_c_says(what: str):
+    """A long command's run: Ctrl-C is one line, ``interrupted: <what>``, no traceback, and exit 130
+    (``modpilot.progress.interrupted``)."""
+    def wrap(run):
+        @functools.wraps(run)
+        def guarded(args: argparse.Namespace, console) -> int:
+            try:
+                return run(args, console)
+            except KeyboardInterrupt:
+                return interrupted(what)
+
+        return guarded
+
+    return wrap

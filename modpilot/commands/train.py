@@ -1,0 +1,289 @@
+"""``modpilot train``, ``modpilot ship-module`` and ``modpilot training-curve``: a module trained, made
+ready to ship, and its training's progress read back.
+
+Every option of ``train`` fills the TrainConfig field of its name (its default is the field's own);
+only the budget, the missions and the defaults that depend on the mission are computed here."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rich.console import Console
+
+from modpilot.companion.contract import FLIGHT_MODES
+from modpilot.training.algorithms import ALGOS
+from modpilot.training.config import (CURRICULUM_COUNTS, DAGGER, DAGGER_EVAL_EVERY, DAGGER_LEARNING_RATE,
+                                      DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED, SNAPSHOTS, TASK_DEFAULTS,
+                                      TrainConfig, resolve_defaults)
+from modpilot.training.rewards import REWARD_VARIANTS
+
+from .common import config_from, ctrl_c_says
+
+MISSION_DEFAULTS = ("reward", "residual_over", "eval_every")  # given by the mission unless told (resolve_defaults)
+
+
+def add_parser(sub) -> None:
+    _add_train(sub)
+    _add_ship(sub)
+    _add_curve(sub)
+
+
+def _add_train(sub) -> None:
+    d = TrainConfig()
+    hold = next(iter(TASK_DEFAULTS.values()))  # what the sustained missions share
+    holds = " / ".join(TASK_DEFAULTS)
+    bases = " / ".join(v["residual_over"] for v in TASK_DEFAULTS.values())
+    t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
+                       description="Train one module with SB3 SAC, Algorithm 2's curriculum and start "
+                       "noise. Resumable: run the same command again to continue a killed or stopped run from its "
+                       "last checkpoint; the budget (--env-steps / --episodes, --wall-minutes, --cpu-minutes) is the "
+                       "run's total over every session, so a resume whose budget is spent says so and trains nothing "
+                       "(give a larger one to continue). Ctrl-C stops it within an env step, writes a checkpoint and "
+                       "the module, and exits 130. The trained module is written to RUN_DIR/module. For the task's "
+                       f"sustained missions ({', '.join(TASK_DEFAULTS)}) the defaults are the learner that "
+                       "learned fastest per CPU-minute (docs/training.md): a residual over the guidance law "
+                       f"(--residual-over baseline/pursuit-MISSION), --reward {hold['reward']}, --eval-every "
+                       f"{hold['eval_every']}; --from-scratch trains plain SAC instead. The paper's missions keep "
+                       "plain SAC.")
+    t.add_argument("--aircraft", default=d.aircraft, help="aircraft (default: %(default)s)")
+    t.add_argument("--mission", nargs="+", default=d.missions, metavar="MISSION",
+                   help="mission name(s) or .toml path(s); two in a row (approach track) train one "
+                   f"network on the combined mission (default: {' '.join(d.missions)})")
+    t.add_argument("--run-dir", required=True, help="run folder (keep it outside the work tree, "
+                   "e.g. ~/modpilot-runs/module2)")
+    t.add_argument("--seed", type=int, default=d.seed, help="seed of SAC, the env's starts and noise "
+                   "(default: %(default)s)")
+    budget = t.add_mutually_exclusive_group()
+    budget.add_argument("--env-steps", type=int, default=d.env_steps, help="budget in env steps, the run's total "
+                        "over every session (default: %(default)s)")
+    budget.add_argument("--episodes", type=int, default=d.episodes, help="budget in finished episodes, the run's "
+                        "total (instead of --env-steps)")
+    t.add_argument("--wall-minutes", type=float, default=d.wall_minutes, metavar="MIN",
+                   help="also stop after MIN minutes of wall-clock time, the run's total over every session "
+                   "(default: no limit)")
+    t.add_argument("--cpu-minutes", type=float, default=d.cpu_minutes, metavar="MIN",
+                   help="also stop after MIN minutes of the process's CPU time, user + system: a budget that "
+                   "other work on the cores does not shrink. A total over the whole run, not MIN more: a resume "
+                   "trains until every session together has used MIN (default: no limit)")
+    t.add_argument("--reward", choices=REWARD_VARIANTS,
+                   help=f"reward variant (training.rewards; default: {hold['reward']} for the sustained -hold "
+                   f"missions, else {d.reward})")
+    t.add_argument("--no-curriculum", dest="curriculum", action="store_false", default=d.curriculum,
+                   help="train at the final goal, no start noise (default: Algorithm 2's curriculum)")
+    t.add_argument("--curriculum-counts", choices=CURRICULUM_COUNTS, default=d.curriculum_counts,
+                   help="what grows the curriculum's success counter N (default: %(default)s)")
+    t.add_argument("--init-from", metavar="MODULE", help="start from this module's weights (training.transfer): "
+                   "a run's RUN/module gives actor and critics, a shipped module (modules/paper/module1) its "
+                   "actor.pt with fresh critics; the networks must be as wide as --net-arch")
+    t.add_argument("--algo", choices=ALGOS + (DAGGER,), default=d.algo,
+                   help="the learner: SB3 SAC, sb3-contrib's TQC / CrossQ, or SBX's (JAX) SAC / CrossQ when "
+                   "sbx-rl is installed (training.algorithms); dagger: a learned module (a network over estimated "
+                   "features, no guidance law in its loop) taught by a teacher on the states it visits "
+                   "(training.dagger) (default: %(default)s)")
+    dagger = t.add_argument_group("--algo dagger")
+    dagger.add_argument("--teacher", metavar="MODULE", help="the module whose actions label the student's states "
+                        "(default: the guidance law of the mission's kind in the module's flight mode, "
+                        "baseline/pursuit-track or baseline/pursuit-track-stabilised, ...-approach...)")
+    dagger.add_argument("--dagger-episodes", type=int, default=d.dagger_episodes,
+                        help="flights per iteration (default: %(default)s)")
+    dagger.add_argument("--dagger-beta", type=float, default=d.dagger_beta,
+                        help="the teacher flies a flight with probability BETA ** iteration (default: %(default)s)")
+    dagger.add_argument("--dagger-gradient-steps", type=int, default=d.dagger_gradient_steps,
+                        help="supervised Adam steps per iteration over the aggregated data (default: %(default)s)")
+    dagger.add_argument("--teacher-tracking-s", type=float, default=d.teacher_tracking_s, metavar="S",
+                        help="the teacher's control loops follow the student's flown actions with this anti-windup "
+                        "time constant (default: at once)")
+    dagger.add_argument("--features", default=d.features, help="the network's input, a feature set of "
+                        "companion.features (default: %(default)s)")
+    dagger.add_argument("--flight-mode", default=d.flight_mode, choices=FLIGHT_MODES,
+                        help="the vehicle mode the module flies in (default: %(default)s)")
+    dagger.add_argument("--link", nargs="+", default=d.link, metavar="FAMILY", help="train and evaluate over a "
+                        "degraded link: link families (a shipped name -- gentle, degraded: training/links/ -- a TOML "
+                        "file with a [link] table, or its JSON), one drawn per flight with equal odds (default: "
+                        "perfect telemetry)")
+    dagger.add_argument("--privileged-teacher", action="store_true", default=d.privileged_teacher,
+                        help="with --link: the teacher labels from the true state, the student sees only the link "
+                        "(teacher-student distillation)")
+    learner = t.add_mutually_exclusive_group()
+    learner.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a "
+                         f"correction added to this module's command (companion.residual; default: {bases} for "
+                         f"{holds}, none otherwise)")
+    learner.add_argument("--from-scratch", action="store_true", help="no residual base even for a -hold mission: "
+                         "the network alone flies (plain SAC)")
+    t.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale,
+                   metavar=("SX", "SY", "TAU", "RHO"),
+                   help="--residual-over: the correction's authority per axis (default: %(default)s)")
+    t.add_argument("--sensor-mix", action="store_true", default=d.sensor_mix,
+                   help="train on telemetry drawn per episode (training.sensing.SensorFamily): perfect or 1-3 "
+                   "agent steps late, half the episodes with GNSS/ADS-B-grade noise x U(0, 1.5); the "
+                   "evaluations during training stay on perfect telemetry")
+    t.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
+                   "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
+    t.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
+                   help="--imitate: the teacher's flights (default: %(default)s)")
+    t.add_argument("--eval-every", type=int, metavar="STEPS",
+                   help="evaluate deterministically every STEPS env steps on fixed seeds; keeps RUN/best/ "
+                   f"(default: {hold['eval_every']} for the -hold missions, {DAGGER_EVAL_EVERY} with --algo "
+                   f"dagger, else {d.eval_every} = never)")
+    t.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help="flights per evaluation "
+                   "(default: %(default)s)")
+    t.add_argument("--stop-at", type=float, default=d.stop_at, metavar="SHARE", help="stop once an evaluation's "
+                   "success reaches SHARE, e.g. 0.95 (needs --eval-every)")
+    t.add_argument("--ent-coef", default=d.ent_coef, help="SAC's entropy coefficient: auto, auto_0.05 (auto from "
+                   "0.05: for --imitate) or a number (default: %(default)s)")
+    t.add_argument("--net-arch", type=int, nargs="+", default=d.net_arch,
+                   help="hidden layer widths of actor and critics (default: %(default)s)")
+    t.add_argument("--train-freq", type=int, default=d.train_freq,
+                   help="env steps between SAC updates (default: %(default)s)")
+    t.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
+                   help="gradient steps per update (default: %(default)s)")
+    t.add_argument("--batch-size", type=int, default=d.batch_size, help="minibatch size (default: %(default)s)")
+    t.add_argument("--learning-rate", type=float,
+                   help=f"Adam step size of actor and critics (default: {d.learning_rate}; --algo dagger: the "
+                   f"network's, {DAGGER_LEARNING_RATE})")
+    t.add_argument("--learning-starts", type=int, default=d.learning_starts,
+                   help="env steps of random actions before learning (default: %(default)s)")
+    t.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
+                   "(default: %(default)s)")
+    t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, metavar="STEPS",
+                   help="save model, replay buffer and curriculum every STEPS env steps; a killed run resumes "
+                   "from the last (default: %(default)s)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines (the evaluations "
+                   "and the summary are still said; piped output gets plain lines anyway)")
+    t.set_defaults(run=run_train)
+
+
+def train_config(args: argparse.Namespace, console: Console) -> TrainConfig:
+    """The run's TrainConfig from the options: each field by its name, the budget, the missions and
+    the mission's defaults (said, not hidden: the run's config.json and card hold them too)."""
+    dagger = args.algo == DAGGER
+    chosen, taken = resolve_defaults(
+        list(args.mission), {name: getattr(args, name) for name in MISSION_DEFAULTS},
+        own_start=bool(args.from_scratch or args.imitate or args.init_from or dagger))
+    if dagger and args.eval_every is None:
+        chosen["eval_every"] = taken["eval_every"] = DAGGER_EVAL_EVERY
+    if taken:
+        console.print("defaults for " + " ".join(args.mission) + ": " + ", ".join(
+            f"--{k.replace('_', '-')} {v}" for k, v in taken.items()), markup=False, highlight=False)
+    return config_from(
+        TrainConfig, args, **chosen, missions=list(args.mission), env_steps=None if args.episodes else args.env_steps,
+        learning_rate=args.learning_rate or (DAGGER_LEARNING_RATE if dagger else TrainConfig.learning_rate),
+        residual_scale=list(args.residual_scale))
+
+
+# Ctrl-C outside the training loop (set-up, imitation); inside it, the loop stops and says so
+@ctrl_c_says("before training began or after it ended: a resumed run's checkpoint stands, a new run leaves "
+             "no folder")
+def run_train(args: argparse.Namespace, console: Console) -> int:
+    cfg = train_config(args, console)
+    command = "modpilot " + " ".join(sys.argv[1:])
+    return _run_dagger(cfg, command, console) if cfg.algo == DAGGER else _run_sac(cfg, command, console,
+                                                                                  args.no_progress)
+
+
+def _run_sac(cfg: TrainConfig, command: str, console: Console, no_progress: bool) -> int:
+    from modpilot.progress import INTERRUPTED_EXIT, TrainingProgress, quick_exit
+    from modpilot.training.train import run_training
+
+    def line(text: str) -> None:
+        console.print(text, markup=False, highlight=False, soft_wrap=True)
+
+    display = None if no_progress else TrainingProgress(f"training {Path(cfg.run_dir).name}")
+    outcome = run_training(cfg, command=command, log=line, display=display)
+    if outcome.signal == "SIGINT":  # its one line is said
+        quick_exit()
+        return INTERRUPTED_EXIT
+    if outcome.written:
+        best = outcome.module.parent / "best"
+        line(f"module written to {outcome.module}"
+             + (f"; the best evaluated policy: {best}" if (best / "module.json").is_file() else ""))
+    return 0
+
+
+def _run_dagger(cfg: TrainConfig, command: str, console: Console) -> int:
+    from modpilot.progress import INTERRUPTED_EXIT, quick_exit
+    from modpilot.training.dagger import Dagger
+
+    run = Dagger(cfg, command)
+    module = run.run(log=lambda line: console.print(line, markup=False, highlight=False))
+    if module is not None:
+        console.print(f"module written to {module}; the best evaluated student: {module.parent / 'best'}",
+                      markup=False, highlight=False)
+    if run.interrupted:
+        quick_exit()
+        return INTERRUPTED_EXIT
+    return 0
+
+
+def _add_ship(sub) -> None:
+    sh = sub.add_parser("ship-module", help="make a trained module ready to ship: actor, card, evaluation",
+                        description="From RUN_DIR (a modpilot train run) write OUT: module.json, actor.pt "
+                        "(the actor alone), episodes.csv, training_curve.png, eval.json (modpilot eval on seeded "
+                        "noisy starts) and MODEL_CARD.md. Replay buffers and checkpoints stay in RUN_DIR.")
+    sh.add_argument("run_dir", metavar="RUN_DIR",
+                    help="a run folder of `modpilot train` (its module/ and episodes.csv)")
+    sh.add_argument("out", metavar="OUT", help="e.g. modules/paper/module1")
+    sh.add_argument("--title", default="", help="one line for the card, e.g. 'type 1, approach'")
+    sh.add_argument("--episodes", type=int, default=EVAL_EPISODES, help="evaluation episodes (default: %(default)s)")
+    sh.add_argument("--seed", type=int, default=EVAL_SEED, help="first evaluation seed (default: %(default)s)")
+    sh.add_argument("--noise", type=float, default=DEFAULT_NOISE_SCALE,
+                    help="start-noise scale N (default: %(default)s)")
+    sh.add_argument("--notes", metavar="FILE", help="Markdown appended to the card under 'Notes'")
+    sh.add_argument("--snapshot", choices=SNAPSHOTS, default=SNAPSHOTS[0],
+                    help="RUN_DIR/module (the run's last state) or RUN_DIR/best (its best evaluation during training, "
+                    "--eval-every) (default: %(default)s)")
+    sh.add_argument("--suite", metavar="DIR", help="a `modpilot suite --out` folder: its table and picture go into "
+                    "the card")
+    sh.set_defaults(run=run_ship)
+
+
+def run_ship(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.progress import episode_progress
+    from modpilot.training.ship import ship_module
+
+    notes = Path(args.notes).read_text() if args.notes else ""
+    with episode_progress(args.episodes, f"evaluating {Path(args.out).name}") as on_episode:
+        out = ship_module(args.run_dir, args.out, title=args.title, episodes=args.episodes, seed=args.seed,
+                          noise_scale=args.noise, notes=notes, on_episode=on_episode, snapshot=args.snapshot,
+                          suite_dir=args.suite)
+    console.print(f"shipped {out}: {', '.join(sorted(p.name for p in out.iterdir()))}", highlight=False)
+    return 0
+
+
+def _add_curve(sub) -> None:
+    c = sub.add_parser("training-curve", help="a training run's progress: table and plot",
+                       description="Read RUN_DIR/episodes.csv and print the training progress in blocks "
+                       "of episodes (success rates, scores, terminations, curriculum) as Markdown; "
+                       "write the score curve as a PNG.")
+    c.add_argument("run_dir", metavar="RUN_DIR", help="a run folder of `modpilot train` (its episodes.csv)")
+    c.add_argument("--block", type=int, default=25, help="episodes per row (default: %(default)s)")
+    c.add_argument("--out", help="PNG path (default: RUN_DIR/training_curve.png)")
+    c.add_argument("--title", default="", help="plot title")
+    c.set_defaults(run=run_curve)
+
+
+def run_curve(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.training.plots import (blocks_markdown, episode_blocks, first_sustained_success, read_episodes,
+                                         score_curves)
+
+    run = Path(args.run_dir).expanduser()
+    csv_path = run / "episodes.csv"
+    if not csv_path.is_file():
+        raise ValueError(f"{run} has no episodes.csv (expected a run folder of `modpilot train`)")
+    if args.block < 1:
+        raise ValueError(f"--block {args.block}: expected >= 1 episodes per row")
+    if not read_episodes(csv_path):
+        progress = run / "checkpoint" / "progress.json"
+        steps = json.loads(progress.read_text()).get("env_steps") if progress.is_file() else None
+        print(f"{run}: no episode finished yet{f' ({steps} env steps so far)' if steps is not None else ''}; "
+              "nothing to tabulate or plot")
+        return 0
+    print(blocks_markdown(episode_blocks(csv_path, args.block)))
+    first = first_sustained_success(csv_path)
+    print(f"\nfirst 20 episodes with >= 90 % condition success: "
+          f"{f'episodes {first - 19}-{first}' if first else 'not yet'}")
+    out = score_curves({run.name: csv_path}, args.out or run / "training_curve.png", title=args.title)
+    print(f"\nplot: {out}")
+    return 0
