@@ -117,15 +117,20 @@ def test_ray_sweep_of_two_seeds_matches_the_local_backend(plan_file, ray_cluster
     assert (local_out / "tiny" / "1-1" / "seed-0" / "result.json").stat().st_mtime_ns == stamp
 
 
-def _task_pids() -> list[int]:
-    pids = []
+def _task_pids(out: Path | None = None) -> list[int]:
+    """Ray worker processes running a task; those holding a file open under ``out`` (a run in
+    progress: its logs) first -- a worker between tasks keeps its title for a moment."""
+    pids, busy = [], []
     for pid in os.listdir("/proc"):
         try:
             if pid.isdigit() and Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::_task"):
                 pids.append(int(pid))
+                if out is not None and any(os.readlink(fd).startswith(str(out))
+                                           for fd in Path(f"/proc/{pid}/fd").iterdir()):
+                    busy.append(int(pid))
         except OSError:
             pass
-    return pids
+    return busy + [p for p in pids if p not in busy]
 
 
 def test_a_ray_worker_killed_mid_run_is_retried_and_the_sweep_completes(plan_file, ray_cluster, tmp_path):
@@ -140,7 +145,7 @@ def test_a_ray_worker_killed_mid_run_is_retried_and_the_sweep_completes(plan_fil
         time.sleep(0.2)
     assert checkpoint.exists(), "1-1 seed 0 never checkpointed"
     killed = None
-    for pid in _task_pids():  # a Ray worker busy with a run (1-1 of seed 0 or 1): it dies mid-run
+    for pid in _task_pids(out):  # a Ray worker busy with a run (1-1 of seed 0 or 1): it dies mid-run
         try:
             os.kill(pid, signal.SIGKILL)
             killed = pid
