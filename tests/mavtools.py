@@ -56,6 +56,12 @@ class SitlProcess:
                 time.sleep(0.05)
         raise AssertionError("the SITL wrote no status file")
 
+    def final_status(self) -> dict:
+        """Stop the SITL and read the status it writes as it closes: every count up to date (the file
+        is otherwise rewritten once a wall-clock second, and a lockstep flight can be over sooner)."""
+        assert self.stop() == 0, "the SITL did not stop cleanly"
+        return json.loads(self.status_path.read_text())
+
     def stop(self, timeout: float = 10.0) -> int:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)

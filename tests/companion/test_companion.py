@@ -103,7 +103,7 @@ def test_modular_mission_hands_over_reports_over_zenoh_and_mavlink(track_module,
             time.sleep(0.5)
             gone = alive.recv()  # the token disappears with the process
             assert gone.kind == zenoh.SampleKind.DELETE
-        status = sitl.status()
+        status = sitl.final_status()
     kinds = [e["event"] for e in events]
     assert kinds[:2] == ["started", "handover"], kinds
     handover = events[1]
@@ -199,8 +199,7 @@ def test_the_companion_signs_when_given_the_key(track_module, tmp_path):
         proc = companion(sitl.instance, "--module", str(track_module), "--lockstep", "--no-zenoh",
                          "--signing-key", str(key), "--max-decisions", "20")
         proc.communicate(timeout=60)
-        time.sleep(1.2)
-        status = sitl.status()
+        status = sitl.final_status()
     c = status["links"]["companion"]
     assert status["manual_control"] >= 19 and not c.get("unsigned") and not c.get("bad_signature")
 
@@ -313,8 +312,7 @@ def test_the_companion_sets_each_modules_flight_mode_before_it_flies(tmp_path):
         proc = companion(sitl.instance, "--graph", str(graph), "--lockstep", "--no-zenoh", "--max-decisions", "10",
                          "--summary-json", str(summary))
         out, err = proc.communicate(timeout=120)
-        time.sleep(1.1)  # the SITL rewrites its status file once a second
-        status = sitl.status()
+        status = sitl.final_status()
     snap = json.loads(summary.read_text())
     kinds = [e["event"] for e in snap["events"]]
     assert kinds[:3] == ["started", "handover", "flight_mode"], (kinds, out + err)

@@ -37,7 +37,7 @@ def test_a_lockstep_companion_flies_on_through_late_sparse_and_interrupted_telem
         proc = companion(sitl.instance, "--module", LAW, "--lockstep", "--no-zenoh", "--record", str(record),
                          "--max-decisions", str(decisions))
         out, err = proc.communicate(timeout=300)
-        status = sitl.status()
+        status = sitl.final_status()
     assert proc.returncode in (0, 1), out + err  # the mission's end or --max-decisions: never an error (2)
     rows = [json.loads(line) for line in record.read_text().splitlines()]
     assert len(rows) == decisions and status["manual_control"] >= decisions

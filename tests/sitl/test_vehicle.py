@@ -96,7 +96,7 @@ def _lockstep_flight(tmp_path, tag):
                           and m.time_boot_ms > 0]
         telemetry += [m for m in comp.recv(0.3) if m.get_type() in ("ATTITUDE", "GLOBAL_POSITION_INT")
                       and m.time_boot_ms > 0]
-        status = sitl.status()
+        status = sitl.final_status()
     return [(m.get_type(), m.get_srcSystem(), tuple(m.to_dict().values())) for m in telemetry], status
 
 
