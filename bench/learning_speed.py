@@ -62,6 +62,11 @@ CANDIDATES = {
     "dagger-128": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--net-arch", "128", "128"],
     "dagger-512": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--net-arch", "512", "512"],
     "dagger-beta0": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--dagger-beta", "0"],
+    # the approach's levers (issue 22): 40 flights an iteration (coverage of the 360 deg family), the target's frame
+    "dagger-e40": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
+                   "--dagger-episodes", "40"],
+    "dagger-e40-ego3": ["--algo", "dagger", "--features", "ego-v3", "--sensor-mix", "--flight-mode", "stabilised",
+                        "--dagger-episodes", "40"],
     # behaviour cloning with the same features: the teacher flies every flight (beta 1), no on-policy data
     "bc": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--dagger-beta", "1"],
     # the network asks for attitude; the vehicle's inner loops fly it (the law in the same mode teaches)

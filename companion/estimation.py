@@ -111,6 +111,18 @@ class Picture:
         track.update(frames)
         self.target_vel, self.target_rate, self.target_climb = track.motion()
 
+    def predict(self, own_lead_s: float, target_lead_s: float) -> None:
+        """Bring the geometry forward to now, for telemetry ``own_lead_s`` old and target reports
+        ``target_lead_s`` old: each aircraft moved on at its velocity for its delay (a constant-velocity
+        predictor, as a Smith predictor's model of the dead time), the own heading at its turn rate."""
+        target_moved = np.array([*self.target_vel, self.target_climb]) * target_lead_s
+        own_moved = np.array([self.vel[0], self.vel[1], -self.vel[2]]) * own_lead_s  # NED -> north, east, up
+        self.rel = self.rel + target_moved - own_moved
+        self.distance = float(np.linalg.norm(self.rel))
+        cos_theta = max(math.cos(self.theta), 0.1)
+        psi_rate = (self.q * math.sin(self.phi) + self.r * math.cos(self.phi)) / cos_theta  # Euler kinematics
+        self.psi = self.psi + psi_rate * own_lead_s
+
 
 def course(d: np.ndarray) -> float:
     """The compass direction (rad, clockwise from north) of a (north, east, ...) vector."""

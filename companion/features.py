@@ -27,7 +27,14 @@ explain (which side of the target a go-around passes, a long speed trade): expon
 moving averages of the pilot's own actions over ``MEMORY_S`` (5 s and 30 s) and of the
 bearing and aspect it saw over 20 s.
 
-Names, units and scales are the ``EGO_V1`` / ``EGO_V2`` tables; the scales only bring values near 1 (the
+``ego-v3`` adds the geometry in the *target's* frame, where the approach's manoeuvres are
+defined (arrive on its tail, go around it when seen from beside or ahead): where the UAV is
+behind / right of the target (signed logarithms and linear), its own course against the
+target's, the relative velocity in the target's frame, and the aspect counted on continuously
+past +-180 deg since the flight began (which way round the UAV has come: the wrapped aspect
+jumps at the target's nose).
+
+Names, units and scales are the ``EGO_V1`` / ``EGO_V2`` / ``EGO_V3`` tables; the scales only bring values near 1 (the
 network also normalises its input by the mean and spread of its training data).
 """
 from __future__ import annotations
@@ -72,6 +79,12 @@ GEOMETRY_MEMORY_S = 20.0  # ego-v2: time constant of the bearing / aspect averag
 EGO_V2 = EGO_V1 + tuple((f"{axis}_avg{int(t)}s", "1", 1.0) for t in MEMORY_S
                         for axis in ("s_x", "s_y", "tau", "rho")) + (
     ("bearing_sin_avg", "1", 1.0), ("aspect_sin_avg", "1", 1.0), ("aspect_cos_avg", "1", 1.0))
+EGO_V3 = EGO_V2 + (
+    ("behind_log", "signed ln(1 + |m| / 100 m)", 5.0), ("beside_log", "signed ln(1 + |m| / 100 m)", 5.0),
+    ("behind", "m", 10e3), ("beside", "m", 10e3),
+    ("course_vs_target_sin", "1", 1.0), ("course_vs_target_cos", "1", 1.0),
+    ("rel_v_behind", "m/s", 150.0), ("rel_v_beside", "m/s", 150.0),
+    ("aspect_unwrapped", "rad", math.pi))
 
 
 class FeatureError(ValueError):
@@ -129,6 +142,7 @@ class EgoFeatures:
         tgt_course = math.atan2(tvr, tvf) if known else 0.0
         course_t = course(pic.target_vel) if known else pic.psi
         aspect = wrap_pi(course(-pic.rel[:2]) - course_t - math.pi)  # + = clockwise from its tail
+        self._picture = (pic, course_t, aspect)  # for the feature sets built on this one
         rel_vel = np.array([tvf - ego(pic.vel)[0], tvr - ego(pic.vel)[1]])
         rel_h = np.array([fwd, right])
         closure = -float(rel_h @ rel_vel) / range_h
@@ -179,8 +193,42 @@ class EgoMemoryFeatures(EgoFeatures):
         return np.concatenate([base, *self._action_avg, self._geometry_avg])
 
 
+class EgoTargetFrameFeatures(EgoMemoryFeatures):
+    """``ego-v3``: ``ego-v2`` and the geometry in the target's frame, the aspect unwrapped."""
+
+    name = "ego-v3"
+    table = EGO_V3
+    size = len(EGO_V3)
+    scales = np.array([s for _, _, s in EGO_V3])
+
+    def reset(self, trim_throttle: float = 0.7) -> None:
+        super().reset(trim_throttle)
+        self._aspect_unwrapped: float | None = None
+        self._aspect_last = 0.0
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        base = super().__call__(observation)
+        pic, course_t, aspect = self._picture
+        c, s = math.cos(course_t), math.sin(course_t)
+
+        def target_frame(v) -> tuple[float, float]:  # (north, east) -> (behind, right of) the target
+            return -(v[0] * c + v[1] * s), -v[0] * s + v[1] * c
+
+        behind, beside = target_frame(-pic.rel[:2])  # the UAV's place seen from the target
+        rel_v = target_frame(pic.vel[:2] - pic.target_vel)  # + behind: falling back; + beside: moving right
+        heading_vs = wrap_pi(pic.psi - course_t)
+        if self._aspect_unwrapped is None:
+            self._aspect_unwrapped = aspect
+        else:  # count on across +-180 deg: the change since the last decision, wrapped
+            self._aspect_unwrapped += wrap_pi(aspect - self._aspect_last)
+        self._aspect_last = aspect
+        extra = np.array([_slog(behind, 100.0), _slog(beside, 100.0), behind, beside,
+                          math.sin(heading_vs), math.cos(heading_vs), rel_v[0], rel_v[1], self._aspect_unwrapped])
+        return np.concatenate([base, extra / EgoTargetFrameFeatures.scales[len(EGO_V2):]])
+
+
 _NAMES_V1 = {name: i for i, (name, _, _) in enumerate(EGO_V1)}
-FEATURE_SETS = {EgoFeatures.name: EgoFeatures, EgoMemoryFeatures.name: EgoMemoryFeatures}
+FEATURE_SETS = {cls.name: cls for cls in (EgoFeatures, EgoMemoryFeatures, EgoTargetFrameFeatures)}
 
 
 def make_features(name: str, agent_step_s: float = 0.2):

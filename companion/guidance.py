@@ -11,7 +11,8 @@ measured results: ``docs/guidance.md``):
 
 * estimate (``companion.estimation``): the target's position is own position + (d^x, d^y,
   d^z) in every frame; a least-squares fit of its recent track gives its velocity, turn
-  rate and climb rate.
+  rate and climb rate; over a late link a predictor (gains ``own_lead_s``, ``target_lead_s``)
+  moves both aircraft on by their delays.
 * aim point: on the target's tail, ``standoff_m`` behind it (shrinking to the target itself
   inside ``pursuit_range_m``); seen from beside or ahead of it, on a circle of
   ``clear_range_m`` around it, swept toward the tail, so that the UAV flies around it.
@@ -118,6 +119,8 @@ class GuidancePilot:
             raise ValueError(f"observation of shape {observation.shape}: expected ({OBSERVATION_SIZE},)")
         started = time.perf_counter()
         pic = Picture(observation, self._track)
+        if self.gains.own_lead_s or self.gains.target_lead_s:
+            pic.predict(self.gains.own_lead_s, self.gains.target_lead_s)
         action = self._fly(pic, self._guide(pic))
         self.last_inference_s = time.perf_counter() - started
         return action

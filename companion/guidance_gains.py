@@ -13,6 +13,8 @@ from dataclasses import dataclass, fields, replace
 
 from .contract import ModuleError
 
+MAX_LEAD_S = 5.0  # the predictor's leads: a link later than this is a lost one (sitl.link_spec's own limits are lower)
+
 
 @dataclass(frozen=True)
 class GuidanceGains:
@@ -22,6 +24,8 @@ class GuidanceGains:
     target_window_s: float = 6.0  # the target's track is fitted over this much of its past
     target_climb_fit_degree: float = 2.0  # 1: its climb rate from a straight-line fit (noisy reports), 2: quadratic
     altitude_filter_s: float = 0.0  # low-pass time constant of the altitude difference d^z (0: none)
+    own_lead_s: float = 0.0  # predictor: the own-ship's telemetry is taken to be this old (0: none)
+    target_lead_s: float = 0.0  # predictor: the target's reports are taken to be this old (0: none)
     # -- geometry of the aim point
     standoff_m: float = 2000.0  # aim point behind the target's tail
     pursuit_range_m: float = 2500.0  # inside this (horizontal) range the aim point is the target
@@ -89,6 +93,10 @@ class GuidanceGains:
         if data.get("target_climb_fit_degree", 2) not in (1, 2):
             raise ModuleError(f"{where}: gain target_climb_fit_degree = {data['target_climb_fit_degree']!r}: "
                               "expected 1 (a straight line) or 2 (a quadratic)")
+        for key in ("own_lead_s", "target_lead_s"):
+            if not 0.0 <= data.get(key, 0.0) <= MAX_LEAD_S:
+                raise ModuleError(f"{where}: gain {key} = {data[key]!r}: expected 0 to {MAX_LEAD_S:g} s (how old "
+                                  "the predictor takes the telemetry to be)")
         return replace(self, **{k: float(v) for k, v in data.items()})
 
 

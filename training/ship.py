@@ -171,7 +171,9 @@ def _learned_lines(contract) -> list[str]:
         f"- its input: the feature set `{contract.features}` of `companion.features` -- state estimation only (the "
         "geometry in the own-ship's heading frame, the target's velocity, turn and climb rate from a 6 s "
         "least-squares track fit, closure and line-of-sight rate, the module's own last actions"
-        + (" and their moving averages" if contract.features == "ego-v2" else "") + ")",
+        + (" and their moving averages" if contract.features in ("ego-v2", "ego-v3") else "")
+        + ("; the geometry in the target's frame, the aspect counted round" if contract.features == "ego-v3" else "")
+        + ")",
         f"- flight mode: `{contract.flight_mode}`"
         + (" (the vehicle's inner loops fly the roll / pitch the network asks for)" if contract.flight_mode ==
            "stabilised" else " (the network moves the surfaces directly, as the paper's modules do)"),

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from modpilot.companion.features import EGO_V1, EgoFeatures, FeatureError, make_features
+from modpilot.companion.features import EGO_V1, FeatureError, make_features
 from modpilot.companion.observation import HISTORY, INDEX, SCALES, STATE_SIZE
 from modpilot.training.env import MissionEnv
 
@@ -31,13 +31,48 @@ def _rotated(obs: np.ndarray, angle: float) -> np.ndarray:
     return (frames / SCALES).reshape(-1).astype(np.float32)
 
 
-def test_the_features_do_not_depend_on_the_compass_direction():
+@pytest.mark.parametrize("name", ["ego-v1", "ego-v2", "ego-v3"])
+def test_the_features_do_not_depend_on_the_compass_direction(name):
     observations = _observations(seed=3, steps=40)
-    plain, turned = EgoFeatures(), EgoFeatures()
+    plain, turned = make_features(name), make_features(name)
+    table = plain.table
     for obs in observations:
         a, b = plain(obs), turned(_rotated(obs, math.radians(137.0)))
+        assert a.shape == (len(table),) == (plain.size,)
         # float32 observations: equal to a few parts in a million of their scale
-        assert np.allclose(a, b, atol=2e-3), [(EGO_V1[i][0], a[i], b[i]) for i in np.flatnonzero(~np.isclose(a, b, atol=2e-3))]
+        assert np.allclose(a, b, atol=2e-3), [(table[i][0], a[i], b[i]) for i in np.flatnonzero(~np.isclose(a, b, atol=2e-3))]
+
+
+def test_the_target_frame_places_the_uav_behind_or_beside_it_and_counts_the_aspect_round():
+    features = make_features("ego-v3")
+    names = [name for name, _, _ in features.table]
+
+    def seen(dx_m: float, dy_m: float) -> dict:  # the target (flying north) at (dx, dy) from a UAV flying north
+        frames = []
+        for k in range(HISTORY):
+            ago = (HISTORY - 1 - k) * 0.2
+            raw = np.zeros(STATE_SIZE)
+            raw[INDEX["x"]], raw[INDEX["z"]], raw[INDEX["u"]] = -150.0 * ago, 7620.0, 150.0
+            raw[INDEX["dx"]], raw[INDEX["dy"]] = dx_m + 50.0 * ago, dy_m  # the target at 100 m/s
+            raw[INDEX["D"]] = math.hypot(raw[INDEX["dx"]], dy_m)
+            frames.append(raw / SCALES)
+        x = features(np.concatenate(frames).astype(np.float32)) * features.scales
+        return dict(zip(names, x))
+
+    features.reset()
+    tail = seen(3000.0, 0.0)  # 3 km straight behind it, closing at 50 m/s
+    assert tail["behind"] == pytest.approx(3000.0, abs=5.0) and abs(tail["beside"]) < 5.0
+    assert tail["rel_v_behind"] == pytest.approx(-50.0, abs=1.0) and tail["course_vs_target_cos"] == pytest.approx(1.0)
+    features.reset()
+    right = seen(0.0, -2000.0)  # beside it, 2 km to its right
+    assert right["beside"] == pytest.approx(2000.0, abs=5.0) and abs(right["behind"]) < 60.0
+    # the aspect counted round (+ = clockwise from its tail): ahead of it, from just right of its nose
+    # (-174.3 deg) to just left of it is 11.4 deg farther on (-185.7), not a jump to +174.3
+    features.reset()
+    assert math.degrees(seen(-5000.0, -500.0)["aspect_unwrapped"]) == pytest.approx(-174.3, abs=0.5)
+    across = seen(-5000.0, 500.0)
+    assert math.degrees(across["aspect_unwrapped"]) == pytest.approx(-185.7, abs=0.5)
+    assert across["aspect_sin"] == pytest.approx(math.sin(math.radians(174.3)), abs=0.01)  # the wrapped one jumps
 
 
 def test_the_table_names_every_value_and_the_last_actions_are_remembered():

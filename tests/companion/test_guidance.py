@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from modpilot.companion.contract import ModuleError
-from modpilot.companion.estimation import TargetTrack
+from modpilot.companion.estimation import Picture, TargetTrack
 from modpilot.companion.guidance import (
     DEFAULT_GAINS,
     GuidanceGains,
@@ -342,4 +342,37 @@ def test_a_climb_fit_degree_other_than_one_or_two_is_refused(tmp_path):
     text = (folder / "guidance.toml").read_text().replace("target_climb_fit_degree = 2.0", "target_climb_fit_degree = 3.0")
     (folder / "guidance.toml").write_text(text)
     with pytest.raises(ModuleError, match="expected 1 .* or 2"):
+        load_guidance(folder)
+
+
+def test_the_predictor_moves_both_aircraft_on_by_their_delays_and_is_off_by_default(tmp_path):
+    assert (load_guidance(TRACK).gains.own_lead_s, load_guidance(TRACK).gains.target_lead_s) == (0.0, 0.0)
+    # a tail chase, 150 m/s behind a 100 m/s target, both flying north: 1 s of target delay puts it
+    # 100 m farther on, 0.5 s of own delay puts us 75 m farther on -- 25 m more range in all
+    obs = stacked(3000.0, 0.0, 0.0)
+    pic = Picture(obs, TargetTrack(6.0, 0.2))
+    before = pic.rel.copy()
+    pic.predict(own_lead_s=0.5, target_lead_s=1.0)
+    assert pic.rel[0] - before[0] == pytest.approx(1.0 * 100.0 - 0.5 * 150.0, abs=1.0)
+    assert pic.rel[1] == pytest.approx(before[1]) and pic.distance == pytest.approx(float(np.linalg.norm(pic.rel)))
+    # the law flown with it sees the target farther ahead and closes faster than without it
+    folder = tmp_path / "predictor"
+    shutil.copytree(TRACK, folder)
+    text = (folder / "guidance.toml").read_text().replace("own_lead_s = 0.0", "own_lead_s = 0.5")
+    (folder / "guidance.toml").write_text(text.replace("target_lead_s = 0.0", "target_lead_s = 1.0"))
+    plain, predicting = load_guidance(TRACK), load_guidance(folder)
+    throttle = {}
+    for pilot in (plain, predicting):
+        pilot.reset()
+        throttle[pilot] = float(pilot.act(stacked(1800.0, 0.0, 0.0, own_mps=100.0))[2])
+    assert throttle[predicting] > throttle[plain]
+
+
+@pytest.mark.parametrize("value", [-0.5, 6.0])
+def test_a_predictor_lead_outside_zero_to_five_seconds_is_refused(tmp_path, value):
+    folder = tmp_path / "bad"
+    shutil.copytree(TRACK, folder)
+    text = (folder / "guidance.toml").read_text().replace("target_lead_s = 0.0", f"target_lead_s = {value}")
+    (folder / "guidance.toml").write_text(text)
+    with pytest.raises(ModuleError, match=r"target_lead_s = .*expected 0 to 5 s"):
         load_guidance(folder)
