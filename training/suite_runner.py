@@ -171,11 +171,14 @@ def _sigint_ignored() -> Iterator[None]:
 
 
 def run_suite(suite: Suite, pilot_set: PilotSet, seed: int = 0, workers: int = 1,
-              on_progress: Progress | None = None) -> dict:
-    """Fly every condition the pilot set can fly; the table rows, overall figures and episodes."""
+              on_progress: Progress | None = None, only: Sequence[str] | None = None) -> dict:
+    """Fly every condition the pilot set can fly (or those of them named in ``only``: each still on
+    its own seeds, the flights of the whole suite's run); the table rows, overall figures and episodes."""
     own = pilot_aircraft(pilot_set)
     runnable, skipped = [], []
     for i, condition in enumerate(suite.conditions):
+        if only is not None and condition.name not in only:
+            continue
         (runnable if pilots_for(pilot_set, condition) is not None else skipped).append(i)
     items = [(i, e, seeds_of(i, seed) + e) for i in runnable for e in range(suite.conditions[i].episodes)]
     episodes: dict[int, list[dict]] = {i: [] for i in runnable}

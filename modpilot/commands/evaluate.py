@@ -152,7 +152,6 @@ def run_eval(args: argparse.Namespace, console: Console) -> int:
 # Ctrl-C: the workers are stopped (training.suite_runner)
 @ctrl_c_says("the suite stopped, its worker processes with it; no table, nothing written")
 def run_suite(args: argparse.Namespace, console: Console) -> int:
-    from dataclasses import replace
 
     from modpilot.companion.modules import load_graph
     from modpilot.training.suite import load_suite, markdown_table, table_columns, format_cell, row_cells
@@ -167,16 +166,15 @@ def run_suite(args: argparse.Namespace, console: Console) -> int:
         missing = [n for n in args.only if n not in known]
         if missing:
             raise ValueError(f"--only {missing}: no such condition in suite {suite.name!r}; expected among {known}")
-        suite = replace(suite, conditions=tuple(c for c in suite.conditions if c.name in args.only))
     if args.graph:
         modules = tuple(str(spec.path) for spec in load_graph(args.graph))
     else:
         modules = tuple(args.modules)
     pilot_set = PilotSet(modules=modules, baseline=args.baseline, aircraft=args.aircraft)
-    total = sum(c.episodes for c in suite.conditions)
+    total = sum(c.episodes for c in suite.conditions if not args.only or c.name in args.only)
     with episode_progress(total, f"suite {suite.name}: {pilot_set.label}") as on_episode:
         result = run_suite(suite, pilot_set, seed=args.seed, workers=args.workers,
-                           on_progress=lambda name, row: on_episode(row))
+                           on_progress=lambda name, row: on_episode(row), only=args.only)
     if args.out:
         from modpilot.training.suite_plots import suite_chart
 

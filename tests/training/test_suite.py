@@ -82,6 +82,15 @@ def test_a_module_flies_only_the_conditions_of_its_kind(tiny, tmp_path):
         assert sum(row[k] for k in ("crash", "overtake", "near_miss", "timeout")) == round(2 * (1 - row["success"]))
 
 
+def test_only_flies_a_condition_on_the_seeds_it_has_in_the_whole_suite(tiny):
+    suite = load_suite(tiny)
+    pilots = PilotSet(baseline="hands-off", aircraft="uav_type1")
+    whole = run_suite(suite, pilots, seed=5)
+    alone = run_suite(suite, pilots, seed=5, only=["left turn, near, 1 step late"])  # the second condition
+    assert [r["condition"] for r in alone["rows"]] == ["left turn, near, 1 step late"] and alone["skipped"] == []
+    assert alone["episodes"]["left turn, near, 1 step late"] == whole["episodes"]["left turn, near, 1 step late"]
+
+
 @pytest.mark.slow
 def test_the_command_writes_json_markdown_and_a_picture(tiny, tmp_path, capsys):
     out = tmp_path / "out"
