@@ -107,6 +107,10 @@ class EgoFeatures:
     size = len(EGO_V1)
     scales = np.array([s for _, _, s in EGO_V1])
 
+    def __init_subclass__(cls, **kwargs):  # a feature set names its table; its size and scales follow from it
+        super().__init_subclass__(**kwargs)
+        cls.size, cls.scales = len(cls.table), np.array([s for _, _, s in cls.table])
+
     def __init__(self, agent_step_s: float = 0.2):
         self.step_s = agent_step_s
         self._track = TargetTrack(TRACK_WINDOW_S, agent_step_s)
@@ -169,8 +173,6 @@ class EgoMemoryFeatures(EgoFeatures):
 
     name = "ego-v2"
     table = EGO_V2
-    size = len(EGO_V2)
-    scales = np.array([s for _, _, s in EGO_V2])
 
     def reset(self, trim_throttle: float = 0.7) -> None:
         super().reset(trim_throttle)
@@ -198,8 +200,6 @@ class EgoTargetFrameFeatures(EgoMemoryFeatures):
 
     name = "ego-v3"
     table = EGO_V3
-    size = len(EGO_V3)
-    scales = np.array([s for _, _, s in EGO_V3])
 
     def reset(self, trim_throttle: float = 0.7) -> None:
         super().reset(trim_throttle)
