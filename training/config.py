@@ -1,6 +1,7 @@
 """The typed configuration of a training run (``modpilot train``), without heavy imports."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,6 +49,7 @@ DEFAULT_TEACHERS = {("approach", "manual"): "baseline/pursuit-approach", ("track
                     ("approach", "stabilised"): "baseline/pursuit-approach-stabilised",
                     ("track", "stabilised"): "baseline/pursuit-track-stabilised"}
 DAGGER_LEARNING_RATE = 1e-3  # supervised regression: Adam's usual step, not SAC's 3e-4
+MAX_DAGGER_EPOCHS = 1000.0  # --dagger-epochs: beyond this a fit of one iteration outlasts its flights by far
 DAGGER_EVAL_EVERY = 10_000  # --algo dagger evaluates its student this often unless told (the best iterate is kept)
 CURRICULUM_COUNTS = ("condition", "score")  # what makes the curriculum's N grow: the condition, or a score >= R_s
 
@@ -102,11 +104,13 @@ class TrainConfig:
     dagger_episodes: int = 10  # flights per DAgger iteration
     dagger_beta: float = 0.5  # the teacher flies a flight with probability beta ** iteration (iteration 0: always)
     dagger_gradient_steps: int = 3000  # supervised steps per iteration (warm-started from the last network)
+    dagger_epochs: float = 0.0  # at least this many passes over the aggregated data per iteration (0: the steps alone)
     teacher_tracking_s: float | None = None  # the teacher's anti-windup time constant on a student's flight (None: at once)
     features: str = "ego-v2"  # the learned module's input (companion.features)
     flight_mode: str = "manual"  # the vehicle mode the learned module flies in (companion.contract.FLIGHT_MODES)
     link: list[str] | None = None  # link families (sitl.link_spec files or JSON), one drawn per flight (training.sensing.LinkMix)
     privileged_teacher: bool = False  # the teacher labels from the true state, the student sees the link (--link)
+    scenario: str | None = None  # the family training and its evaluations draw from (a name or file; None: the mission's)
 
     @property
     def kind(self) -> str:
@@ -121,8 +125,9 @@ class TrainConfig:
             raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS + (DAGGER,)}")
         if self.algo == DAGGER:
             self._validate_dagger()
-        elif self.link is not None or self.privileged_teacher:
-            raise ValueError("link / privileged_teacher: --algo dagger only (SAC trains on --sensor-mix)")
+        elif self.link is not None or self.privileged_teacher or self.scenario is not None:
+            raise ValueError("link / privileged_teacher / scenario: --algo dagger only (SAC trains on --sensor-mix, "
+                             "over the mission's own family)")
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
         if self.curriculum_counts not in CURRICULUM_COUNTS:
@@ -169,12 +174,19 @@ class TrainConfig:
             raise ValueError(f"dagger_episodes={self.dagger_episodes!r}, dagger_gradient_steps="
                              f"{self.dagger_gradient_steps!r}, dagger_beta={self.dagger_beta!r}: expected > 0, > 0 "
                              "and in [0, 1]")
+        if not (math.isfinite(self.dagger_epochs) and 0.0 <= self.dagger_epochs <= MAX_DAGGER_EPOCHS):
+            raise ValueError(f"dagger_epochs={self.dagger_epochs!r}: expected 0 (the steps alone) to "
+                             f"{MAX_DAGGER_EPOCHS:g} passes over the data per iteration")
         if self.link is not None:
             if self.sensor_mix:
                 raise ValueError("link and sensor_mix both draw the student's telemetry: choose one")
             from .sensing import load_links
 
             load_links(self.link)  # a bad file or field: now, before anything is written
+        if self.scenario is not None:
+            from modpilot.sitl.scenario import load_scenario
+
+            load_scenario(self.scenario)  # an unknown name or a bad file: now, before anything is written
         if self.privileged_teacher and self.link is None and not self.sensor_mix:
             raise ValueError("privileged_teacher: the teacher sees the true state where the student's telemetry is "
                              "degraded; give link (or sensor_mix) too")

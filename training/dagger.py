@@ -5,7 +5,7 @@ guidance law of the mission's kind, ``modules/baseline/pursuit-*``) and a studen
 over a feature set (``companion.features``; the student is a ``companion.learned`` module):
 
 1. each iteration flies ``dagger_episodes`` flights of the run's mission over its scenario
-   family; the teacher flies a whole flight with probability ``beta ** iteration`` (always in
+   family (the mission's, or ``scenario``: e.g. ``track-any-rough``, the family in rough air); the teacher flies a whole flight with probability ``beta ** iteration`` (always in
    iteration 0), the student otherwise. The teacher is run alongside on every step either way
    -- on the same observation, keeping its own state (target track, integrators) -- and its
    action labels the student's features of that state. Over a degraded link (``link``: a
@@ -18,7 +18,8 @@ over a feature set (``companion.features``; the student is a ``companion.learned
    not an answer wound up against errors it never controlled;
 2. every (features, teacher action) pair joins the aggregated data set;
 3. the student network is fitted to the whole data set (``dagger_gradient_steps`` Adam steps
-   of mean squared error in the action box, warm-started from the last iteration);
+   of mean squared error in the action box, warm-started from the last iteration; with
+   ``dagger_epochs`` at least that many passes over the data, so the fit grows with the data set);
 4. every ``eval_every`` env steps the student flies ``eval_episodes`` fixed seeds
    (``training.eval_callback.EVAL_SEED`` + i: never the training or the suite's seeds)
    deterministically, alone; the best evaluation is kept in ``RUN/best/`` (DAgger's iterates
@@ -109,10 +110,12 @@ def _contract(cfg: TrainConfig, command: str, state: dict, cpu_s: float | None =
                                      "learning_rate": cfg.learning_rate, "dagger_episodes": cfg.dagger_episodes,
                                      "dagger_beta": cfg.dagger_beta,
                                      "dagger_gradient_steps": cfg.dagger_gradient_steps,
+                                     "dagger_epochs": cfg.dagger_epochs,
                                      "teacher_tracking_s": cfg.teacher_tracking_s,
                                      "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
                                      "link": [_link_text(spec) for spec in cfg.link or []],
                                      "privileged_teacher": cfg.privileged_teacher,
+                                     "scenario": _relative(cfg.scenario),
                                      # the training process's CPU up to this network (all sessions)
                                      "process_cpu_minutes": round((state["cpu_s"] if cpu_s is None else cpu_s) / 60.0,
                                                                   2)})
@@ -254,7 +257,8 @@ class Dagger:
 
     def _env(self, sensor=None) -> MissionEnv:
         return MissionEnv(self.cfg.aircraft, [self.mission], reward=self.cfg.reward, sensor=sensor,
-                          flight_mode=self.cfg.flight_mode, privileged=self.cfg.privileged_teacher)
+                          scenario=self.cfg.scenario, flight_mode=self.cfg.flight_mode,
+                          privileged=self.cfg.privileged_teacher)
 
     def _teacher_view(self, env: MissionEnv, obs: np.ndarray) -> np.ndarray:
         """What the teacher labels from: the true state's observation when it is privileged, else the student's."""
@@ -288,13 +292,18 @@ class Dagger:
         return np.asarray(xs, np.float32), np.asarray(ys, np.float32), info
 
     # ------------------------------------------------------------------ learning
+    def fit_steps(self, samples: int) -> int:
+        """Adam steps of one iteration's fit: ``dagger_gradient_steps``, or ``dagger_epochs`` passes over
+        ``samples`` in minibatches of BATCH_SIZE where that is more."""
+        return max(self.cfg.dagger_gradient_steps, math.ceil(self.cfg.dagger_epochs * samples / BATCH_SIZE))
+
     def _fit(self) -> float:
-        """``dagger_gradient_steps`` Adam steps of weighted MSE over the aggregated data."""
+        """``fit_steps`` Adam steps of weighted MSE over the aggregated data."""
         self.net.train()
         x = (torch.as_tensor(self.x) - torch.as_tensor(self.mean)) / torch.as_tensor(self.std)
         y = torch.as_tensor(self.y)
         losses = []
-        for step in range(self.cfg.dagger_gradient_steps):
+        for step in range(self.fit_steps(len(x))):
             if step % 100 == 0:
                 self._check_stop()
             idx = torch.randint(len(x), (BATCH_SIZE,))

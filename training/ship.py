@@ -154,14 +154,27 @@ def _shown(path: Path) -> str:
         return str(path).replace(str(Path.home()), "~")
 
 
+def _epochs_text(epochs) -> str:
+    return f" or {epochs:g} passes over the data, whichever is more" if epochs else ""
+
+
+def _telemetry_text(h: dict) -> str:
+    """How the student's telemetry was drawn in training, as the card says it."""
+    if h.get("link"):
+        teacher = "; the teacher labelled from the true state (privileged)" if h.get("privileged_teacher") else ""
+        return "over the link families " + " | ".join(f"`{spec}`" for spec in h["link"]) + ", one drawn per flight" + teacher
+    return "drawn per flight (perfect, 1-3 steps late, noisy)" if h.get("sensor_mix") else "perfect"
+
+
 def _learned_lines(contract) -> list[str]:
     h = contract.hyperparameters
+    family = f"flights drawn from the family `{h['scenario']}` (not the mission's own); " if h.get("scenario") else ""
     return [
         f"- learner: DAgger (training.dagger) taught by `{h.get('teacher')}`: {h.get('dagger_episodes')} flights per "
         f"iteration, the teacher flying a flight with probability {h.get('dagger_beta')} ** iteration, "
-        f"{h.get('dagger_gradient_steps')} Adam steps (lr {h.get('learning_rate')}, batch {h.get('batch_size')}) per "
-        f"iteration over the aggregated data; telemetry in training: "
-        f"{'drawn per flight (perfect, 1-3 steps late, noisy)' if h.get('sensor_mix') else 'perfect'}; "
+        f"{h.get('dagger_gradient_steps')} Adam steps{_epochs_text(h.get('dagger_epochs'))} "
+        f"(lr {h.get('learning_rate')}, batch {h.get('batch_size')}) per iteration over the aggregated data; "
+        f"{family}telemetry in training: {_telemetry_text(h)}; "
         f"{h.get('process_cpu_minutes')} CPU-minutes of the training process up to this network",
         "",
         "## What flies at run time",

@@ -92,6 +92,10 @@ def _add_train(sub) -> None:
                         help="the teacher flies a flight with probability BETA ** iteration (default: %(default)s)")
     dagger.add_argument("--dagger-gradient-steps", type=int, default=d.dagger_gradient_steps,
                         help="supervised Adam steps per iteration over the aggregated data (default: %(default)s)")
+    dagger.add_argument("--dagger-epochs", type=float, default=d.dagger_epochs, metavar="E",
+                        help="at least E passes over the aggregated data per iteration, so the fit grows with the "
+                        "data set (Adam steps = max(--dagger-gradient-steps, E x samples / batch); default: "
+                        "%(default)s = the steps alone)")
     dagger.add_argument("--teacher-tracking-s", type=float, default=d.teacher_tracking_s, metavar="S",
                         help="the teacher's control loops follow the student's flown actions with this anti-windup "
                         "time constant (default: at once)")
@@ -103,6 +107,10 @@ def _add_train(sub) -> None:
                         "degraded link: link families (a shipped name -- gentle, degraded: training/links/ -- a TOML "
                         "file with a [link] table, or its JSON), one drawn per flight with equal odds (default: "
                         "perfect telemetry)")
+    dagger.add_argument("--scenario", default=d.scenario, metavar="FAMILY",
+                        help="the scenario family training and its evaluations draw from, a name of sitl/scenarios "
+                        "(e.g. track-any-rough, approach-any-rough: the families in rough air) or a file (default: "
+                        "the mission's own)")
     dagger.add_argument("--privileged-teacher", action="store_true", default=d.privileged_teacher,
                         help="with --link: the teacher labels from the true state, the student sees only the link "
                         "(teacher-student distillation)")

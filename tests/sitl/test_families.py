@@ -86,7 +86,27 @@ def test_the_combined_family_flies_track_anys_patterns_after_the_handover():
     assert combined["segments"] == scenario_data("approach-any")["target"]["segments"]
 
 
-@pytest.mark.parametrize("name", FAMILIES)
+@pytest.mark.parametrize("base", ["approach-any", "track-any"])
+def test_a_rough_family_is_its_base_in_rough_air(base):
+    rough, plain = scenario_data(f"{base}-rough"), scenario_data(base)
+    assert rough["own_ship"] == plain["own_ship"]  # the same starts ...
+    assert {k: v for k, v in rough["target"].items() if k != "segments"} == \
+        {k: v for k, v in plain["target"].items() if k != "segments"}
+    assert rough["target"]["segments"]["choice"][:len(plain["target"]["segments"]["choice"])] == \
+        plain["target"]["segments"]["choice"]  # ... the base's patterns, then (tracking) evasive and speed changes
+    air = [d.atmosphere for d in draws(f"{base}-rough", 60)]
+    severities = {a.turbulence.severity for a in air}
+    assert severities == set(range(7))  # from off to severe, each drawn
+    speeds_kt = [math.hypot(a.wind_north_mps, a.wind_east_mps) / 0.514444 for a in air]
+    assert 0.0 <= min(speeds_kt) < 15.0 and 65.0 < max(speeds_kt) <= 80.0 + 1e-9  # calm to the robust suite's 80 kt
+
+
+def test_the_rough_tracking_family_draws_its_evasive_and_speed_patterns():
+    found = {d.values["target.segments"] for d in draws("track-any-rough", 120)}
+    assert found == TRACK_PATTERNS | {"evasive", "speed changes"}
+
+
+@pytest.mark.parametrize("name", FAMILIES + ("approach-any-rough", "track-any-rough"))
 def test_the_target_keeps_to_its_band_for_a_whole_flight(name):
     for d in draws(name, 10):
         t = d.target

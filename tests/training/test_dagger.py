@@ -9,6 +9,7 @@ import torch
 from modpilot.companion.contract import read_contract
 from modpilot.companion.learned import NETWORK_FILE
 from modpilot.companion.policy import load_pilot
+from modpilot.sitl.errors import ScenarioError
 from modpilot.training.config import TrainConfig
 from modpilot.training.dagger import ITERATION_FIELDS, train_dagger
 
@@ -87,7 +88,22 @@ def test_bad_options_are_refused_before_anything_is_written(tmp_path):
         _run(tmp_path / "a", episodes=2, features="ego")
     with pytest.raises(ValueError, match="one module for one mission"):
         _run(tmp_path / "b", episodes=2, missions=["approach-hold", "track-hold"])
-    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    for epochs in (-1.0, float("nan"), 1e6):
+        with pytest.raises(ValueError, match="dagger_epochs=.*passes over the data"):
+            _run(tmp_path / "c", episodes=2, dagger_epochs=epochs)
+    assert not any((tmp_path / n).exists() for n in "abc")
+
+
+def test_epochs_make_the_fit_grow_with_the_data_set(tmp_path):
+    from modpilot.training.dagger import BATCH_SIZE, Dagger
+
+    fixed = Dagger(TrainConfig(run_dir=str(tmp_path / "a"), **{**TINY, "episodes": 2}))
+    growing = Dagger(TrainConfig(run_dir=str(tmp_path / "b"), **{**TINY, "episodes": 2, "dagger_epochs": 2.0}))
+    assert fixed.fit_steps(10**6) == 40  # the steps alone, whatever the data
+    assert growing.fit_steps(10) == 40  # a small data set: the steps are the floor
+    assert growing.fit_steps(100 * BATCH_SIZE) == 200  # 2 passes over 100 minibatches
+    _run(tmp_path / "c", episodes=2, dagger_episodes=1, dagger_epochs=2.0)
+    assert read_contract(tmp_path / "c" / "module").hyperparameters["dagger_epochs"] == 2.0
 
 
 def test_a_learned_module_ships_with_its_network_records_and_a_card_that_says_what_flies(two_iterations, tmp_path):
@@ -117,6 +133,10 @@ def test_a_privileged_teacher_labels_from_the_truth_while_the_student_sees_the_l
                                                                                        runs["perfect"]["y"])
     card = read_contract(tmp_path / "privileged" / "module").hyperparameters
     assert card["link"] == [late] and card["privileged_teacher"] is True
+    from modpilot.training.ship import ship_module
+
+    text = (ship_module(tmp_path / "privileged", tmp_path / "shipped", title="t", episodes=1) / "MODEL_CARD.md").read_text()
+    assert f"over the link families `{late}`" in text and "privileged" in text  # the card says how it was taught
 
 
 def test_link_options_are_checked_before_anything_is_written(tmp_path):
@@ -130,4 +150,21 @@ def test_link_options_are_checked_before_anything_is_written(tmp_path):
         _run(tmp_path / "c", episodes=2, privileged_teacher=True)
     with pytest.raises(ValueError, match="--algo dagger only"):
         TrainConfig(**{**TINY, "algo": "sac", "episodes": 2, "link": ["degraded"]}, run_dir=str(tmp_path / "d")).validate()
-    assert not any((tmp_path / n).exists() for n in "abcd")
+    with pytest.raises(ScenarioError, match="track-any-ruff"):
+        _run(tmp_path / "e", episodes=2, scenario="track-any-ruff")
+    with pytest.raises(ValueError, match="--algo dagger only"):
+        TrainConfig(**{**TINY, "algo": "sac", "episodes": 2, "scenario": "track-any-rough"},
+                    run_dir=str(tmp_path / "f")).validate()
+    assert not any((tmp_path / n).exists() for n in "abcdef")
+
+
+def test_a_run_over_another_family_flies_it_and_its_card_says_so(tmp_path):
+    from modpilot.training.ship import ship_module
+
+    _run(tmp_path / "rough", episodes=1, dagger_episodes=1, eval_episodes=1, scenario="track-any-rough")
+    _run(tmp_path / "plain", episodes=1, dagger_episodes=1, eval_episodes=1)
+    rough, plain = (np.load(tmp_path / n / "checkpoint" / "data.npz")["y"] for n in ("rough", "plain"))
+    assert rough.shape != plain.shape or not np.array_equal(rough, plain)  # the same seed, another family's flight
+    assert read_contract(tmp_path / "rough" / "module").hyperparameters["scenario"] == "track-any-rough"
+    card = (ship_module(tmp_path / "rough", tmp_path / "shipped", title="t", episodes=1) / "MODEL_CARD.md").read_text()
+    assert "drawn from the family `track-any-rough`" in card
