@@ -110,7 +110,7 @@ class TrainConfig:
     flight_mode: str = "manual"  # the vehicle mode the learned module flies in (companion.contract.FLIGHT_MODES)
     link: list[str] | None = None  # link families (sitl.link_spec files or JSON), one drawn per flight (training.sensing.LinkMix)
     privileged_teacher: bool = False  # the teacher labels from the true state, the student sees the link (--link)
-    scenario: str | None = None  # the family training and its evaluations draw from (a name or file; None: the mission's)
+    scenario: str | None = None  # the family training and evaluations draw from (name or file; None: the mission's)
 
     @property
     def kind(self) -> str:

@@ -5,7 +5,8 @@ guidance law of the mission's kind, ``modules/baseline/pursuit-*``) and a studen
 over a feature set (``companion.features``; the student is a ``companion.learned`` module):
 
 1. each iteration flies ``dagger_episodes`` flights of the run's mission over its scenario
-   family (the mission's, or ``scenario``: e.g. ``track-any-rough``, the family in rough air); the teacher flies a whole flight with probability ``beta ** iteration`` (always in
+   family (the mission's, or ``scenario``: e.g. ``track-any-rough``, the family in rough air);
+   the teacher flies a whole flight with probability ``beta ** iteration`` (always in
    iteration 0), the student otherwise. The teacher is run alongside on every step either way
    -- on the same observation, keeping its own state (target track, integrators) -- and its
    action labels the student's features of that state. Over a degraded link (``link``: a

@@ -162,7 +162,8 @@ def _telemetry_text(h: dict) -> str:
     """How the student's telemetry was drawn in training, as the card says it."""
     if h.get("link"):
         teacher = "; the teacher labelled from the true state (privileged)" if h.get("privileged_teacher") else ""
-        return "over the link families " + " | ".join(f"`{spec}`" for spec in h["link"]) + ", one drawn per flight" + teacher
+        families = " | ".join(f"`{spec}`" for spec in h["link"])
+        return f"over the link families {families}, one drawn per flight{teacher}"
     return "drawn per flight (perfect, 1-3 steps late, noisy)" if h.get("sensor_mix") else "perfect"
 
 
