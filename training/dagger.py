@@ -191,6 +191,8 @@ class Dagger:
         config = asdict(self.cfg)
         if (self.ckpt / "state.json").is_file():
             saved = json.loads((self.run_dir / "config.json").read_text())
+            # a run saved before a field existed ran with that field's default
+            saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
             budget = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at")
             differ = sorted(k for k in set(saved) | set(config) if k not in budget and saved.get(k) != config.get(k))
             if differ:

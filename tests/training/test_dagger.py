@@ -83,6 +83,18 @@ def test_a_resume_with_another_configuration_names_what_differs(two_iterations):
         _run(run, episodes=6, net_arch=[64, 64])
 
 
+def test_a_run_saved_before_a_field_existed_resumes_with_its_default(tmp_path):
+    _run(tmp_path / "r", episodes=2)
+    config = tmp_path / "r" / "config.json"
+    saved = json.loads(config.read_text())
+    del saved["dagger_epochs"], saved["scenario"]  # as an older modpilot wrote it
+    config.write_text(json.dumps(saved))
+    _, lines = _run(tmp_path / "r", episodes=4)
+    assert lines[0].startswith("resuming")
+    with pytest.raises(ValueError, match=r"dagger_epochs: 0.0 -> 2.0"):  # the default stands for the missing field
+        _run(tmp_path / "r", episodes=6, dagger_epochs=2.0)
+
+
 def test_bad_options_are_refused_before_anything_is_written(tmp_path):
     with pytest.raises(ValueError, match="features='ego'"):
         _run(tmp_path / "a", episodes=2, features="ego")
