@@ -32,6 +32,8 @@ ACTION_MAPPING_VERSION = 1
 ACTION_LOW = np.array([-1.0, -1.0, 0.0, -1.0], dtype=np.float32)
 ACTION_HIGH = np.array([1.0, 1.0, 1.0, 1.0], dtype=np.float32)
 ACTION_NAMES = ("s_x", "s_y", "tau", "rho")
+# the action's sign in the left-right mirror image (companion.features.LATERAL): roll and rudder reverse
+ACTION_MIRROR = np.array([-1.0, 1.0, 1.0, -1.0], dtype=np.float32)
 
 
 def action_to_stick(action: Sequence[float]) -> StickCommand:

@@ -36,6 +36,15 @@ jumps at the target's nose).
 
 Names, units and scales are the ``EGO_V1`` / ``EGO_V2`` / ``EGO_V3`` tables; the scales only bring values near 1 (the
 network also normalises its input by the mean and spread of its training data).
+
+Every set knows its *mirror image* (``mirror``: +1 or -1 per feature). Reflect the world in
+the vertical plane through the own-ship's heading -- a right turn becomes a left turn, a
+target on the right one on the left -- and each feature either keeps its value or changes
+sign (``LATERAL``: roll, roll and yaw rate, sideslip, everything to the right, the sines of
+the bearing / course / aspect, the turn and line-of-sight rates, the stick x and the rudder
+of the action memory). For aircraft and laws that are left-right symmetric, the mirrored
+state's right action is the mirrored action (``companion.action.ACTION_MIRROR``): DAgger's
+``--dagger-mirror`` adds that image of every labelled state to its data.
 """
 from __future__ import annotations
 
@@ -87,6 +96,21 @@ EGO_V3 = EGO_V2 + (
     ("aspect_unwrapped", "rad", math.pi))
 
 
+# the features that change sign in the left-right mirror image (all others keep their value)
+LATERAL = frozenset({
+    "phi", "p", "r", "beta", "right_log", "right", "bearing_sin", "tgt_vright", "tgt_course_sin", "aspect_sin",
+    "tgt_turn", "los_rate",
+    *(f"{axis}_{k}" for k in range(1, ACTION_HISTORY + 1) for axis in ("s_x", "rho")),
+    *(f"{axis}_avg{int(t)}s" for t in MEMORY_S for axis in ("s_x", "rho")), "bearing_sin_avg", "aspect_sin_avg",
+    "beside_log", "beside", "course_vs_target_sin", "rel_v_beside", "aspect_unwrapped",
+})
+
+
+def mirror_signs(table) -> np.ndarray:
+    """+1 / -1 per feature of ``table``: its sign in the left-right mirror image (``LATERAL``)."""
+    return np.array([-1.0 if name in LATERAL else 1.0 for name, _, _ in table])
+
+
 class FeatureError(ValueError):
     """An unknown feature set, or features asked of the wrong observation."""
 
@@ -106,10 +130,12 @@ class EgoFeatures:
     table = EGO_V1
     size = len(EGO_V1)
     scales = np.array([s for _, _, s in EGO_V1])
+    mirror = mirror_signs(EGO_V1)
 
-    def __init_subclass__(cls, **kwargs):  # a feature set names its table; its size and scales follow from it
+    def __init_subclass__(cls, **kwargs):  # a feature set names its table; its size, scales and mirror follow
         super().__init_subclass__(**kwargs)
         cls.size, cls.scales = len(cls.table), np.array([s for _, _, s in cls.table])
+        cls.mirror = mirror_signs(cls.table)
 
     def __init__(self, agent_step_s: float = 0.2):
         self.step_s = agent_step_s

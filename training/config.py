@@ -105,6 +105,7 @@ class TrainConfig:
     dagger_beta: float = 0.5  # the teacher flies a flight with probability beta ** iteration (iteration 0: always)
     dagger_gradient_steps: int = 3000  # supervised steps per iteration (warm-started from the last network)
     dagger_epochs: float = 0.0  # at least this many passes over the aggregated data per iteration (0: the steps alone)
+    dagger_mirror: bool = False  # add the left-right mirror image of every labelled state (companion.features.LATERAL)
     teacher_tracking_s: float | None = None  # the teacher's anti-windup time constant on a student's flight (None: at once)
     features: str = "ego-v2"  # the learned module's input (companion.features)
     flight_mode: str = "manual"  # the vehicle mode the learned module flies in (companion.contract.FLIGHT_MODES)

@@ -17,7 +17,9 @@ over a feature set (``companion.features``; the student is a ``companion.learned
    action that was flown (``GuidancePilot.track``: its integrators follow the student's, as a PID
    in tracking mode), so that its label is what it would do from the state the student made,
    not an answer wound up against errors it never controlled;
-2. every (features, teacher action) pair joins the aggregated data set;
+2. every (features, teacher action) pair joins the aggregated data set -- with ``dagger_mirror``
+   its left-right mirror image too (``companion.features``: a right turn's state and label
+   reflected are a left turn's, for a symmetric aircraft and teacher);
 3. the student network is fitted to the whole data set (``dagger_gradient_steps`` Adam steps
    of mean squared error in the action box, warm-started from the last iteration; with
    ``dagger_epochs`` at least that many passes over the data, so the fit grows with the data set);
@@ -60,6 +62,7 @@ from statistics import median
 import numpy as np
 import torch
 
+from modpilot.companion.action import ACTION_MIRROR
 from modpilot.companion.contract import Contract, write_contract
 from modpilot.companion.features import make_features
 from modpilot.companion.learned import NETWORK_FILE, LearnedPilot, Network, build_network, squash
@@ -112,6 +115,7 @@ def _contract(cfg: TrainConfig, command: str, state: dict, cpu_s: float | None =
                                      "dagger_beta": cfg.dagger_beta,
                                      "dagger_gradient_steps": cfg.dagger_gradient_steps,
                                      "dagger_epochs": cfg.dagger_epochs,
+                                     "dagger_mirror": cfg.dagger_mirror,
                                      "teacher_tracking_s": cfg.teacher_tracking_s,
                                      "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
                                      "link": [_link_text(spec) for spec in cfg.link or []],
@@ -153,7 +157,8 @@ class Dagger:
         self.teacher = load_pilot(cfg.teacher, mission=cfg.missions[0])
         # the student's telemetry on training flights: a link family (--link), the sensor mix, or perfect
         self.sensor = load_links(cfg.link) if cfg.link else SensorFamily() if cfg.sensor_mix else None
-        self.size = make_features(cfg.features, self.step_s).size
+        features = make_features(cfg.features, self.step_s)
+        self.size, self.mirror = features.size, features.mirror.astype(np.float32)
         torch.manual_seed(cfg.seed)  # the first weights, then the minibatches: all from the run's seed
         self.net = build_network(self.size, cfg.net_arch)
         self.optimiser = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
@@ -430,6 +435,9 @@ class Dagger:
             successes += bool(info.get("success"))
             s["env_steps"] += len(x)
             s["episodes"] += 1
+        if cfg.dagger_mirror:  # each state's left-right image, labelled with the mirrored label
+            xs += [x * self.mirror for x in xs]
+            ys += [y * ACTION_MIRROR for y in ys]
         self.x = np.concatenate([self.x, *xs])
         self.y = np.concatenate([self.y, *ys])
         if self.mean is None:  # fixed from the teacher's first flights

@@ -174,7 +174,8 @@ def _learned_lines(contract) -> list[str]:
         f"- learner: DAgger (training.dagger) taught by `{h.get('teacher')}`: {h.get('dagger_episodes')} flights per "
         f"iteration, the teacher flying a flight with probability {h.get('dagger_beta')} ** iteration, "
         f"{h.get('dagger_gradient_steps')} Adam steps{_epochs_text(h.get('dagger_epochs'))} "
-        f"(lr {h.get('learning_rate')}, batch {h.get('batch_size')}) per iteration over the aggregated data; "
+        f"(lr {h.get('learning_rate')}, batch {h.get('batch_size')}) per iteration over the aggregated data"
+        f"{' and its left-right mirror image' if h.get('dagger_mirror') else ''}; "
         f"{family}telemetry in training: {_telemetry_text(h)}; "
         f"{h.get('process_cpu_minutes')} CPU-minutes of the training process up to this network",
         "",

@@ -96,6 +96,10 @@ def _add_train(sub) -> None:
                         help="at least E passes over the aggregated data per iteration, so the fit grows with the "
                         "data set (Adam steps = max(--dagger-gradient-steps, E x samples / batch); default: "
                         "%(default)s = the steps alone)")
+    dagger.add_argument("--dagger-mirror", action="store_true", default=d.dagger_mirror,
+                        help="add the left-right mirror image of every labelled state to the data (the features' "
+                        "signs of companion.features.LATERAL, roll and rudder reversed): the task is symmetric, "
+                        "so a left turn teaches the right one (for left-right symmetric aircraft and teachers)")
     dagger.add_argument("--teacher-tracking-s", type=float, default=d.teacher_tracking_s, metavar="S",
                         help="the teacher's control loops follow the student's flown actions with this anti-windup "
                         "time constant (default: at once)")

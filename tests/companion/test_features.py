@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from modpilot.companion.features import EGO_V1, FeatureError, make_features
+from modpilot.companion.action import ACTION_MIRROR
+from modpilot.companion.features import EGO_V1, LATERAL, FeatureError, make_features
 from modpilot.companion.observation import HISTORY, INDEX, SCALES, STATE_SIZE
 from modpilot.training.env import MissionEnv
 
@@ -41,6 +42,35 @@ def test_the_features_do_not_depend_on_the_compass_direction(name):
         assert a.shape == (len(table),) == (plain.size,)
         # float32 observations: equal to a few parts in a million of their scale
         assert np.allclose(a, b, atol=2e-3), [(table[i][0], a[i], b[i]) for i in np.flatnonzero(~np.isclose(a, b, atol=2e-3))]
+
+
+def _mirrored(obs: np.ndarray) -> np.ndarray:
+    """The same flight reflected east-west: every east value, heading, roll, sideways speed and rate reversed."""
+    frames = obs.astype(np.float64).reshape(HISTORY, STATE_SIZE) * SCALES
+    for name in ("y", "dy", "psi", "phi", "v", "p", "r", "ht_minus_psi", "AA", "HCA"):
+        frames[:, INDEX[name]] *= -1.0
+    return (frames / SCALES).reshape(-1).astype(np.float32)
+
+
+@pytest.mark.parametrize("name", ["ego-v1", "ego-v2", "ego-v3"])
+def test_the_mirror_signs_are_the_features_of_the_mirrored_flight(name):
+    """Reflect a turning flight and its actions: each feature keeps its value or changes sign as ``mirror`` says
+    (a wrong entry of LATERAL would teach --dagger-mirror's network the wrong image)."""
+    observations = _observations(seed=5, steps=40)
+    plain, mirrored = make_features(name), make_features(name)
+    table, signs = plain.table, plain.mirror
+    assert {n for (n, _, _), sign in zip(table, signs) if sign < 0} == LATERAL & {n for n, _, _ in table}
+    moved = np.zeros(plain.size, bool)
+    for k, obs in enumerate(observations):
+        a, b = plain(obs), mirrored(_mirrored(obs))
+        wrong = np.flatnonzero(~np.isclose(a * signs, b, atol=2e-3))
+        assert not len(wrong), [(table[i][0], a[i], b[i]) for i in wrong]
+        moved |= np.abs(a) > 1e-2
+        action = np.array([0.1, -0.05 * (k % 3), 0.7, 0.02 * k], dtype=np.float32)
+        plain.record(action)
+        mirrored.record(action * ACTION_MIRROR)
+    lateral = signs < 0
+    assert moved[lateral].sum() >= 0.8 * lateral.sum()  # the flight turns: the test sees most lateral features
 
 
 def test_the_target_frame_places_the_uav_behind_or_beside_it_and_counts_the_aspect_round():

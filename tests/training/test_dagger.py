@@ -180,3 +180,24 @@ def test_a_run_over_another_family_flies_it_and_its_card_says_so(tmp_path):
     assert read_contract(tmp_path / "rough" / "module").hyperparameters["scenario"] == "track-any-rough"
     card = (ship_module(tmp_path / "rough", tmp_path / "shipped", title="t", episodes=1) / "MODEL_CARD.md").read_text()
     assert "drawn from the family `track-any-rough`" in card
+
+
+def test_mirror_adds_each_labelled_state_reflected_and_the_card_says_so(tmp_path):
+    from modpilot.companion.action import ACTION_MIRROR
+    from modpilot.companion.features import make_features
+    from modpilot.training.ship import ship_module
+
+    _run(tmp_path / "plain", episodes=1, dagger_episodes=1, eval_episodes=1)
+    _run(tmp_path / "mirror", episodes=1, dagger_episodes=1, eval_episodes=1, dagger_mirror=True)
+    plain, mirror = (np.load(tmp_path / n / "checkpoint" / "data.npz") for n in ("plain", "mirror"))
+    n = len(plain["x"])
+    assert len(mirror["x"]) == 2 * n  # the flight, then its image
+    assert np.array_equal(mirror["x"][:n], plain["x"]) and np.array_equal(mirror["y"][:n], plain["y"])
+    signs = make_features("ego-v2").mirror.astype(np.float32)
+    assert np.array_equal(mirror["x"][n:], plain["x"] * signs)
+    assert np.array_equal(mirror["y"][n:], plain["y"] * ACTION_MIRROR)
+    # the turning flight's roll labels: both signs after the mirror, and the mean roll label cancels
+    assert abs(mirror["y"][:, 0].mean()) < 1e-6 < abs(plain["y"][:, 0].mean())
+    assert read_contract(tmp_path / "mirror" / "module").hyperparameters["dagger_mirror"] is True
+    card = (ship_module(tmp_path / "mirror", tmp_path / "shipped", title="t", episodes=1) / "MODEL_CARD.md").read_text()
+    assert "and its left-right mirror image" in card
