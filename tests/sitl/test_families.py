@@ -93,7 +93,7 @@ def test_a_rough_family_is_its_base_in_rough_air(base):
     assert {k: v for k, v in rough["target"].items() if k != "segments"} == \
         {k: v for k, v in plain["target"].items() if k != "segments"}
     assert rough["target"]["segments"]["choice"][:len(plain["target"]["segments"]["choice"])] == \
-        plain["target"]["segments"]["choice"]  # ... the base's patterns, then (tracking) evasive and speed changes
+        plain["target"]["segments"]["choice"]  # ... the base's patterns, then (tracking) evasive, speed changes, sustained turns
     air = [d.atmosphere for d in draws(f"{base}-rough", 60)]
     severities = {a.turbulence.severity for a in air}
     assert severities == set(range(7))  # from off to severe, each drawn
@@ -103,7 +103,7 @@ def test_a_rough_family_is_its_base_in_rough_air(base):
 
 def test_the_rough_tracking_family_draws_its_evasive_and_speed_patterns():
     found = {d.values["target.segments"] for d in draws("track-any-rough", 120)}
-    assert found == TRACK_PATTERNS | {"evasive", "speed changes"}
+    assert found == TRACK_PATTERNS | {"evasive", "speed changes", "left, sustained", "right, sustained"}
 
 
 @pytest.mark.parametrize("name", FAMILIES + ("approach-any-rough", "track-any-rough"))
