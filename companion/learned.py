@@ -11,6 +11,12 @@ vehicle's own inner loops fly the attitude the action asks for (``sitl.stabilise
 ``network.pt`` holds plain tensors and lists (``torch.load(weights_only=True)``): the hidden
 widths, the input normalisation (mean and spread of the training data), the action box
 and the weights. Only torch is needed on board.
+
+An *ensemble* (``modpilot ensemble``) is a learned module whose ``network.pt`` holds several
+such networks over the same feature set -- e.g. iterates of a DAgger run, or runs of other
+seeds: each decision is the mean of their actions (each squashed into the box, so the mean is
+in it too). Members fitted to the same teacher err in different places (a DAgger run's iterates
+fail different suite conditions); their mean errs where they agree.
 """
 from __future__ import annotations
 
@@ -26,7 +32,8 @@ from .features import FeatureError, make_features
 from .observation import OBSERVATION_SIZE
 
 NETWORK_FILE = "network.pt"
-NETWORK_FORMAT = 1
+NETWORK_FORMAT = 1  # one network
+ENSEMBLE_FORMAT = 2  # several networks over one feature set, their actions averaged
 
 
 def build_network(inputs: int, hidden: list[int]):
@@ -74,20 +81,15 @@ class Network:
 
     @classmethod
     def load(cls, path: Path) -> "Network":
-        import torch
+        """One network (an ensemble is refused: training continues from one network)."""
+        network = load_network(path)
+        if not isinstance(network, Network):
+            raise ModuleError(f"{path}: an ensemble of {len(network.members)} networks, expected one network")
+        return network
 
-        try:
-            data = torch.load(path, map_location="cpu", weights_only=True)
-            if data.get("format") != NETWORK_FORMAT:
-                raise ModuleError(f"{path}: network format {data.get('format')!r}, this code reads {NETWORK_FORMAT}")
-            net = build_network(len(data["input_mean"]), list(data["hidden"]))
-            net.load_state_dict(data["state_dict"])
-        except ModuleError:
-            raise
-        except Exception as exc:
-            raise ModuleError(f"corrupt network {path}: {exc or type(exc).__name__}") from exc
-        net.eval()
-        return cls(net, data["features"], data["hidden"], data["input_mean"], data["input_std"])
+    @property
+    def inputs(self) -> int:
+        return len(self.mean)
 
     def save(self, path: Path) -> None:
         save_network(path, self.net, self.features, self.hidden, self.mean, self.std)
@@ -99,10 +101,68 @@ class Network:
             return squash(self.net(x.unsqueeze(0)))[0].numpy()
 
 
+class Ensemble:
+    """Several networks over one feature set; ``act`` is the mean of their actions."""
+
+    def __init__(self, members: list[Network]):
+        if len(members) < 2:
+            raise ModuleError(f"an ensemble of {len(members)} network(s): expected at least 2")
+        features = {m.features for m in members}
+        inputs = {m.inputs for m in members}
+        if len(features) > 1 or len(inputs) > 1:
+            raise ModuleError(f"an ensemble's networks must share one feature set: got {sorted(features)} "
+                              f"with {sorted(inputs)} inputs")
+        self.members, self.features = list(members), members[0].features
+        self.hidden = [m.hidden for m in members]
+
+    @property
+    def inputs(self) -> int:
+        return self.members[0].inputs
+
+    def save(self, path: Path) -> None:
+        import torch
+
+        path = Path(path)
+        tmp = path.with_suffix(".tmp")
+        torch.save({"format": ENSEMBLE_FORMAT, "features": self.features,
+                    "members": [{"hidden": list(m.hidden), "input_mean": m.mean.clone(), "input_std": m.std.clone(),
+                                 "state_dict": {k: v.detach().clone() for k, v in m.net.state_dict().items()}}
+                                for m in self.members]}, tmp)
+        tmp.replace(path)
+
+    def act(self, features: np.ndarray) -> np.ndarray:
+        return np.mean([m.act(features) for m in self.members], axis=0)
+
+
+def _network_from(data: dict, features: str) -> Network:
+    net = build_network(len(data["input_mean"]), list(data["hidden"]))
+    net.load_state_dict(data["state_dict"])
+    net.eval()
+    return Network(net, features, data["hidden"], data["input_mean"], data["input_std"])
+
+
+def load_network(path: Path) -> Network | Ensemble:
+    """``network.pt``: one network (format 1) or an ensemble (format 2)."""
+    import torch
+
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+        if data.get("format") == NETWORK_FORMAT:
+            return _network_from(data, data["features"])
+        if data.get("format") == ENSEMBLE_FORMAT:
+            return Ensemble([_network_from(member, data["features"]) for member in data["members"]])
+        raise ModuleError(f"{path}: network format {data.get('format')!r}, this code reads {NETWORK_FORMAT} "
+                          f"(a network) and {ENSEMBLE_FORMAT} (an ensemble)")
+    except ModuleError:
+        raise
+    except Exception as exc:
+        raise ModuleError(f"corrupt network {path}: {exc or type(exc).__name__}") from exc
+
+
 class LearnedPilot:
     """A learned module as a pilot: ``act(observation) -> (s_x, s_y, tau, rho)``."""
 
-    def __init__(self, network: Network, contract: Contract, agent_step_s: float = 0.2, name: str = "learned",
+    def __init__(self, network: Network | Ensemble, contract: Contract, agent_step_s: float = 0.2, name: str = "learned",
                  where: str = ""):
         import torch
 
@@ -117,8 +177,8 @@ class LearnedPilot:
             self.features = make_features(contract.features, agent_step_s)
         except FeatureError as exc:
             raise ModuleError(f"learned module {where}: {exc}") from exc
-        if len(network.mean) != self.features.size:
-            raise ModuleError(f"learned module {where}: the network takes {len(network.mean)} inputs, "
+        if network.inputs != self.features.size:
+            raise ModuleError(f"learned module {where}: the network takes {network.inputs} inputs, "
                               f"feature set {contract.features!r} has {self.features.size}")
         self.last_inference_s = math.nan
         self.reset()
@@ -153,4 +213,4 @@ def load_learned(folder: str | Path, aircraft: str | None = None, mission: str |
         raise ModuleError(f"learned module {folder} has no {NETWORK_FILE}")
     flown = mission or (contract.missions[0] if contract.missions else None)
     step = load_mission(flown).agent_step_s if flown else 0.2
-    return LearnedPilot(Network.load(path), contract, step, module_name(folder), str(folder))
+    return LearnedPilot(load_network(path), contract, step, module_name(folder), str(folder))

@@ -4,7 +4,8 @@
 * ``commands.fly``: ``aircraft`` (the aircraft; ``--report`` flight-tests them), ``fly`` (a scenario
   flown with the stick neutral, in the simulated world alone)
 * ``commands.train``: ``train`` (one module, ``training.train`` / ``training.dagger``),
-  ``ship-module`` (a run made ready to ship), ``training-curve`` (a run's progress)
+  ``ship-module`` (a run made ready to ship), ``ensemble`` (learned modules joined, their actions
+  averaged), ``training-curve`` (a run's progress)
 * ``commands.evaluate``: ``eval``, ``suite``, ``suite-compare`` (a pilot judged on seeded flights)
 * ``commands.experiment``: ``experiment`` (the paper's Experiments 1-4, tabulated)
 * ``commands.vehicle``: ``sitl`` (the simulated vehicle over MAVLink), ``companion`` (the pilot on board)

@@ -40,6 +40,8 @@ The run folder::
     checkpoint/          data.npz (the aggregated data), network.pt, optimiser.pt, state.json
                          (iteration, counters, evaluation history, numpy and torch random state)
     best/                module.json + network.pt + evaluation.json: the best evaluated student
+    iterates/evalN/      the same for every evaluated student (a few hundred kB each): iterates to compare
+                         on a suite, or to join in an ensemble (``modpilot ensemble``)
     module/              the student at the end
 
 Resuming (the same command again) continues exactly: the data set, the network, Adam's
@@ -467,11 +469,12 @@ class Dagger:
         s["evaluations"].append(result)
         self._append("evaluations.csv", EVAL_FIELDS, {**result, "wall_s": round(self._wall_now(), 1),
                                                       "cpu_minutes": result["process_cpu_minutes"]})
+        selection = {**result, "cpu_minutes": result["process_cpu_minutes"],
+                     "seeds": [EVAL_SEED, EVAL_SEED + result["episodes"] - 1], "missions": list(self.cfg.missions)}
+        self._write_module(self.run_dir / "iterates" / f"eval{result['evaluation']}", selection)
         if best:
             s["best"] = {k: result[k] for k in ("evaluation", "env_steps", "success", "crash", "process_cpu_minutes")}
-            self._write_module(self.run_dir / "best", {**result, "cpu_minutes": result["process_cpu_minutes"],
-                                                       "seeds": [EVAL_SEED, EVAL_SEED + result["episodes"] - 1],
-                                                       "missions": list(self.cfg.missions)})
+            self._write_module(self.run_dir / "best", selection)
         log(f"  evaluation {result['evaluation']}: {result['success']:.0%} success of {result['episodes']} "
             f"({result['crash']} crash, {result['overtake']} overtake, {result['near_miss']} near miss, "
             f"{result['timeout']} timeout)"

@@ -1,5 +1,5 @@
-"""``modpilot train``, ``modpilot ship-module`` and ``modpilot training-curve``: a module trained, made
-ready to ship, and its training's progress read back.
+"""``modpilot train``, ``modpilot ship-module``, ``modpilot ensemble`` and ``modpilot training-curve``: a
+module trained, made ready to ship, learned modules joined, and a training's progress read back.
 
 Every option of ``train`` fills the TrainConfig field of its name (its default is the field's own);
 only the budget, the missions and the defaults that depend on the mission are computed here."""
@@ -27,6 +27,7 @@ MISSION_DEFAULTS = ("reward", "residual_over", "eval_every")  # given by the mis
 def add_parser(sub) -> None:
     _add_train(sub)
     _add_ship(sub)
+    _add_ensemble(sub)
     _add_curve(sub)
 
 
@@ -261,6 +262,27 @@ def run_ship(args: argparse.Namespace, console: Console) -> int:
                           noise_scale=args.noise, notes=notes, on_episode=on_episode, snapshot=args.snapshot,
                           suite_dir=args.suite)
     console.print(f"shipped {out}: {', '.join(sorted(p.name for p in out.iterdir()))}", highlight=False)
+    return 0
+
+
+def _add_ensemble(sub) -> None:
+    e = sub.add_parser("ensemble", help="join learned modules into one that flies the mean of their actions",
+                       description="Write OUT: a learned module whose network.pt holds the networks of MODULE... "
+                       "(learned modules of one aircraft, mission, flight mode and feature set: e.g. a DAgger run's "
+                       "RUN/iterates/evalN, or the best/ of runs of other seeds). Each decision is the mean of the "
+                       "members' actions. The card lists the members and their training cost, summed.")
+    e.add_argument("out", metavar="OUT", help="the ensemble's folder, e.g. modules/learned/type2-track")
+    e.add_argument("members", metavar="MODULE", nargs="+", help="learned module folders (at least 2)")
+    e.add_argument("--title", default="", help="one line for the card")
+    e.set_defaults(run=run_ensemble)
+
+
+def run_ensemble(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.training.ensemble import make_ensemble
+
+    out = make_ensemble(args.members, args.out, title=args.title)
+    console.print(f"wrote {out}: an ensemble of {len(args.members)} networks "
+                  f"({', '.join(sorted(p.name for p in out.iterdir()))})", highlight=False)
     return 0
 
 

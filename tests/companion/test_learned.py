@@ -71,3 +71,29 @@ def test_missing_or_corrupt_weights_say_so(tmp_path):
     (folder / NETWORK_FILE).unlink()
     with pytest.raises(ModuleError, match="has no network.pt"):
         load_pilot(folder)
+
+
+def test_an_ensemble_averages_its_members_and_refuses_what_does_not_fit(tmp_path):
+    from modpilot.companion.learned import Ensemble, load_network
+
+    inputs = EgoFeatures.size
+    members = []
+    for seed in (0, 1):
+        torch.manual_seed(seed)
+        members.append(Network(build_network(inputs, [16, 16]), "ego-v1", [16, 16], np.zeros(inputs), np.ones(inputs)))
+    ensemble = Ensemble(members)
+    ensemble.save(tmp_path / NETWORK_FILE)
+    again = load_network(tmp_path / NETWORK_FILE)
+    x = np.linspace(-1.0, 1.0, inputs)
+    alone = [m.act(x) for m in members]
+    assert np.allclose(again.act(x), np.mean(alone, axis=0)) and not np.allclose(alone[0], alone[1])
+    with pytest.raises(ModuleError, match="expected one network"):
+        Network.load(tmp_path / NETWORK_FILE)
+    other = Network(build_network(12, [16]), "ego-v2", [16], np.zeros(12), np.ones(12))
+    with pytest.raises(ModuleError, match="share one feature set"):
+        Ensemble([members[0], other])
+    with pytest.raises(ModuleError, match="at least 2"):
+        Ensemble(members[:1])
+    torch.save({"format": 7}, tmp_path / "odd.pt")
+    with pytest.raises(ModuleError, match="network format 7.*reads 1 \\(a network\\) and 2 \\(an ensemble\\)"):
+        load_network(tmp_path / "odd.pt")

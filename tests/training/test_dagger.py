@@ -46,6 +46,10 @@ def test_the_run_writes_a_learned_module_its_best_and_its_records(two_iterations
     assert len(evaluations) == 2 and float(evaluations[-1]["process_cpu_minutes"]) > 0
     assert read_contract(run / "best").kind == "learned"
     assert json.loads((run / "best" / "evaluation.json").read_text())["episodes"] == 2
+    # every evaluated iterate is kept, the best among them byte for byte
+    assert sorted(p.name for p in (run / "iterates").iterdir()) == ["eval1", "eval2"]
+    best = json.loads((run / "best" / "evaluation.json").read_text())["evaluation"]
+    assert (run / "iterates" / f"eval{best}" / NETWORK_FILE).read_bytes() == (run / "best" / NETWORK_FILE).read_bytes()
     stopped = next(line for line in lines if line.startswith("stopped:"))
     assert stopped == "stopped: --episodes 4 flown"
     assert "2 iterations, 4 flights" in lines[-2] and lines[-1].startswith("  next: modpilot eval")
@@ -201,3 +205,45 @@ def test_mirror_adds_each_labelled_state_reflected_and_the_card_says_so(tmp_path
     assert read_contract(tmp_path / "mirror" / "module").hyperparameters["dagger_mirror"] is True
     card = (ship_module(tmp_path / "mirror", tmp_path / "shipped", title="t", episodes=1) / "MODEL_CARD.md").read_text()
     assert "and its left-right mirror image" in card
+
+
+def test_iterates_join_in_an_ensemble_that_flies_the_mean_of_their_actions(two_iterations, tmp_path):
+    from modpilot.companion.contract import ModuleError
+    from modpilot.companion.features import make_features
+    from modpilot.companion.learned import Ensemble, load_network
+    from modpilot.training.ensemble import make_ensemble
+    from modpilot.training.env import MissionEnv
+
+    run, _, _ = two_iterations
+    members = [run / "iterates" / "eval1", run / "iterates" / "eval2"]
+    out = make_ensemble(members, tmp_path / "ens", title="two iterates")
+    ensemble = load_network(out / NETWORK_FILE)
+    assert isinstance(ensemble, Ensemble) and len(ensemble.members) == 2
+    contract = read_contract(out)
+    assert contract.kind == "learned" and len(contract.hyperparameters["ensemble_of"]) == 2
+    card = (out / "MODEL_CARD.md").read_text()
+    assert "an ensemble of 2 networks" in card and "iterates/eval1" in card
+    networks = [load_network(m / NETWORK_FILE) for m in members]
+    joined = load_pilot(out)
+    features = make_features(contract.features, joined.features.step_s)  # the features the members see
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task")
+    obs, _ = env.reset(seed=3)
+    joined.reset(trim_throttle=env.world.trim.throttle_norm)
+    features.reset(env.world.trim.throttle_norm)
+    spread = 0.0
+    for _ in range(10):
+        x = features(obs)
+        alone = np.array([n.act(x) for n in networks])
+        action = joined.act(obs)
+        assert np.allclose(action, alone.mean(axis=0), atol=1e-6)
+        spread = max(spread, float(np.abs(alone[0] - alone[1]).max()))
+        features.record(action)
+        obs, *_ = env.step(action)
+    assert spread > 1e-3  # the members differ: the mean is not one of them
+    env.close()
+    with pytest.raises(ModuleError, match="already an ensemble"):
+        make_ensemble([out, members[0]], tmp_path / "again")
+    with pytest.raises(ModuleError, match="at least 2"):
+        make_ensemble(members[:1], tmp_path / "one")
+    with pytest.raises(ModuleError, match="expected one network"):
+        train_dagger(TrainConfig(run_dir=str(tmp_path / "warm"), init_from=str(out), **{**TINY, "episodes": 2}))
