@@ -40,6 +40,11 @@ def make_ensemble(members: list[str | Path], out: str | Path, title: str = "") -
     if len(members) < 2:
         raise ModuleError(f"an ensemble of {len(members)} module(s): give at least 2")
     folders = [resolve_module(m) for m in members]
+    resolved = [f.resolve() for f in folders]
+    twice = [str(m) for m, r in zip(members, resolved) if resolved.count(r) > 1]
+    if twice:
+        raise ModuleError(f"one module given {len(twice)} times ({', '.join(twice)}): each member must be "
+                          "another network")
     loaded = [_member(f) for f in folders]
     first = loaded[0][0]
     for folder, (contract, _) in zip(folders[1:], loaded[1:]):

@@ -245,5 +245,7 @@ def test_iterates_join_in_an_ensemble_that_flies_the_mean_of_their_actions(two_i
         make_ensemble([out, members[0]], tmp_path / "again")
     with pytest.raises(ModuleError, match="at least 2"):
         make_ensemble(members[:1], tmp_path / "one")
+    with pytest.raises(ModuleError, match="one module given 2 times"):
+        make_ensemble([members[0], members[0]], tmp_path / "same")
     with pytest.raises(ModuleError, match="expected one network"):
         train_dagger(TrainConfig(run_dir=str(tmp_path / "warm"), init_from=str(out), **{**TINY, "episodes": 2}))
