@@ -56,16 +56,26 @@ def squash(raw):
     return low + (high - low) * (torch.tanh(raw) + 1.0) / 2.0
 
 
-def save_network(path: Path, net, features: str, hidden: list[int], mean: np.ndarray, std: np.ndarray) -> None:
+def _weights(net, hidden: list[int], mean, std) -> dict:
+    """One network as network.pt holds it: widths, input normalisation, weights (plain tensors)."""
+    import torch
+
+    return {"hidden": list(hidden), "input_mean": torch.as_tensor(mean, dtype=torch.float32).clone(),
+            "input_std": torch.as_tensor(std, dtype=torch.float32).clone(),
+            "state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()}}
+
+
+def _save(path: Path, data: dict) -> None:
     import torch
 
     path = Path(path)
     tmp = path.with_suffix(".tmp")
-    torch.save({"format": NETWORK_FORMAT, "features": features, "hidden": list(hidden),
-                "input_mean": torch.as_tensor(mean, dtype=torch.float32),
-                "input_std": torch.as_tensor(std, dtype=torch.float32),
-                "state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()}}, tmp)
+    torch.save(data, tmp)
     tmp.replace(path)
+
+
+def save_network(path: Path, net, features: str, hidden: list[int], mean: np.ndarray, std: np.ndarray) -> None:
+    _save(path, {"format": NETWORK_FORMAT, "features": features, **_weights(net, hidden, mean, std)})
 
 
 class Network:
@@ -113,22 +123,14 @@ class Ensemble:
             raise ModuleError(f"an ensemble's networks must share one feature set: got {sorted(features)} "
                               f"with {sorted(inputs)} inputs")
         self.members, self.features = list(members), members[0].features
-        self.hidden = [m.hidden for m in members]
 
     @property
     def inputs(self) -> int:
         return self.members[0].inputs
 
     def save(self, path: Path) -> None:
-        import torch
-
-        path = Path(path)
-        tmp = path.with_suffix(".tmp")
-        torch.save({"format": ENSEMBLE_FORMAT, "features": self.features,
-                    "members": [{"hidden": list(m.hidden), "input_mean": m.mean.clone(), "input_std": m.std.clone(),
-                                 "state_dict": {k: v.detach().clone() for k, v in m.net.state_dict().items()}}
-                                for m in self.members]}, tmp)
-        tmp.replace(path)
+        _save(path, {"format": ENSEMBLE_FORMAT, "features": self.features,
+                     "members": [_weights(m.net, m.hidden, m.mean, m.std) for m in self.members]})
 
     def act(self, features: np.ndarray) -> np.ndarray:
         return np.mean([m.act(features) for m in self.members], axis=0)

@@ -64,7 +64,7 @@ def make_ensemble(members: list[str | Path], out: str | Path, title: str = "") -
         if not selection.is_file():
             selection = folder / "selection.json"
         chosen = json.loads(selection.read_text()) if selection.is_file() else {}
-        listed.append({"module": _portable(str(folder)).replace(str(Path.home()), "~"),
+        listed.append({"module": _portable(str(folder)),
                        "command": _portable(contract.command),
                        "process_cpu_minutes": contract.hyperparameters.get("process_cpu_minutes"),
                        "selection_success": chosen.get("success"),
