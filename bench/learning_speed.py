@@ -73,6 +73,11 @@ CANDIDATES = {
     "dagger-stabilised": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised"],
     "bc-stabilised": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
                       "--dagger-beta", "1"],
+    # reinforcement learning on top of DAgger (training.dagger_sac): critics of the task reward, TD3+BC's actor loss
+    "dagger-sac": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
+                   "--dagger-mirror", "--sac-weight", "1.0"],
+    "dagger-sac-0.25": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
+                        "--dagger-mirror", "--sac-weight", "0.25"],
 }
 # Named in issue 14 and not run here (docs/training.md says why): a longer decision period
 # (action repeat), 2 env processes (SubprocVecEnv), a curriculum over the family's ranges.

@@ -112,6 +112,8 @@ class TrainConfig:
     link: list[str] | None = None  # link families (sitl.link_spec files or JSON), one drawn per flight (training.sensing.LinkMix)
     privileged_teacher: bool = False  # the teacher labels from the true state, the student sees the link (--link)
     scenario: str | None = None  # the family training and evaluations draw from (name or file; None: the mission's)
+    jump_start_s: float = 0.0  # the teacher flies the first U(0, H) s of a student's flight (H halved as evals hold)
+    sac_weight: float = 0.0  # > 0: DAgger + SAC's critics and this weight of its actor term (training.dagger_sac)
 
     @property
     def kind(self) -> str:
@@ -126,9 +128,9 @@ class TrainConfig:
             raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS + (DAGGER,)}")
         if self.algo == DAGGER:
             self._validate_dagger()
-        elif self.link is not None or self.privileged_teacher or self.scenario is not None:
-            raise ValueError("link / privileged_teacher / scenario: --algo dagger only (SAC trains on --sensor-mix, "
-                             "over the mission's own family)")
+        elif self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight:
+            raise ValueError("link / privileged_teacher / scenario / sac_weight: --algo dagger only (SAC trains on "
+                             "--sensor-mix, over the mission's own family)")
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
         if self.curriculum_counts not in CURRICULUM_COUNTS:
@@ -175,6 +177,10 @@ class TrainConfig:
             raise ValueError(f"dagger_episodes={self.dagger_episodes!r}, dagger_gradient_steps="
                              f"{self.dagger_gradient_steps!r}, dagger_beta={self.dagger_beta!r}: expected > 0, > 0 "
                              "and in [0, 1]")
+        if not (math.isfinite(self.jump_start_s) and self.jump_start_s >= 0.0):
+            raise ValueError(f"jump_start_s={self.jump_start_s!r}: expected seconds >= 0 (0: no guide)")
+        if not (math.isfinite(self.sac_weight) and self.sac_weight >= 0.0):
+            raise ValueError(f"sac_weight={self.sac_weight!r}: expected >= 0 (0: DAgger alone)")
         if not (math.isfinite(self.dagger_epochs) and 0.0 <= self.dagger_epochs <= MAX_DAGGER_EPOCHS):
             raise ValueError(f"dagger_epochs={self.dagger_epochs!r}: expected 0 (the steps alone) to "
                              f"{MAX_DAGGER_EPOCHS:g} passes over the data per iteration")

@@ -80,6 +80,7 @@ from .sensing import SensorFamily, load_links
 ITERATION_FIELDS = ("iteration", "env_steps", "episodes", "teacher_flights", "student_flights", "successes",
                     "samples", "loss", "process_cpu_minutes", "wall_s")
 BATCH_SIZE = 512
+JUMP_START_HOLDS = 0.04  # --jump-start: an evaluation "holds" within 2 flights of 50 of the best so far
 STD_FLOOR = 0.05  # features are scaled near 1: a constant feature must not blow up the normalisation
 ACTION_WEIGHT = torch.tensor([1.0, 1.0, 2.0, 1.0])  # tau spans 0..1, the others -1..1: the same weight per range
 
@@ -119,6 +120,7 @@ def _contract(cfg: TrainConfig, command: str, state: dict, cpu_s: float | None =
                                      "dagger_epochs": cfg.dagger_epochs,
                                      "dagger_mirror": cfg.dagger_mirror,
                                      "teacher_tracking_s": cfg.teacher_tracking_s,
+                                     "jump_start_s": cfg.jump_start_s,
                                      "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
                                      "link": [_link_text(spec) for spec in cfg.link or []],
                                      "privileged_teacher": cfg.privileged_teacher,
@@ -170,7 +172,8 @@ class Dagger:
         if cfg.init_from:  # transfer (Experiment 2): another learned module's weights and input normalisation
             self._init_from(cfg.init_from)
         self.state = {"iteration": 0, "env_steps": 0, "episodes": 0, "cpu_s": 0.0, "wall_s": 0.0,
-                      "next_eval": 0, "evaluations": [], "best": None, "stop_reason": None}
+                      "next_eval": 0, "evaluations": [], "best": None, "stop_reason": None,
+                      "jump_start_s": cfg.jump_start_s}
         self.rng = np.random.default_rng(cfg.seed)
         self._stop: Stop | None = None  # while run() runs
 
@@ -241,13 +244,17 @@ class Dagger:
         (self.ckpt / "state.tmp").write_text(json.dumps(state))
         (self.ckpt / "state.tmp").replace(self.ckpt / "state.json")  # last: the checkpoint is whole
 
+    def _contract(self, cpu_s: float | None = None) -> Contract:
+        """The card of the student as it is now (``cpu_s``: the run's CPU up to it)."""
+        return _contract(self.cfg, self.command, self.state, cpu_s)
+
     def _network(self) -> Network:
         return Network(self.net, self.cfg.features, self.cfg.net_arch, self.mean, self.std)
 
     def _write_module(self, folder: Path, evaluation: dict | None = None) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         self._network().save(folder / NETWORK_FILE)
-        write_contract(folder, _contract(self.cfg, self.command, self.state, self._cpu_now()))
+        write_contract(folder, self._contract(self._cpu_now()))
         if evaluation is not None:
             (folder / "evaluation.json").write_text(json.dumps(evaluation, indent=2))
 
@@ -263,7 +270,7 @@ class Dagger:
     # ------------------------------------------------------------------ flying
     def _student(self) -> LearnedPilot:
         self.net.eval()
-        return LearnedPilot(self._network(), _contract(self.cfg, self.command, self.state), self.step_s, "student")
+        return LearnedPilot(self._network(), self._contract(), self.step_s, "student")
 
     def _env(self, sensor=None) -> MissionEnv:
         return MissionEnv(self.cfg.aircraft, [self.mission], reward=self.cfg.reward, sensor=sensor,
@@ -274,8 +281,10 @@ class Dagger:
         """What the teacher labels from: the true state's observation when it is privileged, else the student's."""
         return env.truth if self.cfg.privileged_teacher else obs
 
-    def _fly(self, student: LearnedPilot | None, seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
-        """One flight (the student's, or the teacher's when ``student`` is None), the teacher labelling each step."""
+    def _fly(self, student: LearnedPilot | None, seed: int,
+             guided_steps: int = 0) -> tuple[np.ndarray, np.ndarray, dict]:
+        """One flight (the student's, or the teacher's when ``student`` is None), the teacher labelling each step;
+        on a student's flight the teacher flies the first ``guided_steps`` (Jump-Start RL's guide)."""
         env = self._env(self.sensor)
         obs, _ = env.reset(seed=seed)
         trim = env.world.trim.throttle_norm if env.world.trim else None
@@ -289,9 +298,7 @@ class Dagger:
             self._check_stop()
             label = np.asarray(self.teacher.act(self._teacher_view(env, obs)), dtype=np.float32)
             x = features(obs)
-            action = label if student is None else student.act(obs)
-            if student is not None and hasattr(self.teacher, "track"):
-                self.teacher.track(action, self.cfg.teacher_tracking_s)  # its loops follow what was flown
+            action = self._flown(student, obs, label, len(xs) < guided_steps)
             features.record(action)
             xs.append(x)
             ys.append(label)
@@ -300,6 +307,26 @@ class Dagger:
                 break
         env.close()
         return np.asarray(xs, np.float32), np.asarray(ys, np.float32), info
+
+    def _flown(self, student: LearnedPilot | None, obs: np.ndarray, label: np.ndarray, guided: bool) -> np.ndarray:
+        """The action flown at a step: the teacher's label on its own flights and while it guides a student's,
+        else the student's (and the teacher's control loops follow it)."""
+        if student is None:
+            return label
+        if guided:  # the student's estimation sees the flight and remembers the flown action, as if its own
+            student.features(obs)
+            student.features.record(label)
+            return label
+        action = np.asarray(student.act(obs), dtype=np.float32)
+        if hasattr(self.teacher, "track"):
+            self.teacher.track(action, self.cfg.teacher_tracking_s)  # its loops follow what was flown
+        return action
+
+    def _guided_steps(self) -> int:
+        """Jump-Start RL (Uchendu et al. 2023), its random-switch form: the teacher flies the first U(0, H) seconds
+        of a student's flight, H the run's current horizon (``--jump-start``, halved each time an evaluation holds)."""
+        horizon_s = self.state.get("jump_start_s", 0.0)
+        return int(self.rng.uniform(0.0, horizon_s) / self.step_s) if horizon_s > 0 else 0
 
     # ------------------------------------------------------------------ learning
     def fit_steps(self, samples: int) -> int:
@@ -430,7 +457,7 @@ class Dagger:
         for _ in range(cfg.dagger_episodes):
             seed = int(self.rng.integers(2**31 - 1))
             by_teacher = student is None or self.rng.random() < beta
-            x, y, info = self._fly(None if by_teacher else student, seed)
+            x, y, info = self._fly(None if by_teacher else student, seed, 0 if by_teacher else self._guided_steps())
             xs.append(x)
             ys.append(y)
             teacher_flights += by_teacher
@@ -466,6 +493,10 @@ class Dagger:
         # the best: most successes, then fewest crashes (ties at the start of a run are common)
         best = s["best"] is None or (result["success"], -result["crash"]) > (s["best"]["success"], -s["best"]["crash"])
         result["best"] = best
+        horizon_s = s.get("jump_start_s", 0.0)
+        if horizon_s > 0 and s["best"] is not None and result["success"] >= s["best"]["success"] - JUMP_START_HOLDS:
+            s["jump_start_s"] = horizon_s / 2 if horizon_s / 2 >= self.step_s else 0.0  # the student flies more
+            log(f"  jump start: the student's evaluation holds, the teacher now guides up to {s['jump_start_s']:g} s")
         s["evaluations"].append(result)
         self._append("evaluations.csv", EVAL_FIELDS, {**result, "wall_s": round(self._wall_now(), 1),
                                                       "cpu_minutes": result["process_cpu_minutes"]})
@@ -501,10 +532,19 @@ def _best_text(best: dict | None) -> str:
     return f"{best['success']:.0%} (evaluation {best['evaluation']}, {best['process_cpu_minutes']} CPU-min)"
 
 
+def dagger_run(cfg: TrainConfig, command: str = "") -> Dagger:
+    """The run ``cfg`` asks for: DAgger, or with ``sac_weight`` > 0 DAgger with SAC's critics (training.dagger_sac)."""
+    if cfg.sac_weight > 0:
+        from .dagger_sac import DaggerSAC
+
+        return DaggerSAC(cfg, command)
+    return Dagger(cfg, command)
+
+
 def train_dagger(cfg: TrainConfig, command: str = "", log=print) -> Path | None:
     """Run or resume a DAgger run; returns the module folder (RUN/module; None when stopped before the first
-    iteration was whole). ``Dagger(cfg).run()`` keeps the run's ``state`` (``stop_reason``, ``interrupted``)."""
-    return Dagger(cfg, command).run(log)
+    iteration was whole). ``dagger_run(cfg).run()`` keeps the run's ``state`` (``stop_reason``, ``interrupted``)."""
+    return dagger_run(cfg, command).run(log)
 
 
-__all__ = ["Dagger", "train_dagger"]
+__all__ = ["Dagger", "dagger_run", "train_dagger"]

@@ -119,6 +119,20 @@ def _add_train(sub) -> None:
     dagger.add_argument("--privileged-teacher", action="store_true", default=d.privileged_teacher,
                         help="with --link: the teacher labels from the true state, the student sees only the link "
                         "(teacher-student distillation)")
+    dagger.add_argument("--jump-start", type=float, default=d.jump_start_s, metavar="S", dest="jump_start_s",
+                        help="Jump-Start RL's guide: the teacher flies the first U(0, H) seconds of each student "
+                        "flight, H starting at S and halved each time an evaluation holds (within 2 flights of 50 of "
+                        "the best so far), so the student flies more of each flight as it proves itself (default: 0 = "
+                        "no guide)")
+    dagger.add_argument("--sac-weight", type=float, default=d.sac_weight, metavar="W",
+                        help="reinforcement learning on top (training.dagger_sac): two critics learn the task's reward "
+                        "from every flight (the teacher's flights half of each batch, the critics warmed up "
+                        "--critic-warmup-steps before the actor moves) and the actor's loss is the label error + W x "
+                        "SAC's actor objective normalised by |Q| (TD3+BC's form); the student explores on its "
+                        "training flights (default: 0 = DAgger alone)")
+    dagger.add_argument("--critic-warmup-steps", type=int, default=d.critic_warmup_steps, metavar="STEPS",
+                        help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
+                        "first cloning fit (default: %(default)s)")
     learner = t.add_mutually_exclusive_group()
     learner.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a "
                          f"correction added to this module's command (companion.residual; default: {bases} for "
@@ -217,9 +231,9 @@ def _run_sac(cfg: TrainConfig, command: str, console: Console, no_progress: bool
 
 def _run_dagger(cfg: TrainConfig, command: str, console: Console) -> int:
     from modpilot.progress import INTERRUPTED_EXIT, quick_exit
-    from modpilot.training.dagger import Dagger
+    from modpilot.training.dagger import dagger_run
 
-    run = Dagger(cfg, command)
+    run = dagger_run(cfg, command)
     module = run.run(log=lambda line: console.print(line, markup=False, highlight=False))
     if module is not None:
         console.print(f"module written to {module}; the best evaluated student: {module.parent / 'best'}",
