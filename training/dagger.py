@@ -293,7 +293,7 @@ class Dagger:
         self.teacher.reset(trim_throttle=trim)
         if student is not None:
             student.reset(trim_throttle=trim)
-        xs, ys = [], []
+        xs, ys, actions, rewards = [], [], [], []
         while True:
             self._check_stop()
             label = np.asarray(self.teacher.act(self._teacher_view(env, obs)), dtype=np.float32)
@@ -302,11 +302,21 @@ class Dagger:
             features.record(action)
             xs.append(x)
             ys.append(label)
-            obs, _, terminated, truncated, info = env.step(action)
+            actions.append(action)
+            obs, reward, terminated, truncated, info = env.step(action)
+            rewards.append(reward)
             if terminated or truncated:
                 break
+        x = np.asarray(xs, np.float32)
+        self._flight_flown(x, np.asarray(actions, np.float32), np.asarray(rewards, np.float32),
+                           features(obs).astype(np.float32), bool(terminated), student is None)
         env.close()
-        return np.asarray(xs, np.float32), np.asarray(ys, np.float32), info
+        return x, np.asarray(ys, np.float32), info
+
+    def _flight_flown(self, x: np.ndarray, actions: np.ndarray, rewards: np.ndarray, last_x: np.ndarray,
+                      terminated: bool, by_teacher: bool) -> None:
+        """A flight's transitions (features, flown action, reward; ``last_x`` the features after its last step), for
+        a learner that keeps them (training.dagger_sac); DAgger itself keeps the labels alone."""
 
     def _flown(self, student: LearnedPilot | None, obs: np.ndarray, label: np.ndarray, guided: bool) -> np.ndarray:
         """The action flown at a step: the teacher's label on its own flights and while it guides a student's,

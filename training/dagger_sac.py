@@ -36,7 +36,6 @@ import numpy as np
 import torch
 
 from modpilot.companion.action import ACTION_MIRROR
-from modpilot.companion.features import make_features
 from modpilot.companion.learned import LearnedPilot, Network, squash
 
 from .dagger import ACTION_WEIGHT, Dagger
@@ -165,38 +164,12 @@ class DaggerSAC(Dagger):
         finally:
             self._exploring = exploring
 
-    def _fly(self, student, seed, guided_steps: int = 0):
-        """DAgger's flight, keeping each step's flown action, reward, next features and end too."""
-        env = self._env(self.sensor)
-        obs, _ = env.reset(seed=seed)
-        trim = env.world.trim.throttle_norm if env.world.trim else None
-        features = make_features(self.cfg.features, self.step_s)
-        features.reset(0.7 if trim is None else trim)
-        self.teacher.reset(trim_throttle=trim)
-        if student is not None:
-            student.reset(trim_throttle=trim)
-        xs, ys, acts, rewards = [], [], [], []
-        while True:
-            self._check_stop()
-            label = np.asarray(self.teacher.act(self._teacher_view(env, obs)), dtype=np.float32)
-            x = features(obs)
-            action = self._flown(student, obs, label, len(xs) < guided_steps)
-            features.record(action)
-            xs.append(x)
-            ys.append(label)
-            acts.append(action)
-            obs, reward, terminated, truncated, info = env.step(action)
-            rewards.append(reward)
-            if terminated or truncated:
-                break
-        last = features(obs)  # the next features of the last step (bootstrapped after a timeout)
-        env.close()
-        x = np.asarray(xs, np.float32)
+    def _flight_flown(self, x, actions, rewards, last_x, terminated, by_teacher) -> None:
+        """Keep a flight's transitions for the critics: the next features are the flight's shifted by one and, after
+        its last step, ``last_x`` (bootstrapped after a timeout: only a terminal end is done)."""
         done = np.zeros(len(x), np.float32)
         done[-1] = float(terminated)
-        self._pending.append((np.asarray(acts, np.float32), np.asarray(rewards, np.float32),
-                              np.concatenate([x[1:], last[None].astype(np.float32)]), done, student is None))
-        return x, np.asarray(ys, np.float32), info
+        self._pending.append((actions, rewards, np.concatenate([x[1:], last_x[None]]), done, by_teacher))
 
     # ------------------------------------------------------------------ learning
     def _join_pending(self) -> None:
