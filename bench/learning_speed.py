@@ -78,6 +78,9 @@ CANDIDATES = {
                    "--dagger-mirror", "--sac-weight", "1.0"],
     "dagger-sac-0.25": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
                         "--dagger-mirror", "--sac-weight", "0.25"],
+    # Jump-Start RL's guide: the teacher flies the first U(0, H) s of each student flight, H from 30 s, halved as it holds
+    "dagger-jsrl": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
+                    "--dagger-mirror", "--jump-start", "30"],
 }
 # Named in issue 14 and not run here (docs/training.md says why): a longer decision period
 # (action repeat), 2 env processes (SubprocVecEnv), a curriculum over the family's ranges.

@@ -54,6 +54,7 @@ class Contract:
     algo: str = "sac"  # the learner that made a "sac"-kind module: sac, tqc, crossq (training.algorithms)
     flight_mode: str = "manual"  # the vehicle mode the module flies in (FLIGHT_MODES)
     features: str = ""  # a "learned" module's input: the feature set of companion.features ("" = the observation)
+    action_repeat: int = 1  # a "learned" module decides every N agent steps and holds its action between (N x 0.2 s)
 
 
 def code_version() -> str:
@@ -136,6 +137,10 @@ def read_contract(folder: Path) -> Contract:
         hint = f" Did you mean {close[0]!r}?" if close else ""
         raise ModuleError(f"{path}: flight_mode = {contract.flight_mode!r} is not a flight mode.{hint} Expected one "
                           f"of {FLIGHT_MODES}")
+    if isinstance(contract.action_repeat, bool) or not isinstance(contract.action_repeat, int) \
+            or contract.action_repeat < 1:
+        raise ModuleError(f"{path}: action_repeat = {contract.action_repeat!r}: expected a whole number of agent "
+                          "steps >= 1 (1: a decision every step)")
     return contract
 
 

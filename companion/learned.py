@@ -171,6 +171,7 @@ class LearnedPilot:
         torch.set_num_threads(1)
         self.network, self.contract, self.name = network, contract, name
         self.flight_mode = contract.flight_mode
+        self.action_repeat = int(contract.action_repeat)  # the decision period, in agent steps
         where = where or name
         if network.features != contract.features:
             raise ModuleError(f"learned module {where}: its network was trained on features "
@@ -187,12 +188,19 @@ class LearnedPilot:
 
     def reset(self, trim_throttle: float | None = None) -> None:
         self.features.reset(0.7 if trim_throttle is None else float(trim_throttle))
+        self._held, self._held_steps = None, 0
 
     def act(self, observation: np.ndarray) -> np.ndarray:
+        """The action for this agent step. The estimation sees every step; the network decides every
+        ``action_repeat``-th (the contract's decision period) and its action is held in between."""
         if observation.shape != (OBSERVATION_SIZE,):
             raise ValueError(f"observation of shape {observation.shape}: expected ({OBSERVATION_SIZE},)")
         started = time.perf_counter()
-        action = self.network.act(self.features(observation)).astype(np.float32)
+        x = self.features(observation)
+        if self._held is None or self._held_steps >= self.action_repeat:
+            self._held, self._held_steps = self.network.act(x).astype(np.float32), 0
+        self._held_steps += 1
+        action = self._held.copy()
         self.features.record(action)
         self.last_inference_s = time.perf_counter() - started
         return action

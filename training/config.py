@@ -114,6 +114,7 @@ class TrainConfig:
     scenario: str | None = None  # the family training and evaluations draw from (name or file; None: the mission's)
     jump_start_s: float = 0.0  # the teacher flies the first U(0, H) s of a student's flight (H halved as evals hold)
     sac_weight: float = 0.0  # > 0: DAgger + SAC's critics and this weight of its actor term (training.dagger_sac)
+    action_repeat: int = 1  # the student decides every N agent steps and holds its action (the decision period)
 
     @property
     def kind(self) -> str:
@@ -128,9 +129,10 @@ class TrainConfig:
             raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS + (DAGGER,)}")
         if self.algo == DAGGER:
             self._validate_dagger()
-        elif self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight:
-            raise ValueError("link / privileged_teacher / scenario / sac_weight: --algo dagger only (SAC trains on "
-                             "--sensor-mix, over the mission's own family)")
+        elif (self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight
+              or self.action_repeat != 1):
+            raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat: --algo dagger only "
+                             "(SAC trains on --sensor-mix, over the mission's own family, deciding every step)")
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
         if self.curriculum_counts not in CURRICULUM_COUNTS:
@@ -181,6 +183,8 @@ class TrainConfig:
             raise ValueError(f"jump_start_s={self.jump_start_s!r}: expected seconds >= 0 (0: no guide)")
         if not (math.isfinite(self.sac_weight) and self.sac_weight >= 0.0):
             raise ValueError(f"sac_weight={self.sac_weight!r}: expected >= 0 (0: DAgger alone)")
+        if isinstance(self.action_repeat, bool) or not isinstance(self.action_repeat, int) or self.action_repeat < 1:
+            raise ValueError(f"action_repeat={self.action_repeat!r}: expected a whole number of agent steps >= 1")
         if not (math.isfinite(self.dagger_epochs) and 0.0 <= self.dagger_epochs <= MAX_DAGGER_EPOCHS):
             raise ValueError(f"dagger_epochs={self.dagger_epochs!r}: expected 0 (the steps alone) to "
                              f"{MAX_DAGGER_EPOCHS:g} passes over the data per iteration")

@@ -111,7 +111,8 @@ class Stop:
 def _contract(cfg: TrainConfig, command: str, state: dict, cpu_s: float | None = None) -> Contract:
     return Contract(kind="learned", algo="dagger", aircraft=cfg.aircraft, missions=list(cfg.missions),
                     reward=cfg.reward, command=command, seed=cfg.seed, init_from=cfg.init_from,
-                    features=cfg.features, flight_mode=cfg.flight_mode, env_steps=state["env_steps"],
+                    features=cfg.features, flight_mode=cfg.flight_mode, action_repeat=cfg.action_repeat,
+                    env_steps=state["env_steps"],
                     episodes=state["episodes"], wall_time_s=round(state["wall_s"], 1),
                     hyperparameters={"teacher": _relative(cfg.teacher), "net_arch": list(cfg.net_arch),
                                      "learning_rate": cfg.learning_rate, "dagger_episodes": cfg.dagger_episodes,

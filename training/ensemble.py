@@ -19,7 +19,8 @@ from modpilot.companion.contract import (ModuleError, code_version, read_contrac
                                          write_contract)
 from modpilot.companion.learned import NETWORK_FILE, Ensemble, Network, load_learned, load_network
 
-AGREE = ("aircraft", "missions", "flight_mode", "features", "observation_version", "action_mapping_version")
+AGREE = ("aircraft", "missions", "flight_mode", "features", "action_repeat", "observation_version",
+         "action_mapping_version")
 
 
 def _member(folder: Path) -> tuple[dict, Network]:

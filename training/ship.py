@@ -167,6 +167,17 @@ def _telemetry_text(h: dict) -> str:
     return "drawn per flight (perfect, 1-3 steps late, noisy)" if h.get("sensor_mix") else "perfect"
 
 
+def _decision_lines(contract) -> list[str]:
+    """The decision period, where the module holds its action for more than one agent step."""
+    if contract.action_repeat == 1:
+        return []
+    from modpilot.companion.missions import load_mission
+
+    step_s = load_mission(contract.missions[0]).agent_step_s
+    return [f"- a decision every {contract.action_repeat} agent steps ({contract.action_repeat * step_s:g} s), the "
+            "action held in between (`action_repeat` in module.json)"]
+
+
 def _learned_lines(contract) -> list[str]:
     h = contract.hyperparameters
     family = f"flights drawn from the family `{h['scenario']}` (not the mission's own); " if h.get("scenario") else ""
@@ -189,6 +200,7 @@ def _learned_lines(contract) -> list[str]:
         + (" and their moving averages" if contract.features in ("ego-v2", "ego-v3") else "")
         + ("; the geometry in the target's frame, the aspect counted round" if contract.features == "ego-v3" else "")
         + ")",
+        *_decision_lines(contract),
         f"- flight mode: `{contract.flight_mode}`"
         + (" (the vehicle's inner loops fly the roll / pitch the network asks for)" if contract.flight_mode ==
            "stabilised" else " (the network moves the surfaces directly, as the paper's modules do)"),

@@ -130,6 +130,11 @@ def _add_train(sub) -> None:
                         "--critic-warmup-steps before the actor moves) and the actor's loss is the label error + W x "
                         "SAC's actor objective normalised by |Q| (TD3+BC's form); the student explores on its "
                         "training flights (default: 0 = DAgger alone)")
+    dagger.add_argument("--action-repeat", type=int, default=d.action_repeat, metavar="N",
+                        help="the decision period: the student's network decides every N agent steps (N x 0.2 s) "
+                        "and its action is held in between, in training and in the shipped module (its contract's "
+                        "action_repeat); the estimation still sees every step and the teacher labels every state "
+                        "(default: %(default)s)")
     dagger.add_argument("--critic-warmup-steps", type=int, default=d.critic_warmup_steps, metavar="STEPS",
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")

@@ -249,3 +249,36 @@ def test_iterates_join_in_an_ensemble_that_flies_the_mean_of_their_actions(two_i
         make_ensemble([members[0], members[0]], tmp_path / "same")
     with pytest.raises(ModuleError, match="expected one network"):
         train_dagger(TrainConfig(run_dir=str(tmp_path / "warm"), init_from=str(out), **{**TINY, "episodes": 2}))
+
+
+def test_a_decision_period_holds_the_action_in_training_and_in_the_shipped_module(tmp_path):
+    from modpilot.companion.contract import ModuleError
+    from modpilot.training.env import MissionEnv
+    from modpilot.training.ship import ship_module
+
+    _run(tmp_path / "held", episodes=1, dagger_episodes=1, eval_episodes=1, action_repeat=3)
+    module = tmp_path / "held" / "module"
+    assert read_contract(module).action_repeat == 3
+    pilot = load_pilot(module)
+    env = MissionEnv("uav_type1", ["track-hold"], reward="task")
+    obs, _ = env.reset(seed=3)
+    pilot.reset(trim_throttle=env.world.trim.throttle_norm)
+    actions = []
+    for _ in range(12):
+        actions.append(pilot.act(obs))
+        obs, *_ = env.step(actions[-1])
+    env.close()
+    assert all(np.array_equal(a, actions[i - i % 3]) for i, a in enumerate(actions))  # held for 3 steps
+    assert all(not np.array_equal(actions[i], actions[i - 1]) for i in (3, 6, 9))  # and decided anew
+    card = (ship_module(tmp_path / "held", tmp_path / "shipped", title="t", episodes=1) / "MODEL_CARD.md").read_text()
+    assert "a decision every 3 agent steps (0.6 s)" in card
+    broken = json.loads((module / "module.json").read_text())
+    (module / "module.json").write_text(json.dumps({**broken, "action_repeat": 0}))
+    with pytest.raises(ModuleError, match="action_repeat = 0: expected a whole number of agent steps >= 1"):
+        read_contract(module)
+    for bad in (0, 2.5):
+        with pytest.raises(ValueError, match="action_repeat=.*expected a whole number"):
+            _run(tmp_path / "bad", episodes=1, action_repeat=bad)
+    with pytest.raises(ValueError, match="action_repeat: --algo dagger only"):
+        TrainConfig(run_dir=str(tmp_path / "sac"), algo="sac", missions=["track-hold"], action_repeat=2).validate()
+    assert not (tmp_path / "bad").exists() and not (tmp_path / "sac").exists()
