@@ -81,9 +81,12 @@ CANDIDATES = {
     # Jump-Start RL's guide: the teacher flies the first U(0, H) s of each student flight, H from 30 s, halved as it holds
     "dagger-jsrl": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
                     "--dagger-mirror", "--jump-start", "30"],
+    # the decision period: the network decides every 5 agent steps (1 s) and holds its action
+    "dagger-repeat5": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
+                       "--dagger-mirror", "--action-repeat", "5"],
 }
-# Named in issue 14 and not run here (docs/training.md says why): a longer decision period
-# (action repeat), 2 env processes (SubprocVecEnv), a curriculum over the family's ranges.
+# Named in issue 14 and not run here (docs/training.md says why): 2 env processes (SubprocVecEnv), a curriculum
+# over the family's ranges.
 # One thread per run, for torch and for XLA (JAX) alike.
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 
