@@ -541,21 +541,3 @@ def _best_text(best: dict | None) -> str:
     if best is None:
         return "none yet"
     return f"{best['success']:.0%} (evaluation {best['evaluation']}, {best['process_cpu_minutes']} CPU-min)"
-
-
-def dagger_run(cfg: TrainConfig, command: str = "") -> Dagger:
-    """The run ``cfg`` asks for: DAgger, or with ``sac_weight`` > 0 DAgger with SAC's critics (training.dagger_sac)."""
-    if cfg.sac_weight > 0:
-        from .dagger_sac import DaggerSAC
-
-        return DaggerSAC(cfg, command)
-    return Dagger(cfg, command)
-
-
-def train_dagger(cfg: TrainConfig, command: str = "", log=print) -> Path | None:
-    """Run or resume a DAgger run; returns the module folder (RUN/module; None when stopped before the first
-    iteration was whole). ``dagger_run(cfg).run()`` keeps the run's ``state`` (``stop_reason``, ``interrupted``)."""
-    return dagger_run(cfg, command).run(log)
-
-
-__all__ = ["Dagger", "dagger_run", "train_dagger"]

@@ -236,7 +236,7 @@ def _run_sac(cfg: TrainConfig, command: str, console: Console, no_progress: bool
 
 def _run_dagger(cfg: TrainConfig, command: str, console: Console) -> int:
     from modpilot.progress import INTERRUPTED_EXIT, quick_exit
-    from modpilot.training.dagger import dagger_run
+    from modpilot.training.dagger_runs import dagger_run
 
     run = dagger_run(cfg, command)
     module = run.run(log=lambda line: console.print(line, markup=False, highlight=False))

@@ -11,7 +11,8 @@ from modpilot.companion.learned import NETWORK_FILE
 from modpilot.companion.policy import load_pilot
 from modpilot.sitl.errors import ScenarioError
 from modpilot.training.config import TrainConfig
-from modpilot.training.dagger import ITERATION_FIELDS, train_dagger
+from modpilot.training.dagger import ITERATION_FIELDS
+from modpilot.training.dagger_runs import train_dagger
 
 pytestmark = pytest.mark.slow
 TINY = dict(algo="dagger", aircraft="uav_type1", missions=["track-hold"], reward="task", net_arch=[32, 32],

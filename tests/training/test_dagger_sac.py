@@ -9,7 +9,7 @@ from modpilot.companion.contract import read_contract
 from modpilot.companion.learned import NETWORK_FILE, Network
 from modpilot.companion.policy import load_pilot
 from modpilot.training.config import TrainConfig
-from modpilot.training.dagger import dagger_run
+from modpilot.training.dagger_runs import dagger_run
 
 pytestmark = pytest.mark.slow
 TINY = dict(algo="dagger", aircraft="uav_type1", missions=["track-hold"], reward="task", net_arch=[32, 32],
@@ -89,7 +89,7 @@ def test_a_bad_weight_is_refused_before_anything_is_written(tmp_path):
     for weight in (-1.0, float("nan")):
         with pytest.raises(ValueError, match="sac_weight=.*expected >= 0"):
             _run(tmp_path / "a", episodes=2, sac_weight=weight)
-    with pytest.raises(ValueError, match="sac_weight: --algo dagger only"):
+    with pytest.raises(ValueError, match="sac_weight.*: --algo dagger only"):
         TrainConfig(run_dir=str(tmp_path / "b"), algo="sac", sac_weight=1.0).validate()
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
