@@ -205,5 +205,6 @@ class TrainConfig:
             self.teacher = DEFAULT_TEACHERS[load_mission(self.missions[0]).kind, self.flight_mode]
         from modpilot.companion.contract import resolve_module
 
-        self.teacher = str(resolve_module(self.teacher))
+        # absolute, so a resume that names the same teacher by another path (relative, ~) is the same run
+        self.teacher = str(resolve_module(self.teacher).resolve())
 

@@ -30,6 +30,8 @@ class Command:
     """``python -m modpilot ARGS`` in a session of its own (so that its whole group can be signalled),
     its stdout and stderr read line by line as they come."""
 
+    started: list["Command"] = []  # this test's commands, killed with their trees when it ends (kill_left_over)
+
     def __init__(self, *args: str):
         self.proc = subprocess.Popen([sys.executable, "-m", "modpilot", *args], stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True, start_new_session=True,
@@ -39,6 +41,24 @@ class Command:
                         for f in (self.proc.stdout, self.proc.stderr)]
         for reader in self.readers:
             reader.start()
+        self.seen: set[int] = set()  # every process seen below it while waiting (a worker outlives its parent)
+        Command.started.append(self)
+
+    def kill_tree(self) -> None:
+        """SIGKILL to the command's group and to every process seen below it that is still ours (a worker in a
+        session of its own, or one left behind by a parent that has gone)."""
+        below = self.seen | set(descendants(self.proc.pid))
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        for pid in below:
+            if "modpilot" in _cmdline(pid) or "ray" in _cmdline(pid):  # not a pid the system has reused since
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        self.proc.wait(10)
 
     def _read(self, stream) -> None:
         for line in stream:
@@ -47,6 +67,7 @@ class Command:
     def wait_until(self, started, timeout_s: float = 240.0) -> None:
         deadline = time.monotonic() + timeout_s
         while not started():
+            self.seen.update(descendants(self.proc.pid))
             assert self.proc.poll() is None, "ended before it was interrupted:\n" + "\n".join(self.lines)
             assert time.monotonic() < deadline, "never started its work:\n" + "\n".join(self.lines)
             time.sleep(0.1)
@@ -54,6 +75,7 @@ class Command:
     def interrupt(self, whole_group: bool) -> tuple[float, list[str], list[int]]:
         """SIGINT; the seconds until it exited, the lines said after the signal, its descendants before."""
         tree = descendants(self.proc.pid)
+        self.seen.update(tree)
         said = len(self.lines)
         sent = time.monotonic()
         if whole_group:
@@ -116,6 +138,14 @@ def assert_stopped_cleanly(command: Command, elapsed: float, after: list[str], t
     assert elapsed < within_s, f"took {elapsed:.1f} s to stop"
     time.sleep(0.2)  # a worker killed at the end is reaped by now
     assert running(tree) == [], f"left running: {running(tree)}"
+
+
+@pytest.fixture(autouse=True)
+def kill_left_over():
+    """A test that fails before its command has stopped leaves nothing running behind it."""
+    yield
+    while Command.started:
+        Command.started.pop().kill_tree()
 
 
 BOTH_WAYS = pytest.mark.parametrize("whole_group", [True, False], ids=["group", "parent-only"])

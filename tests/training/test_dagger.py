@@ -9,6 +9,7 @@ import torch
 from modpilot.companion.contract import read_contract
 from modpilot.companion.learned import NETWORK_FILE
 from modpilot.companion.policy import load_pilot
+from modpilot.modules import MODULES_DIR
 from modpilot.sitl.errors import ScenarioError
 from modpilot.training.config import TrainConfig
 from modpilot.training.dagger import ITERATION_FIELDS
@@ -86,6 +87,13 @@ def test_a_resume_with_another_configuration_names_what_differs(two_iterations):
     run, _, _ = two_iterations
     with pytest.raises(ValueError, match=r"net_arch: \[32, 32\] -> \[64, 64\]"):
         _run(run, episodes=6, net_arch=[64, 64])
+
+
+def test_the_same_teacher_named_by_another_path_resumes_the_run(tmp_path, monkeypatch):
+    _run(tmp_path / "r", episodes=2, teacher=str(MODULES_DIR / "baseline" / "pursuit-track"))
+    monkeypatch.chdir(MODULES_DIR)  # now a folder relative to here
+    _, lines = _run(tmp_path / "r", episodes=4, teacher="baseline/pursuit-track")
+    assert lines[0].startswith("resuming") and "iteration 1" in lines[0]
 
 
 def test_a_run_saved_before_a_field_existed_resumes_with_its_default(tmp_path):
