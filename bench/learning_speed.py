@@ -84,9 +84,12 @@ CANDIDATES = {
     # the decision period: the network decides every 5 agent steps (1 s) and holds its action
     "dagger-repeat5": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
                        "--dagger-mirror", "--action-repeat", "5"],
+    # a curriculum over the family's ranges: training flights from the gentlest quarter of each difficulty range,
+    # a quarter more each time an evaluation holds (training.range_curriculum)
+    "dagger-curriculum": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
+                          "--dagger-mirror", "--range-curriculum", "0.25"],
 }
-# Named in issue 14 and not run here (docs/training.md says why): 2 env processes (SubprocVecEnv), a curriculum
-# over the family's ranges.
+# Named in issue 14 and not run here (docs/training.md says why): 2 env processes (SubprocVecEnv).
 # One thread per run, for torch and for XLA (JAX) alike.
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 

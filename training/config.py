@@ -115,6 +115,7 @@ class TrainConfig:
     jump_start_s: float = 0.0  # the teacher flies the first U(0, H) s of a student's flight (H halved as evals hold)
     sac_weight: float = 0.0  # > 0: DAgger + SAC's critics and this weight of its actor term (training.dagger_sac)
     action_repeat: int = 1  # the student decides every N agent steps and holds its action (the decision period)
+    range_curriculum: float = 0.0  # > 0: training flights draw this share of the family's difficulty ranges at first
 
     @property
     def kind(self) -> str:
@@ -130,8 +131,9 @@ class TrainConfig:
         if self.algo == DAGGER:
             self._validate_dagger()
         elif (self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight
-              or self.action_repeat != 1):
-            raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat: --algo dagger only "
+              or self.action_repeat != 1 or self.range_curriculum):
+            raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat / range_curriculum: "
+                             "--algo dagger only "
                              "(SAC trains on --sensor-mix, over the mission's own family, deciding every step)")
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
@@ -183,6 +185,9 @@ class TrainConfig:
             raise ValueError(f"jump_start_s={self.jump_start_s!r}: expected seconds >= 0 (0: no guide)")
         if not (math.isfinite(self.sac_weight) and self.sac_weight >= 0.0):
             raise ValueError(f"sac_weight={self.sac_weight!r}: expected >= 0 (0: DAgger alone)")
+        if not (math.isfinite(self.range_curriculum) and 0.0 <= self.range_curriculum <= 1.0):
+            raise ValueError(f"range_curriculum={self.range_curriculum!r}: expected a share 0 < R <= 1 of the family's "
+                             "difficulty ranges (0: no curriculum, the whole family from the start)")
         if isinstance(self.action_repeat, bool) or not isinstance(self.action_repeat, int) or self.action_repeat < 1:
             raise ValueError(f"action_repeat={self.action_repeat!r}: expected a whole number of agent steps >= 1")
         if not (math.isfinite(self.dagger_epochs) and 0.0 <= self.dagger_epochs <= MAX_DAGGER_EPOCHS):

@@ -28,6 +28,11 @@ over a feature set (``companion.features``; the student is a ``companion.learned
    deterministically, alone; the best evaluation is kept in ``RUN/best/`` (DAgger's iterates
    are not monotone: the best iterate is the one to ship).
 
+With ``range_curriculum`` R the training flights draw from the family narrowed to a share of its
+difficulty ranges (``training.range_curriculum``: wind, turbulence, gusts, the target's turn and
+climb rates, from their gentle end), R at first and R more each time an evaluation holds, until
+the whole family; the evaluations always fly the whole family.
+
 At run time only the student flies: its decisions come from the network; the teacher is a
 training-time label. The input normalisation (mean and spread per feature) is fixed from
 iteration 0's data and saved in ``network.pt``.
@@ -70,17 +75,19 @@ from modpilot.companion.features import make_features
 from modpilot.companion.learned import NETWORK_FILE, LearnedPilot, Network, build_network, squash
 from modpilot.companion.missions import load_mission
 from modpilot.companion.policy import load_pilot
+from modpilot.sitl import load_scenario
 
 from .config import TrainConfig
-from .env import MissionEnv
+from .env import MissionEnv, combined_scenario
 from .eval_callback import EVAL_FIELDS, EVAL_SEED
 from .evaluate import fly_episode
+from .range_curriculum import narrowed
 from .sensing import SensorFamily, load_links
 
 ITERATION_FIELDS = ("iteration", "env_steps", "episodes", "teacher_flights", "student_flights", "successes",
                     "samples", "loss", "process_cpu_minutes", "wall_s")
 BATCH_SIZE = 512
-JUMP_START_HOLDS = 0.04  # --jump-start: an evaluation "holds" within 2 flights of 50 of the best so far
+JUMP_START_HOLDS = 0.04  # --jump-start, --range-curriculum: an evaluation "holds" within 2 flights of 50 of the best
 STD_FLOOR = 0.05  # features are scaled near 1: a constant feature must not blow up the normalisation
 ACTION_WEIGHT = torch.tensor([1.0, 1.0, 2.0, 1.0])  # tau spans 0..1, the others -1..1: the same weight per range
 
@@ -122,6 +129,7 @@ def _contract(cfg: TrainConfig, command: str, state: dict, cpu_s: float | None =
                                      "dagger_mirror": cfg.dagger_mirror,
                                      "teacher_tracking_s": cfg.teacher_tracking_s,
                                      "jump_start_s": cfg.jump_start_s,
+                                     "range_curriculum": cfg.range_curriculum,
                                      "batch_size": BATCH_SIZE, "sensor_mix": cfg.sensor_mix,
                                      "link": [_link_text(spec) for spec in cfg.link or []],
                                      "privileged_teacher": cfg.privileged_teacher,
@@ -174,9 +182,11 @@ class Dagger:
             self._init_from(cfg.init_from)
         self.state = {"iteration": 0, "env_steps": 0, "episodes": 0, "cpu_s": 0.0, "wall_s": 0.0,
                       "next_eval": 0, "evaluations": [], "best": None, "stop_reason": None,
-                      "jump_start_s": cfg.jump_start_s}
+                      "jump_start_s": cfg.jump_start_s, "reach": cfg.range_curriculum or 1.0}
         self.rng = np.random.default_rng(cfg.seed)
         self._stop: Stop | None = None  # while run() runs
+        # --range-curriculum: the family whose ranges the training flights narrow (evaluations fly it whole)
+        self.family = load_scenario(cfg.scenario or combined_scenario([self.mission])) if cfg.range_curriculum else None
 
     def _init_from(self, folder: str) -> None:
         from modpilot.companion.contract import ModuleError, read_contract, resolve_module
@@ -273,9 +283,13 @@ class Dagger:
         self.net.eval()
         return LearnedPilot(self._network(), self._contract(), self.step_s, "student")
 
-    def _env(self, sensor=None) -> MissionEnv:
+    def _env(self, sensor=None, training: bool = False) -> MissionEnv:
+        """A flight's env; a training flight's family narrowed to the run's reach (``--range-curriculum``)."""
+        scenario = self.cfg.scenario
+        if training and self.family is not None:
+            scenario = narrowed(self.family, self.state.get("reach", 1.0))
         return MissionEnv(self.cfg.aircraft, [self.mission], reward=self.cfg.reward, sensor=sensor,
-                          scenario=self.cfg.scenario, flight_mode=self.cfg.flight_mode,
+                          scenario=scenario, flight_mode=self.cfg.flight_mode,
                           privileged=self.cfg.privileged_teacher)
 
     def _teacher_view(self, env: MissionEnv, obs: np.ndarray) -> np.ndarray:
@@ -286,7 +300,7 @@ class Dagger:
              guided_steps: int = 0) -> tuple[np.ndarray, np.ndarray, dict]:
         """One flight (the student's, or the teacher's when ``student`` is None), the teacher labelling each step;
         on a student's flight the teacher flies the first ``guided_steps`` (Jump-Start RL's guide)."""
-        env = self._env(self.sensor)
+        env = self._env(self.sensor, training=True)
         obs, _ = env.reset(seed=seed)
         trim = env.world.trim.throttle_norm if env.world.trim else None
         features = make_features(self.cfg.features, self.step_s)
@@ -508,6 +522,11 @@ class Dagger:
         if horizon_s > 0 and s["best"] is not None and result["success"] >= s["best"]["success"] - JUMP_START_HOLDS:
             s["jump_start_s"] = horizon_s / 2 if horizon_s / 2 >= self.step_s else 0.0  # the student flies more
             log(f"  jump start: the student's evaluation holds, the teacher now guides up to {s['jump_start_s']:g} s")
+        reach = s.get("reach", 1.0)
+        if reach < 1.0 and s["best"] is not None and result["success"] >= s["best"]["success"] - JUMP_START_HOLDS:
+            s["reach"] = min(1.0, round(reach + self.cfg.range_curriculum, 6))  # the family widens
+            log(f"  range curriculum: the student's evaluation holds, training flights now draw {s['reach']:.0%} of "
+                "the family's difficulty ranges")
         s["evaluations"].append(result)
         self._append("evaluations.csv", EVAL_FIELDS, {**result, "wall_s": round(self._wall_now(), 1),
                                                       "cpu_minutes": result["process_cpu_minutes"]})

@@ -130,6 +130,12 @@ def _add_train(sub) -> None:
                         "--critic-warmup-steps before the actor moves) and the actor's loss is the label error + W x "
                         "SAC's actor objective normalised by |Q| (TD3+BC's form); the student explores on its "
                         "training flights (default: 0 = DAgger alone)")
+    dagger.add_argument("--range-curriculum", type=float, default=d.range_curriculum, metavar="R",
+                        help="a curriculum over the family's ranges: training flights draw the wind, turbulence, gusts "
+                        "and the target's turn and climb rates from the gentlest share R of each range, R more each "
+                        "time an evaluation holds (within 2 flights of 50 of the best), until the whole family "
+                        "(training.range_curriculum); the evaluations fly the whole family (default: 0 = the whole "
+                        "family from the start)")
     dagger.add_argument("--action-repeat", type=int, default=d.action_repeat, metavar="N",
                         help="the decision period: the student's network decides every N agent steps (N x 0.2 s) "
                         "and its action is held in between, in training and in the shipped module (its contract's "

@@ -1,6 +1,7 @@
 """A real (tiny) DAgger run: the learned module, its evaluation, exact resume, budgets, refusals."""
 import csv
 import json
+import math
 
 import numpy as np
 import pytest
@@ -288,6 +289,29 @@ def test_a_decision_period_holds_the_action_in_training_and_in_the_shipped_modul
     for bad in (0, 2.5):
         with pytest.raises(ValueError, match="action_repeat=.*expected a whole number"):
             _run(tmp_path / "bad", episodes=1, action_repeat=bad)
-    with pytest.raises(ValueError, match="action_repeat: --algo dagger only"):
+    with pytest.raises(ValueError, match="action_repeat.*: --algo dagger only"):
         TrainConfig(run_dir=str(tmp_path / "sac"), algo="sac", missions=["track-hold"], action_repeat=2).validate()
+    assert not (tmp_path / "bad").exists() and not (tmp_path / "sac").exists()
+
+
+def test_a_range_curriculum_trains_over_the_gentle_family_and_widens_it_as_evaluations_hold(tmp_path):
+    from modpilot.training.dagger import Dagger
+
+    module, lines = _run(tmp_path / "c", episodes=4, scenario="track-any-rough", range_curriculum=0.5)
+    state = json.loads((tmp_path / "c" / "checkpoint" / "state.json").read_text())
+    first, second = state["evaluations"]
+    assert second["success"] >= first["success"] - 0.04  # the second evaluation holds (the first sets the best)
+    assert state["reach"] == 1.0  # 0.5, then 0.5 more
+    assert sum("training flights now draw 100% of the family's difficulty ranges" in line for line in lines) == 1
+    assert read_contract(module).hyperparameters["range_curriculum"] == 0.5
+    run = Dagger(TrainConfig(run_dir=str(tmp_path / "d"), **{**TINY, "episodes": 2, "scenario": "track-any-rough",
+                                                              "range_curriculum": 0.25}))
+    training, evaluation = (run._env(training=t) for t in (True, False))
+    assert training.world.scenario.atmosphere.wind["wind_speed_kt"].hi == 20.0  # a quarter of 0-80 kt
+    assert evaluation.world.scenario.atmosphere.wind["wind_speed_kt"].hi == 80.0  # judged on the whole family
+    for bad in (1.5, -0.1, math.nan):
+        with pytest.raises(ValueError, match="range_curriculum=.*expected a share 0 < R <= 1"):
+            _run(tmp_path / "bad", episodes=1, range_curriculum=bad)
+    with pytest.raises(ValueError, match="range_curriculum: --algo dagger only"):
+        TrainConfig(run_dir=str(tmp_path / "sac"), algo="sac", missions=["track-hold"], range_curriculum=0.5).validate()
     assert not (tmp_path / "bad").exists() and not (tmp_path / "sac").exists()
