@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from modpilot.companion.missions import load_mission
@@ -52,6 +52,43 @@ DAGGER_LEARNING_RATE = 1e-3  # supervised regression: Adam's usual step, not SAC
 MAX_DAGGER_EPOCHS = 1000.0  # --dagger-epochs: beyond this a fit of one iteration outlasts its flights by far
 DAGGER_EVAL_EVERY = 10_000  # --algo dagger evaluates its student this often unless told (the best iterate is kept)
 CURRICULUM_COUNTS = ("condition", "score")  # what makes the curriculum's N grow: the condition, or a score >= R_s
+
+# A resume compares the run's saved config with the one given, apart from these: the budget (a total over the
+# run, raised to continue it), the override itself, and what the SAC runner adds to config.json.
+RESUME_FREE = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at", "override", "missions_sha256")
+# What even --override cannot change: the networks' shapes and inputs, the learner, what it flies and over what.
+RESUME_FIXED = ("algo", "aircraft", "missions", "net_arch", "features", "flight_mode", "residual_over",
+                "residual_scale")
+# SB3's hyperparameters live in the saved model (model.zip) that a resume loads: fixed in a SAC run
+SAC_MODEL_FIELDS = ("learning_rate", "batch_size", "buffer_size", "learning_starts", "gamma", "tau", "train_freq",
+                    "gradient_steps", "ent_coef")
+
+
+def resume_changes(run: object, saved: dict, given: dict, override: bool) -> list[str]:
+    """The fields ``given`` changes in a run's ``saved`` config (``field: old -> new``, every one named).
+
+    Refused (ValueError) unless ``override``; with it, refused still for RESUME_FIXED, for SB3's
+    SAC_MODEL_FIELDS in a SAC run, and for DAgger's ``sac_weight`` turned on or off (the critics exist or
+    not). A config saved before a field existed ran
+    with that field's default."""
+    saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
+    names = sorted(k for k in set(saved) | set(given) if k not in RESUME_FREE and saved.get(k) != given.get(k))
+    changes = [f"{k}: {saved.get(k)!r} -> {given.get(k)!r}" for k in names]
+    if not names:
+        return []
+    sac = given.get("algo") != DAGGER
+    fixed = [k for k in names if k in RESUME_FIXED or (sac and k in SAC_MODEL_FIELDS)
+             or (k == "sac_weight" and not (saved.get(k) and given.get(k)))]
+    if fixed:
+        raise ValueError(f"{run} holds a run with another config: {', '.join(changes)}; "
+                         f"{', '.join(fixed)} cannot change within a run, not even with --override: resume with the "
+                         "same, or choose another --run-dir")
+    if not override:
+        raise ValueError(f"{run} holds a run with another config: {', '.join(changes)}; resume with the same "
+                         "options, give --override to continue the run with the new values, or choose another "
+                         "--run-dir")
+    return changes
+
 
 # How a module is judged by `modpilot eval` and in a shipped module's eval.json (training.evaluate,
 # training.ship): here, without their imports, so that the command line shows them as its defaults.
@@ -116,6 +153,7 @@ class TrainConfig:
     sac_weight: float = 0.0  # > 0: DAgger + SAC's critics and this weight of its actor term (training.dagger_sac)
     action_repeat: int = 1  # the student decides every N agent steps and holds its action (the decision period)
     range_curriculum: float = 0.0  # > 0: training flights draw this share of the family's difficulty ranges at first
+    override: bool = False  # a resume may change the config (resume_changes); not part of the run's identity
 
     @property
     def kind(self) -> str:

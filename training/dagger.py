@@ -77,7 +77,7 @@ from modpilot.companion.missions import load_mission
 from modpilot.companion.policy import load_pilot
 from modpilot.sitl import load_scenario
 
-from .config import TrainConfig
+from .config import TrainConfig, resume_changes
 from .env import MissionEnv, combined_scenario
 from .eval_callback import EVAL_FIELDS, EVAL_SEED
 from .evaluate import fly_episode
@@ -185,6 +185,7 @@ class Dagger:
                       "jump_start_s": cfg.jump_start_s, "reach": cfg.range_curriculum or 1.0}
         self.rng = np.random.default_rng(cfg.seed)
         self._stop: Stop | None = None  # while run() runs
+        self.overridden: list[str] = []  # what a resume with --override changed (config.resume_changes)
         # --range-curriculum: the family whose ranges the training flights narrow (evaluations fly it whole)
         self.family = load_scenario(cfg.scenario or combined_scenario([self.mission])) if cfg.range_curriculum else None
 
@@ -212,14 +213,7 @@ class Dagger:
         config = asdict(self.cfg)
         if (self.ckpt / "state.json").is_file():
             saved = json.loads((self.run_dir / "config.json").read_text())
-            # a run saved before a field existed ran with that field's default
-            saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
-            budget = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at")
-            differ = sorted(k for k in set(saved) | set(config) if k not in budget and saved.get(k) != config.get(k))
-            if differ:
-                raise ValueError(f"{self.run_dir} holds a run with another config: {', '.join(differ)} differ "
-                                 f"({', '.join(f'{k}: {saved.get(k)!r} -> {config.get(k)!r}' for k in differ)}); "
-                                 "resume with the same options, or choose another --run-dir")
+            self.overridden = resume_changes(self.run_dir, saved, config, self.cfg.override)
             self._load()
             # a kill between a CSV row and its checkpoint: the rows the checkpoint does not know go
             _cut_csv(self.run_dir / "iterations.csv", "iteration", self.state["iteration"])
@@ -238,6 +232,8 @@ class Dagger:
         self.net.train()
         self.optimiser = torch.optim.Adam(self.net.parameters(), lr=self.cfg.learning_rate)
         self.optimiser.load_state_dict(torch.load(self.ckpt / "optimiser.pt", weights_only=True))
+        for group in self.optimiser.param_groups:  # Adam's moments resume; its step is the config's (--override)
+            group["lr"] = self.cfg.learning_rate
         self.state = json.loads((self.ckpt / "state.json").read_text())
         self.rng.bit_generator.state = self.state.pop("numpy_rng")
         torch.set_rng_state(torch.as_tensor(self.state.pop("torch_rng"), dtype=torch.uint8))
@@ -432,6 +428,8 @@ class Dagger:
         if resuming:
             log(f"resuming {self.run_dir}: iteration {s['iteration']}, {s['env_steps']} env steps, "
                 f"{s['cpu_s'] / 60.0:.1f} CPU-minutes, best {_best_text(s['best'])}")
+            if self.overridden:
+                log(f"  --override: from iteration {s['iteration'] + 1} on {', '.join(self.overridden)}")
         fresh = json.loads(json.dumps(s))  # the state before this session's first iteration
         self._stop = Stop()
         reason = self._budget_left()

@@ -46,7 +46,7 @@ from modpilot.companion.missions import load_mission
 
 from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
 from .budget import PlainProgress, Spent, count, minutes, nothing_left, stop_reason
-from .config import TrainConfig
+from .config import TrainConfig, resume_changes
 from .curriculum import Algorithm2, CurriculumCallback
 from .env import MissionEnv
 from .eval_callback import EvalCallback, read_evaluations
@@ -110,7 +110,7 @@ def run_training(cfg: TrainConfig, command: str = "", *, log=None, display=None)
     run = Path(cfg.run_dir).expanduser()
     ckpt = run / "checkpoint"
     resuming = (ckpt / "progress.json").exists()
-    saved = _saved_config(run, cfg) if resuming else None
+    saved = _saved_config(run, cfg, log) if resuming else None
     if resuming:
         idle = _nothing_to_do(cfg, run, ckpt, log)
         if idle is not None:
@@ -184,19 +184,16 @@ def _require_modules(cfg: TrainConfig) -> None:
                 raise ModuleError(f"--{name.replace('_', '-')}: {exc}") from None
 
 
-def _saved_config(run: Path, cfg: TrainConfig) -> dict:
-    """The run's config.json, refused when it differs from ``cfg`` in more than the budget."""
+def _saved_config(run: Path, cfg: TrainConfig, log=None) -> dict:
+    """The run's config.json, refused when it differs from ``cfg`` in more than the budget (unless
+    ``cfg.override`` allows the change: config.resume_changes)."""
     try:
         saved = json.loads((run / "config.json").read_text())
     except (OSError, ValueError) as exc:
         raise ModuleError(f"corrupt run config {run / 'config.json'}: {exc}") from exc
-    # a run saved before a field existed ran with that field's default
-    saved = {**{k: v for k, v in asdict(TrainConfig()).items() if k not in saved}, **saved}
-    ignored = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "missions_sha256")
-    if {k: v for k, v in saved.items() if k not in ignored} != \
-            {k: v for k, v in asdict(cfg).items() if k not in ignored}:
-        raise ValueError(f"{run} holds a run with another config ({run / 'config.json'}); "
-                         "resume with the same options, or choose another --run-dir")
+    changes = resume_changes(run, saved, asdict(cfg), cfg.override)
+    if changes:
+        (log or _stderr)(f"--override: {', '.join(changes)}")
     return saved
 
 

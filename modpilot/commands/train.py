@@ -39,7 +39,7 @@ def _add_train(sub) -> None:
     t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
                        description="Train one module with SB3 SAC, Algorithm 2's curriculum and start "
                        "noise. Resumable: run the same command again to continue a killed or stopped run from its "
-                       "last checkpoint; the budget (--env-steps / --episodes, --wall-minutes, --cpu-minutes) is the "
+                       "last checkpoint (other options are refused with the fields that differ, unless --override); the budget (--env-steps / --episodes, --wall-minutes, --cpu-minutes) is the "
                        "run's total over every session, so a resume whose budget is spent says so and trains nothing "
                        "(give a larger one to continue). Ctrl-C stops it within an env step, writes a checkpoint and "
                        "the module, and exits 130. The trained module is written to RUN_DIR/module. For the task's "
@@ -68,6 +68,11 @@ def _add_train(sub) -> None:
                    help="also stop after MIN minutes of the process's CPU time, user + system: a budget that "
                    "other work on the cores does not shrink. A total over the whole run, not MIN more: a resume "
                    "trains until every session together has used MIN (default: no limit)")
+    t.add_argument("--override", action="store_true", default=d.override,
+                   help="resume a run with options that differ from its config.json (each change is said, and "
+                   "stands from the next iteration or step on); without it a resume with other options is refused "
+                   "with the fields that differ. The learner, aircraft, missions, network shape, features and "
+                   "flight mode (and SB3's hyperparameters, which live in its saved model) cannot change")
     t.add_argument("--reward", choices=REWARD_VARIANTS,
                    help=f"reward variant (training.rewards; default: {hold['reward']} for the sustained -hold "
                    f"missions, else {d.reward})")

@@ -86,8 +86,22 @@ def test_a_spent_cpu_budget_stops_a_resume_at_once_and_says_how_much_was_spent(t
 
 def test_a_resume_with_another_configuration_names_what_differs(two_iterations):
     run, _, _ = two_iterations
-    with pytest.raises(ValueError, match=r"net_arch: \[32, 32\] -> \[64, 64\]"):
-        _run(run, episodes=6, net_arch=[64, 64])
+    with pytest.raises(ValueError, match=r"dagger_beta: 0.5 -> 0.25, dagger_episodes: 2 -> 3; .*--override"):
+        _run(run, episodes=6, dagger_episodes=3, dagger_beta=0.25)
+    with pytest.raises(ValueError, match=r"net_arch: \[32, 32\] -> \[64, 64\]; net_arch cannot change"):
+        _run(run, episodes=6, net_arch=[64, 64], override=True)  # the network's shape: not even with --override
+    assert json.loads((run / "checkpoint" / "state.json").read_text())["iteration"] == 2  # nothing flown
+
+
+def test_an_overridden_resume_goes_on_with_the_new_values_and_says_so(tmp_path):
+    _run(tmp_path / "r", episodes=2)
+    _, lines = _run(tmp_path / "r", episodes=5, dagger_episodes=3, learning_rate=5e-4, override=True)
+    assert lines[1] == "  --override: from iteration 2 on dagger_episodes: 2 -> 3, learning_rate: 0.001 -> 0.0005"
+    rows = list(csv.DictReader((tmp_path / "r" / "iterations.csv").open()))
+    assert [int(r["episodes"]) for r in rows] == [2, 5]  # the second iteration flew 3 flights
+    optimiser = torch.load(tmp_path / "r" / "checkpoint" / "optimiser.pt", weights_only=True)
+    assert optimiser["param_groups"][0]["lr"] == 5e-4  # Adam's moments resumed, its step the new one
+    assert json.loads((tmp_path / "r" / "config.json").read_text())["dagger_episodes"] == 3
 
 
 def test_the_same_teacher_named_by_another_path_resumes_the_run(tmp_path, monkeypatch):

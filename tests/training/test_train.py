@@ -62,10 +62,27 @@ def test_a_cpu_minute_budget_stops_the_run_before_its_env_steps(tmp_path):
         train(TrainConfig(run_dir=str(tmp_path / "bad"), cpu_minutes=0, **TINY), progress_bar=False)
 
 
-def test_resume_with_other_options_is_refused(trained):
+def test_resume_with_other_options_is_refused_with_the_fields_unless_overridden(trained, tmp_path):
     run, _ = trained
-    with pytest.raises(ValueError, match="another config"):
-        train(TrainConfig(run_dir=str(run), env_steps=3_000, **{**TINY, "train_freq": 1}), progress_bar=False)
+    before = (run / "checkpoint" / "progress.json").read_text()
+    with pytest.raises(ValueError, match=r"another config: sensor_mix: False -> True; .*give --override"):
+        train(TrainConfig(run_dir=str(run), env_steps=3_000, **{**TINY, "sensor_mix": True}), progress_bar=False)
+    # SB3's hyperparameters live in its saved model: not even --override changes them
+    with pytest.raises(ValueError, match=r"train_freq: 4 -> 1; train_freq cannot change .* not even with --override"):
+        train(TrainConfig(run_dir=str(run), env_steps=3_000, override=True, **{**TINY, "train_freq": 1}),
+              progress_bar=False)
+    assert (run / "checkpoint" / "progress.json").read_text() == before  # nothing trained by a refused resume
+    # --override: the run goes on with the new value, and says so
+    cfg = dict(TINY, checkpoint_every=100)
+    train(TrainConfig(run_dir=str(tmp_path / "o"), env_steps=200, **cfg), progress_bar=False)
+    lines = []
+    from modpilot.training.train import run_training
+
+    run_training(TrainConfig(run_dir=str(tmp_path / "o"), env_steps=400, override=True,
+                             **{**cfg, "sensor_mix": True}), log=lines.append)
+    assert "--override: sensor_mix: False -> True" in lines
+    assert json.loads((tmp_path / "o" / "config.json").read_text())["sensor_mix"] is True
+    assert json.loads((tmp_path / "o" / "checkpoint" / "progress.json").read_text())["env_steps"] == 400
 
 
 def test_transfer_initialises_from_a_module_and_contracts_are_checked(trained, tmp_path):
