@@ -30,6 +30,7 @@ import argparse
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -94,6 +95,16 @@ CANDIDATES = {
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 
 
+INTERRUPTED_EXIT = 130  # `modpilot train` stopped by Ctrl-C (modpilot.progress.INTERRUPTED_EXIT)
+
+
+class RunInterrupted(Exception):
+    """A run stopped by Ctrl-C: its checkpoint stands and no done.json is written (the same command resumes it)."""
+
+
+RUNNING: set = set()  # the `modpilot train` processes in flight: Ctrl-C passes to them (each checkpoints and stops)
+
+
 def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: int, eval_episodes: int,
          mission: str = "track-hold") -> dict:
     run = out / f"{candidate}-s{seed}"
@@ -111,7 +122,11 @@ def _run(candidate: str, seed: int, out: Path, cap_minutes: float, eval_every: i
     with open(out / f"{candidate}-s{seed}.log", "w") as log:
         process = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
                                    env={**os.environ, **THREAD_ENV})
+        RUNNING.add(process)
         _, status, usage = os.wait4(process.pid, 0)
+        RUNNING.discard(process)
+    if os.waitstatus_to_exitcode(status) in (INTERRUPTED_EXIT, -signal.SIGINT):  # Ctrl-C: not done, resumable
+        raise RunInterrupted(run)
     result = {"candidate": candidate, "seed": seed, "exit": os.waitstatus_to_exitcode(status),
               "wall_s": round(time.perf_counter() - started, 1), "peak_rss_mb": round(usage.ru_maxrss / 1024, 1),
               **_summary(run)}
@@ -245,9 +260,20 @@ def main() -> int:
     out = Path(args.out).expanduser()
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(c, s) for c in args.candidates for s in args.seeds]
-    with ThreadPoolExecutor(max_workers=args.parallel) as pool:
+    pool = ThreadPoolExecutor(max_workers=args.parallel)
+    try:
         results = list(pool.map(lambda job: _run(job[0], job[1], out, args.cap_minutes, args.eval_every,
                                                  args.eval_episodes, args.mission), jobs))
+    except (KeyboardInterrupt, RunInterrupted):  # the runs stop at their last whole checkpoint; the same command resumes them
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in list(RUNNING):
+            process.send_signal(signal.SIGINT)
+        for process in list(RUNNING):
+            process.wait()
+        print(f"interrupted: the runs in flight stopped at their last checkpoint in {out}; run the same command to "
+              "resume them (finished runs are not run again)", file=sys.stderr)
+        return 130
+    pool.shutdown()
     results += [_adopted(spec) for spec in args.adopt]
     print(_table(results, args.cap_minutes))
     _plot(results, out / "curves.png", args.mission)

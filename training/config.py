@@ -49,13 +49,15 @@ DEFAULT_TEACHERS = {("approach", "manual"): "baseline/pursuit-approach", ("track
                     ("approach", "stabilised"): "baseline/pursuit-approach-stabilised",
                     ("track", "stabilised"): "baseline/pursuit-track-stabilised"}
 DAGGER_LEARNING_RATE = 1e-3  # supervised regression: Adam's usual step, not SAC's 3e-4
+MAX_WORKERS = 64  # --workers: more processes than flights an evaluation has gain nothing
 MAX_DAGGER_EPOCHS = 1000.0  # --dagger-epochs: beyond this a fit of one iteration outlasts its flights by far
 DAGGER_EVAL_EVERY = 10_000  # --algo dagger evaluates its student this often unless told (the best iterate is kept)
 CURRICULUM_COUNTS = ("condition", "score")  # what makes the curriculum's N grow: the condition, or a score >= R_s
 
 # A resume compares the run's saved config with the one given, apart from these: the budget (a total over the
 # run, raised to continue it), the override itself, and what the SAC runner adds to config.json.
-RESUME_FREE = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at", "override", "missions_sha256")
+RESUME_FREE = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at", "override", "missions_sha256",
+               "workers")  # --workers: the same flights in any number of processes
 # What even --override cannot change: the networks' shapes and inputs, the learner, what it flies and over what.
 RESUME_FIXED = ("algo", "aircraft", "missions", "net_arch", "features", "flight_mode", "residual_over",
                 "residual_scale")
@@ -154,6 +156,7 @@ class TrainConfig:
     action_repeat: int = 1  # the student decides every N agent steps and holds its action (the decision period)
     range_curriculum: float = 0.0  # > 0: training flights draw this share of the family's difficulty ranges at first
     override: bool = False  # a resume may change the config (resume_changes); not part of the run's identity
+    workers: int = 1  # --algo dagger: processes that fly an iteration's flights and an evaluation's (the same flights)
 
     @property
     def kind(self) -> str:
@@ -169,9 +172,9 @@ class TrainConfig:
         if self.algo == DAGGER:
             self._validate_dagger()
         elif (self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight
-              or self.action_repeat != 1 or self.range_curriculum):
-            raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat / range_curriculum: "
-                             "--algo dagger only "
+              or self.action_repeat != 1 or self.range_curriculum or self.workers != 1):
+            raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat / workers / "
+                             "range_curriculum: --algo dagger only "
                              "(SAC trains on --sensor-mix, over the mission's own family, deciding every step)")
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
@@ -228,6 +231,12 @@ class TrainConfig:
                              "difficulty ranges (0: no curriculum, the whole family from the start)")
         if isinstance(self.action_repeat, bool) or not isinstance(self.action_repeat, int) or self.action_repeat < 1:
             raise ValueError(f"action_repeat={self.action_repeat!r}: expected a whole number of agent steps >= 1")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or not 1 <= self.workers <= MAX_WORKERS:
+            raise ValueError(f"workers={self.workers!r}: expected a whole number of processes, 1 to {MAX_WORKERS}")
+        if self.workers > 1 and self.sac_weight:
+            raise ValueError("workers > 1 with sac_weight: the exploring student draws its noise from the run's one "
+                             "torch generator, which worker processes would each copy; fly --sac-weight runs with "
+                             "--workers 1")
         if not (math.isfinite(self.dagger_epochs) and 0.0 <= self.dagger_epochs <= MAX_DAGGER_EPOCHS):
             raise ValueError(f"dagger_epochs={self.dagger_epochs!r}: expected 0 (the steps alone) to "
                              f"{MAX_DAGGER_EPOCHS:g} passes over the data per iteration")

@@ -62,7 +62,7 @@ import shlex
 import signal
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from statistics import median
 
@@ -78,6 +78,7 @@ from modpilot.companion.policy import load_pilot
 from modpilot.sitl import load_scenario
 
 from .config import TrainConfig, resume_changes
+from .dagger_workers import fly_all, process_cpu_s
 from .env import MissionEnv, combined_scenario
 from .eval_callback import EVAL_FIELDS, EVAL_SEED
 from .evaluate import fly_episode
@@ -90,6 +91,20 @@ BATCH_SIZE = 512
 JUMP_START_HOLDS = 0.04  # --jump-start, --range-curriculum: an evaluation "holds" within 2 flights of 50 of the best
 STD_FLOOR = 0.05  # features are scaled near 1: a constant feature must not blow up the normalisation
 ACTION_WEIGHT = torch.tensor([1.0, 1.0, 2.0, 1.0])  # tau spans 0..1, the others -1..1: the same weight per range
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One training flight: the student's features and the teacher's labels per step, the flown actions and
+    rewards, the features after the last step, whether it ended (not timed out), and the env's last info."""
+
+    x: np.ndarray
+    labels: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    last_x: np.ndarray
+    terminated: bool
+    info: dict
 
 
 class Interrupted(Exception):
@@ -292,8 +307,11 @@ class Dagger:
         """What the teacher labels from: the true state's observation when it is privileged, else the student's."""
         return env.truth if self.cfg.privileged_teacher else obs
 
-    def _fly(self, student: LearnedPilot | None, seed: int,
-             guided_steps: int = 0) -> tuple[np.ndarray, np.ndarray, dict]:
+    def _fly_planned(self, seed: int, by_teacher: bool, guided_steps: int) -> Flight:
+        """A flight of an iteration's plan, by the teacher or by this iteration's student (``_flight_student``)."""
+        return self._fly(None if by_teacher else self._flight_student, seed, guided_steps)
+
+    def _fly(self, student: LearnedPilot | None, seed: int, guided_steps: int = 0) -> Flight:
         """One flight (the student's, or the teacher's when ``student`` is None), the teacher labelling each step;
         on a student's flight the teacher flies the first ``guided_steps`` (Jump-Start RL's guide)."""
         env = self._env(self.sensor, training=True)
@@ -318,11 +336,10 @@ class Dagger:
             rewards.append(reward)
             if terminated or truncated:
                 break
-        x = np.asarray(xs, np.float32)
-        self._flight_flown(x, np.asarray(actions, np.float32), np.asarray(rewards, np.float32),
-                           features(obs).astype(np.float32), bool(terminated), student is None)
+        flight = Flight(np.asarray(xs, np.float32), np.asarray(ys, np.float32), np.asarray(actions, np.float32),
+                        np.asarray(rewards, np.float32), features(obs).astype(np.float32), bool(terminated), info)
         env.close()
-        return x, np.asarray(ys, np.float32), info
+        return flight
 
     def _flight_flown(self, x: np.ndarray, actions: np.ndarray, rewards: np.ndarray, last_x: np.ndarray,
                       terminated: bool, by_teacher: bool) -> None:
@@ -375,14 +392,10 @@ class Dagger:
     def evaluate(self) -> dict:
         """The student alone, deterministic, on the fixed evaluation seeds: over the run's link family when
         it has one (each seed draws the same link every time), else on perfect telemetry."""
-        student = self._student()
-        rows = []
-        link = load_links(self.cfg.link) if self.cfg.link else None
-        for i in range(self.cfg.eval_episodes):
-            self._check_stop()
-            env = self._env(link)
-            rows.append(fly_episode(env, [student], EVAL_SEED + i))
-            env.close()
+        self._eval_student = self._student()
+        self._eval_link = load_links(self.cfg.link) if self.cfg.link else None
+        rows = fly_all(self, "_fly_evaluation", [(EVAL_SEED + i,) for i in range(self.cfg.eval_episodes)],
+                       self.cfg.workers, self._check_stop)
         n = len(rows)
         reasons = [r["reason"] for r in rows]
         times = [r["time_to_success_s"] for r in rows if r["success"] and r.get("time_to_success_s") is not None]
@@ -390,6 +403,14 @@ class Dagger:
                 "success": sum(r["success"] for r in rows) / n,
                 **{k: reasons.count(k) for k in ("crash", "overtake", "near_miss", "timeout")},  # flights
                 "time_to_success_s": median(times) if times else math.nan}
+
+    def _fly_evaluation(self, seed: int) -> dict:
+        """One evaluation flight of ``_eval_student`` (its row of ``training.evaluate.fly_episode``)."""
+        self._check_stop()
+        env = self._env(self._eval_link)
+        row = fly_episode(env, [self._eval_student], seed)
+        env.close()
+        return row
 
     # ------------------------------------------------------------------ the loop
     def _budget_left(self) -> str | None:
@@ -413,8 +434,8 @@ class Dagger:
             self._stop.check()
 
     def _cpu_now(self) -> float:
-        """The run's process CPU seconds (user + system), every session of it together."""
-        return self._cpu_base + time.process_time()
+        """The run's process CPU seconds (user + system; its --workers too), every session of it together."""
+        return self._cpu_base + process_cpu_s()
 
     def _wall_now(self) -> float:
         return self._wall_base + time.perf_counter()
@@ -423,7 +444,7 @@ class Dagger:
         """Iterate until a budget stops the run; the module folder (None if no iteration was ever whole)."""
         resuming = self.open()
         s = self.state
-        self._cpu_base = s["cpu_s"] - time.process_time()
+        self._cpu_base = s["cpu_s"] - process_cpu_s()
         self._wall_base = s["wall_s"] - time.perf_counter()
         if resuming:
             log(f"resuming {self.run_dir}: iteration {s['iteration']}, {s['env_steps']} env steps, "
@@ -476,16 +497,21 @@ class Dagger:
         i = s["iteration"]
         beta = cfg.dagger_beta ** i
         student = self._student() if self.mean is not None else None
-        xs, ys, successes, teacher_flights = [], [], 0, 0
+        plans = []  # (seed, by the teacher, guided steps) per flight, drawn in order: the same for any --workers
         for _ in range(cfg.dagger_episodes):
             seed = int(self.rng.integers(2**31 - 1))
             by_teacher = student is None or self.rng.random() < beta
-            x, y, info = self._fly(None if by_teacher else student, seed, 0 if by_teacher else self._guided_steps())
-            xs.append(x)
-            ys.append(y)
+            plans.append((seed, by_teacher, 0 if by_teacher else self._guided_steps()))
+        self._flight_student = student
+        flights = fly_all(self, "_fly_planned", plans, cfg.workers, self._check_stop)
+        xs, ys, successes, teacher_flights = [], [], 0, 0
+        for (_, by_teacher, _), f in zip(plans, flights):
+            self._flight_flown(f.x, f.actions, f.rewards, f.last_x, f.terminated, by_teacher)
+            xs.append(f.x)
+            ys.append(f.labels)
             teacher_flights += by_teacher
-            successes += bool(info.get("success"))
-            s["env_steps"] += len(x)
+            successes += bool(f.info.get("success"))
+            s["env_steps"] += len(f.x)
             s["episodes"] += 1
         if cfg.dagger_mirror:  # each state's left-right image, labelled with the mirrored label
             xs += [x * self.mirror for x in xs]

@@ -146,6 +146,10 @@ def _add_train(sub) -> None:
                         "and its action is held in between, in training and in the shipped module (its contract's "
                         "action_repeat); the estimation still sees every step and the teacher labels every state "
                         "(default: %(default)s)")
+    dagger.add_argument("--workers", type=int, default=d.workers, metavar="N",
+                        help="processes that fly each iteration's flights and each evaluation's: the same flights "
+                        "and numbers as one process, in less wall time; the run's CPU-minutes (--cpu-minutes, the "
+                        "card) count the workers' CPU too; not with --sac-weight (default: %(default)s)")
     dagger.add_argument("--critic-warmup-steps", type=int, default=d.critic_warmup_steps, metavar="STEPS",
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")

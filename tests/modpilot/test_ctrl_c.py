@@ -198,6 +198,20 @@ def test_ctrl_c_stops_a_dagger_run_with_one_line_and_its_last_whole_iteration(tm
     assert state["iteration"] == 1 and json.loads((run / "module" / "module.json").read_text())["kind"] == "learned"
 
 
+@pytest.mark.slow
+@BOTH_WAYS
+def test_ctrl_c_stops_a_dagger_run_and_its_flying_workers(tmp_path, whole_group):
+    run = tmp_path / "run"
+    command = Command("train", "--algo", "dagger", "--mission", "track-hold", "--run-dir", str(run),
+                      "--env-steps", "1000000", "--dagger-episodes", "4", "--dagger-gradient-steps", "50",
+                      "--eval-every", "1000000", "--eval-episodes", "2", "--net-arch", "16", "16", "--workers", "2")
+    command.wait_until(lambda: command.said("iteration 1:"))
+    command.wait_until(lambda: len(descendants(command.proc.pid)) >= 2)  # iteration 2's flights, in the workers
+    assert_stopped_cleanly(command, *command.interrupt(whole_group))
+    assert "iteration 2 dropped" in command.lines[-1]
+    assert json.loads((run / "checkpoint" / "state.json").read_text())["iteration"] == 1
+
+
 @pytest.fixture(scope="module")
 def plan_file(tmp_path_factory):
     """One experiment, a short tracking mission (episodes of 40 steps), a budget far beyond the test."""
