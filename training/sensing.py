@@ -15,6 +15,7 @@ give the flights they gave before it existed, bit for bit (tests/training/test_s
 """
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from modpilot.sitl.link_model import GRADE, LIMITS, LINK_SEED_SALT, Link, LinkModel, LinkNoise
-from modpilot.sitl.link_spec import LinkFamily, load_link, parse_link
+from modpilot.sitl.link_spec import LinkError, LinkFamily, load_link, parse_link
 from modpilot.sitl.state import AircraftState
 
 __all__ = ["GRADE", "LINK_GRADE", "LINK_SEED_SALT", "Link", "LinkFamily", "LinkMix", "LinkModel", "LinkNoise",
@@ -155,7 +156,15 @@ def _shipped_link(spec: str) -> str:
     if text.startswith("{") or Path(text).expanduser().exists():
         return spec
     shipped = LINKS_DIR / f"{text.removesuffix('.toml')}.toml"
-    return str(shipped) if shipped.is_file() else spec
+    if shipped.is_file():
+        return str(shipped)
+    if not text.endswith(".toml") and "/" not in text:  # a name, not a path: which shipped family was meant
+        names = sorted(p.stem for p in LINKS_DIR.glob("*.toml"))
+        close = difflib.get_close_matches(text, names, n=1)
+        raise LinkError(f"unknown link family {text!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
+                        + f": expected a shipped family ({', '.join(names)}), a TOML file with a [link] table "
+                        "or its JSON")
+    return spec
 
 
 Given = SensorModel | SensorFamily | LinkModel | LinkFamily | LinkMix

@@ -39,10 +39,12 @@ def add_parser(sub) -> None:
                    help="judge by these missions, one per module or one for all (e.g. track-hold); "
                    "default: the missions the modules were trained on")
     e.add_argument("--aircraft", help="fly the modules on this UAV (e.g. uav_type2 for a type 1 module)")
-    e.add_argument("--link", metavar="FILE|JSON",
-                   help="fly on degraded telemetry: a TOML file with a [link] table or its fields as JSON, e.g. "
-                   "'{\"own_delay_s\": [0, 1], \"target_report_hz\": 1}' (ranges drawn per episode; "
-                   "docs/scenarios.md: the link); judged on the true state")
+    e.add_argument("--link", nargs="+", metavar="FAMILY",
+                   help="fly on degraded telemetry: link families as modpilot train --link takes them (a shipped "
+                   "name -- gentle, degraded: training/links/ -- a TOML file with a [link] table, or its fields as "
+                   "JSON, e.g. '{\"own_delay_s\": [0, 1], \"target_report_hz\": 1}'); ranges drawn per episode, "
+                   "one family per episode with equal odds when several are given (docs/scenarios.md: the link); "
+                   "judged on the true state")
     e.add_argument("--after-success-s", type=float, default=0.0, metavar="S",
                    help="keep flying S seconds after the success and report how long the condition held")
     e.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -97,13 +99,13 @@ def _check_episodes(args) -> None:
 # Ctrl-C: the flights so far are dropped
 @ctrl_c_says("the evaluation stopped; no report, nothing written")
 def run_eval(args: argparse.Namespace, console: Console) -> int:
-    from modpilot.sitl.link_spec import load_link
     from modpilot.training.evaluate import evaluate
+    from modpilot.training.sensing import load_links
 
     from modpilot.progress import episode_progress
 
     _check_episodes(args)
-    link = load_link(args.link) if args.link else None  # a bad file: before any module loads
+    link = load_links(args.link) if args.link else None  # a bad family: before any module loads
     with episode_progress(args.episodes, "evaluating") as on_episode:
         report = evaluate(args.modules, episodes=args.episodes, seed=args.seed, noise_scale=args.noise,
                           alt_offset_ft=args.alt_offset_ft, record=bool(args.save_trajectories),
@@ -130,7 +132,7 @@ def run_eval(args: argparse.Namespace, console: Console) -> int:
         f"{' -> '.join(args.modules)} · {report.aircraft} · {' + '.join(report.missions)} · scenario "
         f"{report.scenario} · {report.episodes} episodes, seeds {report.seed}..{report.seed + report.episodes - 1}, "
         f"noise N={report.noise_scale:g}, altitude offset {report.alt_offset_ft:g} ft"
-        + (f", link {args.link}" if args.link else "")))
+        + (f", link {' + '.join(args.link)}" if args.link else "")))
     table.add_column("figure")
     table.add_column("value", justify="right")
     table.add_row("score min / max / mean",

@@ -44,3 +44,5 @@ def test_a_bad_link_is_refused_with_the_field_and_its_range_before_anything_star
     bad.write_text("[link]\nown_delay_s = -0.5\n")
     r = run("eval", "baseline/pursuit-track", "--episodes", "1", "--link", str(bad))
     assert r.returncode == 2 and "link.own_delay_s = -0.5: expected 0..1 s" in r.stderr, r.stderr
+    r = run("eval", "baseline/pursuit-track", "--episodes", "1", "--link", "gentle", "degradd")
+    assert r.returncode == 2 and "unknown link family 'degradd' (did you mean 'degraded'?)" in r.stderr, r.stderr
