@@ -402,7 +402,19 @@ class Dagger:
         return {"env_steps": self.state["env_steps"], "episodes": n,
                 "success": sum(r["success"] for r in rows) / n,
                 **{k: reasons.count(k) for k in ("crash", "overtake", "near_miss", "timeout")},  # flights
-                "time_to_success_s": median(times) if times else math.nan}
+                "time_to_success_s": median(times) if times else math.nan,
+                "mean_score": float(np.mean([r["score"] for r in rows]))}  # what modpilot eval's mean_score repeats
+
+    def eval_command(self, module: Path) -> str:
+        """The ``modpilot eval`` line that flies ``module`` on this run's evaluation flights: its seeds, start
+        (the nominal one: noise 0), scenario, link families and aircraft -- the numbers of evaluations.csv."""
+        words = ["modpilot", "eval", str(module), "--mission", self.cfg.missions[0], "--aircraft", self.cfg.aircraft,
+                 "--seed", str(EVAL_SEED), "--episodes", str(self.cfg.eval_episodes), "--noise", "0"]
+        if self.cfg.scenario:
+            words += ["--scenario", self.cfg.scenario]
+        if self.cfg.link:
+            words += ["--link", *self.cfg.link]
+        return shlex.join(words)
 
     def _fly_evaluation(self, seed: int) -> dict:
         """One evaluation flight of ``_eval_student`` (its row of ``training.evaluate.fly_episode``)."""
@@ -488,7 +500,7 @@ class Dagger:
         if s["iteration"] == 0:
             return None
         if s["best"] is not None:
-            log(f"  next: modpilot eval {self.run_dir / 'best'} --mission {self.cfg.missions[0]} --noise 0 --episodes 50, "
+            log(f"  next: {self.eval_command(self.run_dir / 'best')} (its evaluation's flights), "
                 f"or modpilot ship-module {self.run_dir} OUT --snapshot best")
         return self.run_dir / "module"
 

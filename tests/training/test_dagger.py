@@ -329,3 +329,22 @@ def test_a_range_curriculum_trains_over_the_gentle_family_and_widens_it_as_evalu
     with pytest.raises(ValueError, match="range_curriculum: --algo dagger only"):
         TrainConfig(run_dir=str(tmp_path / "sac"), algo="sac", missions=["track-hold"], range_curriculum=0.5).validate()
     assert not (tmp_path / "bad").exists() and not (tmp_path / "sac").exists()
+
+
+def test_the_next_line_flies_the_runs_own_evaluation_flights_over_its_scenario_and_link(tmp_path):
+    import shlex
+    import subprocess
+    import sys
+
+    _, lines = _run(tmp_path / "run", episodes=2, scenario="track-any", link=["gentle", "degraded"], eval_episodes=3)
+    command = shlex.split(lines[-1].removeprefix("  next: ").split(" (its evaluation's flights)")[0])
+    assert command[:2] == ["modpilot", "eval"] and command[command.index("--link") + 1:] == ["gentle", "degraded"]
+    result = subprocess.run([sys.executable, "-m", *command, "--json"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    evaluation = json.loads((tmp_path / "run" / "best" / "evaluation.json").read_text())
+    assert report["episodes"] == evaluation["episodes"] == 3 and report["seed"] == evaluation["seeds"][0]
+    assert report["success_rate"] == evaluation["success"]
+    assert report["mean_score"] == pytest.approx(evaluation["mean_score"], rel=1e-9)  # the same flights, not alike ones
+    assert {k: report["reasons"].get(k, 0) for k in ("crash", "overtake", "near_miss", "timeout")} == \
+        {k: evaluation[k] for k in ("crash", "overtake", "near_miss", "timeout")}
