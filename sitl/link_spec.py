@@ -24,6 +24,7 @@ nothing. What was drawn is recorded as ``link.<field>`` (``World.drawn``'s form)
 """
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import tomllib
@@ -112,9 +113,32 @@ def _number(t: Table, name: str, default: Number) -> Number:
     return value
 
 
-def load_link(spec: str | Path) -> LinkFamily:
-    """``spec``: a TOML file with a ``[link]`` table, or the table itself as a JSON object (``'{"own_delay_s": 0.4}'``)."""
+# the link families that ship, by name (``degraded``): training/links/<name>.toml
+LINKS_DIR = Path(__file__).resolve().parents[1] / "training" / "links"
+
+
+def shipped_link(spec: str | Path) -> str:
+    """``spec`` itself, or the shipped family's file it names (``degraded`` -> ``LINKS_DIR/degraded.toml``); a
+    bare name that no family has is refused with the closest one."""
     text = str(spec).strip()
+    if text.startswith("{") or Path(text).expanduser().exists():
+        return text
+    shipped = LINKS_DIR / f"{text.removesuffix('.toml')}.toml"
+    if shipped.is_file():
+        return str(shipped)
+    if not text.endswith(".toml") and "/" not in text:  # a name, not a path: which shipped family was meant
+        names = sorted(p.stem for p in LINKS_DIR.glob("*.toml"))
+        close = difflib.get_close_matches(text, names, n=1)
+        raise LinkError(f"unknown link family {text!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
+                        + f": expected a shipped family ({', '.join(names)}), a TOML file with a [link] table "
+                        "or its JSON")
+    return text
+
+
+def load_link(spec: str | Path) -> LinkFamily:
+    """``spec``: a shipped family's name (``degraded``: ``LINKS_DIR``), a TOML file with a ``[link]`` table, or the
+    table itself as a JSON object (``'{"own_delay_s": 0.4}'``)."""
+    text = shipped_link(spec)
     if text.startswith("{"):
         try:
             data = json.loads(text)

@@ -15,15 +15,13 @@ give the flights they gave before it existed, bit for bit (tests/training/test_s
 """
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
 from modpilot.sitl.link_model import GRADE, LIMITS, LINK_SEED_SALT, Link, LinkModel, LinkNoise
-from modpilot.sitl.link_spec import LinkError, LinkFamily, load_link, parse_link
+from modpilot.sitl.link_spec import LINKS_DIR, LinkFamily, load_link, parse_link
 from modpilot.sitl.state import AircraftState
 
 __all__ = ["GRADE", "LINK_GRADE", "LINK_SEED_SALT", "Link", "LinkFamily", "LinkMix", "LinkModel", "LinkNoise",
@@ -139,32 +137,13 @@ class LinkMix:
         return model, {"link.family": index, **drawn}
 
 
-LINKS_DIR = Path(__file__).parent / "links"  # the link families that ship: training/links/<name>.toml
-
-
 def load_links(specs: str | list[str] | tuple[str, ...]) -> LinkFamily | LinkMix:
     """One link family as itself, several as a :class:`LinkMix` of them in the order given; each a shipped
     family by name (``degraded``: ``LINKS_DIR``), a TOML file with a ``[link]`` table, or its JSON."""
     if isinstance(specs, str):
         specs = [specs]
-    families = tuple(load_link(_shipped_link(spec)) for spec in specs)
+    families = tuple(load_link(spec) for spec in specs)
     return families[0] if len(families) == 1 else LinkMix(families)
-
-
-def _shipped_link(spec: str) -> str:
-    text = spec.strip()
-    if text.startswith("{") or Path(text).expanduser().exists():
-        return spec
-    shipped = LINKS_DIR / f"{text.removesuffix('.toml')}.toml"
-    if shipped.is_file():
-        return str(shipped)
-    if not text.endswith(".toml") and "/" not in text:  # a name, not a path: which shipped family was meant
-        names = sorted(p.stem for p in LINKS_DIR.glob("*.toml"))
-        close = difflib.get_close_matches(text, names, n=1)
-        raise LinkError(f"unknown link family {text!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
-                        + f": expected a shipped family ({', '.join(names)}), a TOML file with a [link] table "
-                        "or its JSON")
-    return spec
 
 
 Given = SensorModel | SensorFamily | LinkModel | LinkFamily | LinkMix

@@ -118,9 +118,10 @@ def _add_demo(sub) -> None:
                       help="end the demo (exit 2) when the flight's sim time has not advanced for S s of wall "
                       "time (default: %(default)s; the companion's own lockstep watchdog, "
                       f"{CompanionConfig.stall_s:g} s, usually speaks first)")
-    demo.add_argument("--link", metavar="FILE|JSON", default=d.link,
-                      help="degrade the companion's telemetry as a real link would (modpilot sitl --link: a [link] "
-                      "TOML file or its fields as JSON; docs/scenarios.md); the ground station and tlog stay true")
+    demo.add_argument("--link", metavar="NAME|FILE|JSON", default=d.link,
+                      help="degrade the companion's telemetry as a real link would (modpilot sitl --link: a shipped "
+                      "family by name -- gentle, degraded -- a [link] TOML file or its fields as JSON; "
+                      "docs/scenarios.md); the ground station and tlog stay true")
     demo.add_argument("--quiet", action="store_true", help="no live progress, only the summary")
     demo.set_defaults(run=run_demo)
 

@@ -76,9 +76,10 @@ def _add_sitl(sub) -> None:
                    help=f"the flight modes it flies, of {', '.join(FLIGHT_MODE_NAMES)} (manual among them: it starts "
                    "in it); others are DENIED to MAV_CMD_DO_SET_MODE (default: every mode the aircraft has: "
                    "stabilised where it has an aircraft/<name>/stabilised.toml)")
-    v.add_argument("--link", metavar="FILE|JSON", default=d.link,
+    v.add_argument("--link", metavar="NAME|FILE|JSON", default=d.link,
                    help="degrade the companion stream (only: the ground-station stream stays true) as a real link "
-                   "would: a TOML file with a [link] table or its fields as JSON, e.g. '{\"own_delay_s\": 0.4, "
+                   "would: a shipped family by name (gentle, degraded: training/links/), a TOML file with a [link] "
+                   "table or its fields as JSON, e.g. '{\"own_delay_s\": 0.4, "
                    "\"target_delay_s\": 1.0, \"target_report_hz\": 1}' (docs/scenarios.md: the link); ranges "
                    "are drawn from --seed")
     v.set_defaults(run=run_sitl)

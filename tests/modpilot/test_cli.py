@@ -46,3 +46,7 @@ def test_a_bad_link_is_refused_with_the_field_and_its_range_before_anything_star
     assert r.returncode == 2 and "link.own_delay_s = -0.5: expected 0..1 s" in r.stderr, r.stderr
     r = run("eval", "baseline/pursuit-track", "--episodes", "1", "--link", "gentle", "degradd")
     assert r.returncode == 2 and "unknown link family 'degradd' (did you mean 'degraded'?)" in r.stderr, r.stderr
+    for command in (("sitl", "--instance", "97"), ("demo", "--instance", "97")):  # the wire takes the same names
+        r = run(*command, "--link", "degradd")
+        assert r.returncode == 2 and "unknown link family 'degradd' (did you mean 'degraded'?)" in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr

@@ -167,3 +167,15 @@ def test_the_limits_name_what_a_module_can_hold():
     assert LIMITS["own_delay_s"].hi == 1.0 and LIMITS["target_delay_s"].hi == 2.0
     with pytest.raises(LinkError, match="own_delay_s"):
         LinkFamily(own_delay_s=Uniform(0.0, 1.2))
+
+
+def test_a_shipped_family_is_loaded_by_its_name_as_from_its_file():
+    from modpilot.sitl.link_spec import LINKS_DIR
+
+    for name in ("gentle", "degraded"):
+        assert load_link(name) == load_link(LINKS_DIR / f"{name}.toml") == load_link(f" {name}.toml ")
+    assert load_link("degraded") != load_link("gentle")
+    with pytest.raises(LinkError, match=r"unknown link family 'gentel' \(did you mean 'gentle'\?\)"):
+        load_link("gentel")
+    with pytest.raises(LinkError, match="cannot read link file"):  # a path is a path: no guessing
+        load_link("no/such/link.toml")
