@@ -105,8 +105,11 @@ class GuidancePilot:
         self.last_inference_s = math.nan
         self.reset()
 
-    def reset(self, trim_throttle: float | None = None) -> None:
-        self.trim_throttle = FALLBACK_THROTTLE if trim_throttle is None else float(trim_throttle)
+    def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
+        """Active from here: its throttle law starts from the throttle held at a handover (bumpless),
+        else from the trim."""
+        start = held_throttle if held_throttle is not None else trim_throttle
+        self.trim_throttle = FALLBACK_THROTTLE if start is None else float(start)
         self._track = TargetTrack(self.gains.target_window_s, self.step_s, round(self.gains.target_climb_fit_degree))
         self._dz = None  # the low-passed altitude difference (altitude_filter_s)
         self._i_path = self._i_pitch = self._i_bank = self._i_speed = 0.0
@@ -281,8 +284,9 @@ class HandsOff:
         self.last_inference_s = math.nan
         self.reset()
 
-    def reset(self, trim_throttle: float | None = None) -> None:
-        self.throttle = FALLBACK_THROTTLE if trim_throttle is None else float(trim_throttle)
+    def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
+        start = held_throttle if held_throttle is not None else trim_throttle
+        self.throttle = FALLBACK_THROTTLE if start is None else float(start)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         if observation.shape != (OBSERVATION_SIZE,):

@@ -186,7 +186,11 @@ class LearnedPilot:
         self.last_inference_s = math.nan
         self.reset()
 
-    def reset(self, trim_throttle: float | None = None) -> None:
+    def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
+        """Active from here: its features start as at every training flight's start -- no track, the
+        trim as an input and as the last actions' throttle. ``held_throttle`` (a handover's) is not
+        used: the throttle the last module held (an approach closing at idle: 0.06) is no trim, and a
+        network shown it as one leaves what it learned (a saturated dive, docs/results.md)."""
         self.features.reset(0.7 if trim_throttle is None else float(trim_throttle))
         self._held, self._held_steps = None, 0
 

@@ -128,8 +128,8 @@ class ModularPilot:
         self.sequence = MissionSequence([s.mission for s in specs], [s.name for s in specs])
         self.agent_step_s = self.sequence.agent_step_s
         self.fly_on_after_success = fly_on_after_success
-        self.trim_throttle = trim_throttle  # the first module starts from it (None: the module's own default)
-        self._throttle: float | None = None  # the last command's throttle: where the next module starts
+        self.trim_throttle = trim_throttle  # the flight's trim: the first module starts from it (None: its default)
+        self._throttle: float | None = None  # the last command's throttle: a handover's held throttle
         self.decisions = 0
         self.geometry: Geometry | None = None
         self._stack = ObservationStack()
@@ -191,8 +191,8 @@ class ModularPilot:
                 events.extend(verdict.events)
                 if verdict.moved_m is not None:
                     obs = self._stack.move_reference(*verdict.moved_m)
-                if verdict.handover:  # bumpless: the next module starts from the throttle the last one held
-                    self.policies[self.active].reset(trim_throttle=self._throttle)
+                if verdict.handover:  # bumpless: the next module knows the throttle the last one held
+                    self.policies[self.active].reset(trim_throttle=self.trim_throttle, held_throttle=self._throttle)
                 if verdict.reason is not None and not (verdict.reason == SUCCESS and self.fly_on_after_success):
                     self.last_state = obs[-STATE_SIZE:]
                     return None, events

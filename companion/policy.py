@@ -29,8 +29,11 @@ from .observation import OBSERVATION_SIZE
 def load_pilot(folder: str | Path, aircraft: str | None = None, mission: str | None = None):
     """The pilot of a module folder, by its contract's kind (``companion.kinds``): a :class:`Policy`
     for a trained SAC module, a ``companion.guidance`` pilot for a guidance module, ... Every pilot
-    has ``act(observation)``, ``reset(trim_throttle=None)``, ``name``, ``contract`` and
-    ``last_inference_s``."""
+    has ``act(observation)``, ``reset(trim_throttle=None, held_throttle=None)``, ``name``, ``contract``
+    and ``last_inference_s``. ``reset``: the module becomes active -- ``trim_throttle`` the flight's
+    trim, ``held_throttle`` the throttle the previous module held at a handover (None at the flight's
+    start); a guidance law starts from the held throttle (bumpless), a learned module from the trim,
+    as every one of its training flights did."""
     folder = resolve_module(folder)
     contract = read_contract(folder)
     return loader(contract.kind)(folder, aircraft=aircraft, mission=mission, contract=contract)
@@ -110,7 +113,7 @@ class Policy:
         except Exception as exc:
             raise ModuleError(f"corrupt module weights in {self.folder}: {exc or type(exc).__name__}") from exc
 
-    def reset(self, trim_throttle: float | None = None) -> None:
+    def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
         """The module becomes active: a network keeps no state between decisions, nothing to clear."""
 
     def act(self, observation: np.ndarray) -> np.ndarray:

@@ -54,8 +54,8 @@ class ResidualPilot:
         self.name, self.contract = name, contract
         self.last_inference_s = math.nan
 
-    def reset(self, trim_throttle: float | None = None) -> None:
-        self.base.reset(trim_throttle=trim_throttle)
+    def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
+        self.base.reset(trim_throttle=trim_throttle, held_throttle=held_throttle)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         started = time.perf_counter()

@@ -98,6 +98,7 @@ EVAL_EPISODES = 100  # flights
 EVAL_SEED = 10_000  # episode i flies seed EVAL_SEED + i
 DEFAULT_NOISE_SCALE = 10.0  # the start noise of Table 4 x 10 (e.g. u +-20 ft/s, altitude +-50 ft)
 SNAPSHOTS = ("module", "best")  # what ships: RUN/module, the run's last state; RUN/best, its best evaluation
+ITERATE_SNAPSHOT = "iterates/eval{n}"  # and a DAgger run's evaluated iterate N (RUN/iterates/evalN)
 
 
 @dataclass

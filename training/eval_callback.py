@@ -54,7 +54,7 @@ class ModelPilot:
         self.model = model
         self.name = "training"
 
-    def reset(self, trim_throttle: float | None = None) -> None:
+    def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
         pass
 
     def act(self, observation: np.ndarray) -> np.ndarray:

@@ -149,8 +149,8 @@ def fly_episode(env: MissionEnv, pilots: Sequence, seed: int, stop: Callable[[],
         obs, _, terminated, truncated, info = env.step(action)
         handed_over = handed_over or bool(info.get("handover"))
         if info.get("handover") and not chain:
-            # bumpless: the next pilot starts from the throttle the last one held
-            pilots[env.phase].reset(trim_throttle=float(np.clip(action[2], 0.0, 1.0)))
+            # bumpless: the next pilot knows the throttle the last one held
+            pilots[env.phase].reset(trim_throttle=trim, held_throttle=float(np.clip(action[2], 0.0, 1.0)))
             _fly_in(env, pilots[env.phase])
         if terminated or truncated:
             break

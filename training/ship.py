@@ -19,7 +19,7 @@ from modpilot.companion.contract import CONTRACT_FILE, MODEL_FILE, ModuleError, 
 from modpilot.companion.kinds import KINDS, entry_point
 from modpilot.companion.residual import RESIDUAL_FILE, read_residual
 
-from .config import DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED, SNAPSHOTS
+from .config import DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED, ITERATE_SNAPSHOT, SNAPSHOTS
 from .evaluate import EvalReport, evaluate
 from .plots import blocks_markdown, episode_blocks, read_episodes, score_curves
 
@@ -29,9 +29,7 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
                 on_episode=None, snapshot: str = SNAPSHOTS[0], suite_dir: str | Path | None = None) -> Path:
     """Ship ``RUN/<snapshot>`` to ``out``; ``suite_dir`` (a ``modpilot suite --out`` folder) adds its table."""
     run = Path(run_dir).expanduser()
-    if snapshot not in SNAPSHOTS:
-        raise ModuleError(f"snapshot {snapshot!r}: expected one of {SNAPSHOTS}")
-    module = run / snapshot
+    module = snapshot_folder(run, snapshot)
     contract = read_contract(module)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -72,6 +70,21 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     return out
 
 
+def snapshot_folder(run: Path, snapshot: str) -> Path:
+    """The folder of ``RUN`` that ships: ``module`` (the last state), ``best`` or a DAgger run's evaluated
+    iterate ``iterates/evalN`` (one picked on other seeds than the run's own evaluations)."""
+    if snapshot in SNAPSHOTS:
+        return run / snapshot
+    if not re.fullmatch(ITERATE_SNAPSHOT.format(n=r"[1-9][0-9]*"), snapshot):
+        raise ModuleError(f"snapshot {snapshot!r}: expected one of {SNAPSHOTS} or "
+                          f"{ITERATE_SNAPSHOT.format(n='N')} (N a DAgger run's evaluation)")
+    if not (run / snapshot).is_dir():
+        kept = sorted((p.name for p in (run / "iterates").glob("eval*")), key=lambda n: int(n[4:]))
+        raise ModuleError(f"{run}: no {snapshot}; its evaluated iterates: "
+                          f"{', '.join(kept[:3] + ['...'] + kept[-3:] if len(kept) > 6 else kept) or 'none'}")
+    return run / snapshot
+
+
 # ---------------------------------------------------------------- the kinds' shippers (companion.kinds)
 def ship_actor(run: Path, module: Path, out: Path, contract, title: str) -> None:
     """A trained actor: ``actor.pt`` (exported from ``model.zip`` when the run predates it), checked to load."""
@@ -106,12 +119,15 @@ def ship_learned(run: Path, module: Path, out: Path, contract, title: str) -> No
         if (run / record).is_file():
             shutil.copyfile(run / record, out / record)
     if (run / "evaluations.csv").is_file():
+        selected = module / "evaluation.json"  # best/ and iterates/evalN/ say which evaluation they are
+        shipped = json.loads(selected.read_text())["evaluation"] if selected.is_file() else None
         learning_curve(run / "evaluations.csv", out / "learning_curve.png",
-                       title or f"{out.name}: {contract.aircraft}, {' + '.join(contract.missions)}")
+                       title or f"{out.name}: {contract.aircraft}, {' + '.join(contract.missions)}", shipped=shipped)
 
 
-def learning_curve(evaluations_csv: Path, png: Path, title: str) -> None:
-    """Success of the deterministic evaluations over the run's process CPU-minutes (a DAgger run's curve)."""
+def learning_curve(evaluations_csv: Path, png: Path, title: str, shipped: int | None = None) -> None:
+    """Success of the deterministic evaluations over the run's process CPU-minutes (a DAgger run's curve);
+    the ring marks evaluation ``shipped`` (default: the run's best)."""
     import csv
 
     import matplotlib
@@ -124,10 +140,14 @@ def learning_curve(evaluations_csv: Path, png: Path, title: str) -> None:
     fig, ax = plt.subplots(figsize=(6.5, 3.5))
     ax.plot(x, [float(r["success"]) for r in rows], marker="o", label="success")
     ax.plot(x, [float(r["crash"]) / float(r["episodes"]) for r in rows], marker=".", color="C3", label="crash")
-    best = [i for i, r in enumerate(rows) if r["best"] == "True"]
-    if best:
-        ax.scatter([x[best[-1]]], [float(rows[best[-1]]["success"])], s=120, facecolors="none", edgecolors="k",
-                   label="shipped (best)")
+    if shipped is None:
+        best = [i for i, r in enumerate(rows) if r["best"] == "True"]
+        ring, label = (best[-1], "best") if best else (None, "")
+    else:
+        ring = next((i for i, r in enumerate(rows) if int(r["evaluation"]) == shipped), None)
+        label = f"shipped (evaluation {shipped})"
+    if ring is not None:
+        ax.scatter([x[ring]], [float(rows[ring]["success"])], s=120, facecolors="none", edgecolors="k", label=label)
     ax.set_xlabel("CPU-minutes of the training process")
     ax.set_ylabel(f"share of {rows[0]['episodes'] if rows else ''} evaluation flights")
     ax.set_ylim(0, 1.02)

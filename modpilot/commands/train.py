@@ -278,9 +278,10 @@ def _add_ship(sub) -> None:
     sh.add_argument("--noise", type=float, default=DEFAULT_NOISE_SCALE,
                     help="start-noise scale N (default: %(default)s)")
     sh.add_argument("--notes", metavar="FILE", help="Markdown appended to the card under 'Notes'")
-    sh.add_argument("--snapshot", choices=SNAPSHOTS, default=SNAPSHOTS[0],
-                    help="RUN_DIR/module (the run's last state) or RUN_DIR/best (its best evaluation during training, "
-                    "--eval-every) (default: %(default)s)")
+    sh.add_argument("--snapshot", default=SNAPSHOTS[0], metavar="{module,best,iterates/evalN}",
+                    help="RUN_DIR/module (the run's last state), RUN_DIR/best (its best evaluation during training, "
+                    "--eval-every) or a DAgger run's evaluated iterate RUN_DIR/iterates/evalN (e.g. one picked "
+                    "on other seeds by modpilot suite) (default: %(default)s)")
     sh.add_argument("--suite", metavar="DIR", help="a `modpilot suite --out` folder: its table and picture go into "
                     "the card")
     sh.set_defaults(run=run_ship)

@@ -97,3 +97,34 @@ def test_an_ensemble_averages_its_members_and_refuses_what_does_not_fit(tmp_path
     torch.save({"format": 7}, tmp_path / "odd.pt")
     with pytest.raises(ModuleError, match="network format 7.*reads 1 \\(a network\\) and 2 \\(an ensemble\\)"):
         load_network(tmp_path / "odd.pt")
+
+
+def test_a_handover_starts_a_learned_module_at_the_trim_and_a_law_at_the_held_throttle(tmp_path):
+    """An approach closing at idle hands over at 0.06 throttle: the law carries it on (bumpless), the
+    network sees the flight's trim, as at the start of every flight it trained on."""
+    from modpilot.companion.features import _NAMES_V1
+
+    pilot = load_pilot(_module(tmp_path / "m"))
+    pilot.reset(trim_throttle=0.62, held_throttle=0.06)
+    x = pilot.features(np.zeros(100)) * EgoFeatures.scales
+    assert x[_NAMES_V1["trim_throttle"]] == pytest.approx(0.62)
+    assert [a[2] for a in pilot.features._actions] == pytest.approx([0.62] * len(pilot.features._actions))
+    law = load_pilot("baseline/pursuit-track")
+    law.reset(trim_throttle=0.62, held_throttle=0.06)
+    assert law.trim_throttle == pytest.approx(0.06)
+    law.reset(trim_throttle=0.62)
+    assert law.trim_throttle == pytest.approx(0.62)
+
+
+@pytest.mark.slow
+def test_the_link_student_handed_over_by_the_learned_approach_tracks_instead_of_diving():
+    """The generalist suite's chain, seed 76000: handed over at 0.06 throttle as its trim, type2-track-link
+    dived 1 km below the target at full throttle and timed out; started at the trim it tracks."""
+    from modpilot.training.evaluate import evaluate
+
+    report = evaluate(["learned/type2-approach", "learned/type2-track-link"], episodes=1, seed=76000,
+                      noise_scale=10.0, scenario="approach+track-any", missions=["approach-hold", "track-hold"],
+                      aircraft="uav_type2")
+    row = report.rows[0]
+    assert row["handover"] and row["reason"] == "success", row
+    assert abs(row["dz_m"]) < 300.0

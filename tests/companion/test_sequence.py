@@ -61,7 +61,8 @@ def _fly_with_the_envs_observation(env: MissionEnv, pilots, seed: int) -> dict:
         action = pilots[env.phase].act(obs)
         obs, _, terminated, truncated, info = env.step(action)
         if info.get("handover"):
-            pilots[env.phase].reset(trim_throttle=float(np.clip(action[2], 0.0, 1.0)))
+            pilots[env.phase].reset(trim_throttle=env.world.trim.throttle_norm,
+                                    held_throttle=float(np.clip(action[2], 0.0, 1.0)))
         if terminated or truncated:
             return info
 

@@ -159,6 +159,23 @@ def test_a_learned_module_ships_with_its_network_records_and_a_card_that_says_wh
     assert load_pilot(out).contract.kind == "learned"
 
 
+def test_an_evaluated_iterate_ships_with_its_own_selection_and_a_bad_one_is_named(two_iterations, tmp_path):
+    """--snapshot iterates/evalN: an iterate picked on other seeds ships as best/ does, its evaluation its own."""
+    from modpilot.companion.contract import ModuleError
+    from modpilot.training.ship import ship_module
+
+    run, _, _ = two_iterations
+    out = ship_module(run, tmp_path / "first", episodes=1, snapshot="iterates/eval1")
+    assert json.loads((out / "selection.json").read_text())["evaluation"] == 1
+    assert (out / "network.pt").read_bytes() == (run / "iterates" / "eval1" / "network.pt").read_bytes()
+    assert "selected by evaluation 1" in (out / "MODEL_CARD.md").read_text()
+    with pytest.raises(ModuleError, match=r"no iterates/eval9; its evaluated iterates: eval1, eval2"):
+        ship_module(run, tmp_path / "ninth", episodes=1, snapshot="iterates/eval9")
+    with pytest.raises(ModuleError, match=r"expected one of \('module', 'best'\) or iterates/evalN"):
+        ship_module(run, tmp_path / "other", episodes=1, snapshot="../module")
+    assert not (tmp_path / "ninth").exists() and not (tmp_path / "other").exists()
+
+
 def test_a_privileged_teacher_labels_from_the_truth_while_the_student_sees_the_link(tmp_path):
     late = '{"own_delay_s": 1.0, "target_delay_s": 1.0}'
     runs = {}
