@@ -36,6 +36,8 @@ def ship_module(run_dir: str | Path, out: str | Path, title: str = "", episodes:
     # the contract as shipped: no machine's paths (the command's run folder as ~/..., modules/ relative)
     shipped = json.loads((module / CONTRACT_FILE).read_text())
     shipped["command"] = _portable(shipped.get("command", ""))
+    if shipped.get("init_from"):  # a transfer's start: a shipped module's folder, written as the checkout's
+        shipped["init_from"] = _portable(shipped["init_from"])
     (out / CONTRACT_FILE).write_text(json.dumps(shipped, indent=2))
     if (module / "evaluation.json").is_file():  # the evaluation that selected this snapshot
         shutil.copyfile(module / "evaluation.json", out / "selection.json")
@@ -247,7 +249,7 @@ def model_card(name: str, title: str, contract, report: EvalReport, episodes_csv
         f"- command: `{_portable(contract.command)}` (the checkout's own paths relative, the home folder as ~)",
         f"- seed {contract.seed}; {contract.env_steps:,} env steps; {contract.episodes} episodes; "
         f"{contract.wall_time_s / 60:.1f} min of wall time on {contract.machine}",
-        f"- initialised from: {contract.init_from or 'scratch'}",
+        f"- initialised from: {_portable(contract.init_from) if contract.init_from else 'scratch'}",
         *([f"- kind `{contract.kind}`: a correction learned over `{h.get('residual_over')}` "
            f"(authority {h.get('residual_scale')} of s_x, s_y, tau, rho; companion.residual)"]
           if contract.kind == "residual" else []),

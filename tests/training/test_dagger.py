@@ -176,6 +176,22 @@ def test_an_evaluated_iterate_ships_with_its_own_selection_and_a_bad_one_is_name
     assert not (tmp_path / "ninth").exists() and not (tmp_path / "other").exists()
 
 
+def test_a_transfer_ships_with_its_start_named_as_the_checkout_does(two_iterations, tmp_path):
+    """--init-from learned/...: the card and module.json name the start relative to the checkout, no machine path."""
+    import shutil
+
+    from modpilot.training.ship import ship_module
+
+    run = tmp_path / "run"
+    shutil.copytree(two_iterations[0], run)
+    contract = json.loads((run / "module" / "module.json").read_text())
+    contract["init_from"] = str(MODULES_DIR / "learned" / "type1-approach")
+    (run / "module" / "module.json").write_text(json.dumps(contract))
+    out = ship_module(run, tmp_path / "shipped", episodes=1)
+    assert json.loads((out / "module.json").read_text())["init_from"] == "modules/learned/type1-approach"
+    assert "- initialised from: modules/learned/type1-approach\n" in (out / "MODEL_CARD.md").read_text()
+
+
 def test_a_privileged_teacher_labels_from_the_truth_while_the_student_sees_the_link(tmp_path):
     late = '{"own_delay_s": 1.0, "target_delay_s": 1.0}'
     runs = {}
