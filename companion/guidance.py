@@ -61,6 +61,13 @@ ISA_LAPSE = 2.2558e-5  # 1/m: troposphere density ratio (1 - ISA_LAPSE h) ** ISA
 ISA_EXPONENT = 4.2559
 
 
+def start_throttle(trim_throttle: float | None, held_throttle: float | None) -> float:
+    """Where a law's throttle starts when it becomes active: the throttle held at a handover (bumpless),
+    else the flight's trim, else the fallback."""
+    start = held_throttle if held_throttle is not None else trim_throttle
+    return FALLBACK_THROTTLE if start is None else float(start)
+
+
 class Command(NamedTuple):
     """What guidance asks of the control loops."""
 
@@ -106,10 +113,8 @@ class GuidancePilot:
         self.reset()
 
     def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
-        """Active from here: its throttle law starts from the throttle held at a handover (bumpless),
-        else from the trim."""
-        start = held_throttle if held_throttle is not None else trim_throttle
-        self.trim_throttle = FALLBACK_THROTTLE if start is None else float(start)
+        """Active from here: its throttle law starts at ``start_throttle``."""
+        self.trim_throttle = start_throttle(trim_throttle, held_throttle)
         self._track = TargetTrack(self.gains.target_window_s, self.step_s, round(self.gains.target_climb_fit_degree))
         self._dz = None  # the low-passed altitude difference (altitude_filter_s)
         self._i_path = self._i_pitch = self._i_bank = self._i_speed = 0.0
@@ -285,8 +290,7 @@ class HandsOff:
         self.reset()
 
     def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
-        start = held_throttle if held_throttle is not None else trim_throttle
-        self.throttle = FALLBACK_THROTTLE if start is None else float(start)
+        self.throttle = start_throttle(trim_throttle, held_throttle)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         if observation.shape != (OBSERVATION_SIZE,):
