@@ -117,6 +117,7 @@ class GuidancePilot:
         self.trim_throttle = start_throttle(trim_throttle, held_throttle)
         self._track = TargetTrack(self.gains.target_window_s, self.step_s, round(self.gains.target_climb_fit_degree))
         self._dz = None  # the low-passed altitude difference (altitude_filter_s)
+        self._pitch_cmd = None  # the low-passed pitch command (pitch_filter_s)
         self._i_path = self._i_pitch = self._i_bank = self._i_speed = 0.0
         self._beta_steady = 0.0  # the sideslip washout's low-pass state
         self._side = 0.0  # which side of the target a go-around passes (+1 clockwise / -1), 0 = not chosen
@@ -220,6 +221,7 @@ class GuidancePilot:
         self._i_path = clip(self._i_path + g.path_i_per_s * path_err * dt, -path_max, path_max)
         cos_phi = math.cos(pic.phi)
         pitch_cmd = path_cmd + pic.alpha * cos_phi + g.path_p * path_err + self._i_path
+        pitch_cmd = self._pitch_filtered(pitch_cmd)
         pitch_cmd = min(pitch_cmd, pic.gamma + math.radians(g.alpha_max_deg) * cos_phi)  # alpha limit
         pitch_err = pitch_cmd - pic.theta
         turn_q = G_MPS2 * math.sin(pic.phi) ** 2 / max(cos_phi, 0.3) / pic.speed  # a level turn's pitch rate
@@ -271,6 +273,16 @@ class GuidancePilot:
             self._dz = dz
         self._dz += (dz - self._dz) * min(1.0, self.step_s / self.gains.altitude_filter_s)
         return self._dz
+
+    def _pitch_filtered(self, pitch_cmd: float) -> float:
+        """The pitch command, low-passed with ``pitch_filter_s`` (first order): a gust moves alpha and
+        the flight-path angle at once, and a command that follows them hands the turbulence to the pitch."""
+        if self.gains.pitch_filter_s <= 0.0:
+            return pitch_cmd
+        if self._pitch_cmd is None:
+            self._pitch_cmd = pitch_cmd
+        self._pitch_cmd += (pitch_cmd - self._pitch_cmd) * min(1.0, self.step_s / self.gains.pitch_filter_s)
+        return self._pitch_cmd
 
     def _control_scale(self, pic: Picture) -> float:
         """Surface effectiveness goes with dynamic pressure: gains scale by q_ref / q."""

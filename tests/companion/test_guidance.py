@@ -336,6 +336,65 @@ def test_the_altitude_filter_smooths_the_altitude_difference_and_is_off_by_defau
     assert up_sharp > 0.0 and 0.0 < up_smooth < 0.3 * up_sharp
 
 
+def _with_gain(tmp_path, source: Path, name: str, line: str, value: str) -> Path:
+    folder = tmp_path / name
+    shutil.copytree(source, folder)
+    text = (folder / "guidance.toml").read_text()
+    assert line in text
+    (folder / "guidance.toml").write_text(text.replace(line, value))
+    return folder
+
+
+def gust(obs: np.ndarray, w_mps: float) -> np.ndarray:
+    """``obs`` with a vertical gust in its newest frame: the body velocity's w jumps by ``w_mps``."""
+    out = obs.copy()
+    out[(HISTORY - 1) * STATE_SIZE + INDEX["w"]] += w_mps / SCALES[INDEX["w"]]
+    return out
+
+
+@pytest.mark.parametrize("module", ["pursuit-approach-stabilised", "pursuit-track-stabilised"])
+def test_the_pitch_filter_hands_a_gust_a_fraction_of_the_pitch_command(tmp_path, module):
+    shipped = load_guidance(BASELINE / module)
+    assert shipped.gains.pitch_filter_s > 0.0 and load_guidance(TRACK).gains.pitch_filter_s == 0.0  # manual: off
+    line = f"pitch_filter_s = {shipped.gains.pitch_filter_s:.1f}"
+    sharp = load_guidance(_with_gain(tmp_path, BASELINE / module, "sharp", line, "pitch_filter_s = 0.0"))
+    level = stacked(1500.0 if "track" in module else 6000.0, 0.0, 0.0, own_mps=100.0)
+    change = {}
+    for pilot in (sharp, shipped):
+        pilot.reset(trim_throttle=0.7)
+        for _ in range(50):  # settled on the level picture
+            before = float(pilot.act(level)[1])
+        change[pilot] = float(pilot.act(gust(level, 10.0))[1]) - before  # s_y = -pitch / limit
+    # a 10 m/s updraft tilts the body velocity ~6 deg: the law without the filter asks for that much
+    # more pitch at once, the filtered law for a step's share of it
+    assert abs(change[sharp]) > 0.2 and abs(change[shipped]) < 0.25 * abs(change[sharp])
+
+
+@pytest.mark.slow
+def test_the_pitch_filter_lets_an_approach_in_severe_turbulence_hold_eq5(tmp_path):
+    # the robust suite's approach in 50-80 kt wind and severe turbulence, seed 63003 (its fourth flight):
+    # without the filter the pitch command follows every gust, |theta| < 5 deg never holds for 10 s inside
+    # 8 km, and the UAV passes the target; the shipped stabilised approach holds it and succeeds
+    from modpilot.training.suite import load_suite
+    from modpilot.training.suite_runner import PilotSet, _fly
+
+    suite = load_suite("robust")
+    index = next(i for i, c in enumerate(suite.conditions) if c.name.startswith("approach: wind 50-80 kt"))
+    shipped = BASELINE / "pursuit-approach-stabilised"
+    sharp = _with_gain(tmp_path, shipped, "sharp", "pitch_filter_s = 2.0", "pitch_filter_s = 0.0")
+    rows = {folder.name: _fly(PilotSet(modules=(str(folder),), aircraft="uav_type1"), suite, index, 3, 63003)[1]
+            for folder in (sharp, shipped)}
+    assert rows["sharp"]["reason"] == "overtake"
+    assert rows[shipped.name]["reason"] == "success" and rows[shipped.name]["D_km"] < 8.0
+
+
+@pytest.mark.parametrize("line", ["pitch_filter_s = 0.0", "altitude_filter_s = 0.0"])
+def test_a_negative_filter_time_constant_is_refused(tmp_path, line):
+    folder = _with_gain(tmp_path, TRACK, "bad", line, line.replace("0.0", "-1.0"))
+    with pytest.raises(ModuleError, match=line.split()[0] + r" = -1.0: expected a time constant >= 0 s"):
+        load_guidance(folder)
+
+
 def test_a_climb_fit_degree_other_than_one_or_two_is_refused(tmp_path):
     folder = tmp_path / "bad"
     shutil.copytree(TRACK, folder)
