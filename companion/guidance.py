@@ -22,7 +22,8 @@ measured results: ``docs/guidance.md``):
   can stop before ``stop_range_m`` (this airframe class slows ~0.3 m/s^2 at idle); a surplus
   beyond that is stored as height (a climb of up to ``trade_height_max_m``) and flown off by
   weaving (a heading offset from the line of sight, outside a turning target's turn).
-* altitude error -> flight-path angle (+-5 deg) -> pitch; speed error -> throttle.
+* altitude error -> flight-path angle (+-5 deg) -> pitch (low-passed with ``pitch_filter_s`` where a
+  module sets it: a gust moves alpha and the path angle in it); speed error -> throttle.
 * inner loops: bank -> aileron, pitch -> elevator (PID, gains scaled by dynamic pressure),
   sideslip and yaw-rate damper -> rudder.
 
