@@ -90,6 +90,14 @@ def _collision_course(to_aim: np.ndarray, aim_vel: np.ndarray, speed: float, fal
     return course(aim_vel + (-along + math.sqrt(disc)) * unit)
 
 
+def _low_pass(state: float | None, value: float, step_s: float, time_constant_s: float) -> float:
+    """One step of a first-order low-pass filter (``state`` None: it starts at ``value``; a time constant
+    <= 0: no filter)."""
+    if time_constant_s <= 0.0 or state is None:
+        return value
+    return state + (value - state) * min(1.0, step_s / time_constant_s)
+
+
 def _density_ratio(alt_m: float) -> float:
     """ISA density / sea level (troposphere; constant-temperature layer above 11 km not modelled)."""
     return (1.0 - ISA_LAPSE * min(alt_m, 11000.0)) ** ISA_EXPONENT
@@ -266,23 +274,14 @@ class GuidancePilot:
         self._i_speed += k * (clip(float(flown[2]) - speed_terms, -1.0, 1.0) - self._i_speed)
 
     def _altitude_difference(self, pic: Picture) -> float:
-        """d^z, low-passed with ``altitude_filter_s`` (a first-order filter: noisy ADS-B altitudes)."""
-        dz = float(pic.rel[2])
-        if self.gains.altitude_filter_s <= 0.0:
-            return dz
-        if self._dz is None:
-            self._dz = dz
-        self._dz += (dz - self._dz) * min(1.0, self.step_s / self.gains.altitude_filter_s)
+        """d^z, low-passed with ``altitude_filter_s`` (noisy ADS-B altitudes)."""
+        self._dz = _low_pass(self._dz, float(pic.rel[2]), self.step_s, self.gains.altitude_filter_s)
         return self._dz
 
     def _pitch_filtered(self, pitch_cmd: float) -> float:
-        """The pitch command, low-passed with ``pitch_filter_s`` (first order): a gust moves alpha and
-        the flight-path angle at once, and a command that follows them hands the turbulence to the pitch."""
-        if self.gains.pitch_filter_s <= 0.0:
-            return pitch_cmd
-        if self._pitch_cmd is None:
-            self._pitch_cmd = pitch_cmd
-        self._pitch_cmd += (pitch_cmd - self._pitch_cmd) * min(1.0, self.step_s / self.gains.pitch_filter_s)
+        """The pitch command, low-passed with ``pitch_filter_s``: a gust moves alpha and the flight-path
+        angle at once, and a command that follows them hands the turbulence to the pitch."""
+        self._pitch_cmd = _low_pass(self._pitch_cmd, pitch_cmd, self.step_s, self.gains.pitch_filter_s)
         return self._pitch_cmd
 
     def _control_scale(self, pic: Picture) -> float:
