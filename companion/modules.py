@@ -32,10 +32,14 @@ from modpilot.mavlink_defs.manual_control import StickCommand
 from .action import action_to_stick
 from .contract import ModuleError, module_name, read_contract, resolve_module  # noqa: F401  (module_name: re-exported)
 from .geometry import Geometry, relative_geometry
+from .judged_target import TargetFit
 from .missions import SUCCESS, Mission, load_mission
 from .observation import STATE_SIZE, ObservationStack, state_vector
 from .sequence import MissionSequence
 
+
+
+JUDGE_WINDOW_S = 8.0  # the target reports the mission judge fits (companion.judged_target)
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,8 @@ class ModularPilot:
         self.decisions = 0
         self.geometry: Geometry | None = None
         self._stack = ObservationStack()
+        # the judge sees the target's recent reports fitted (companion.judged_target), the modules the telemetry
+        self._judged = TargetFit(JUDGE_WINDOW_S, specs[0].mission.agent_step_s)
         self._started = False
         self.last_state = np.zeros(0)
 
@@ -180,6 +186,7 @@ class ModularPilot:
         self.geometry = g
         if not self._started:  # the first module's mission begins here
             self.sequence.begin(ref_lat_deg, ref_lon_deg)
+            self._judged.update(target)
             self.policies[0].reset(trim_throttle=self.trim_throttle)
             self._stack.reset(state_vector(own, g, *self.sequence.reference))
             self._started = True
@@ -187,7 +194,9 @@ class ModularPilot:
         else:
             obs = self._stack.push(state_vector(own, g, *self.sequence.reference))
             if not flying_on:
-                verdict = self.sequence.judge(g, own.alt_m, own.theta_rad, own.psi_rad, own.lat_deg, own.lon_deg)
+                judged = relative_geometry(own, self._judged.update(target))
+                verdict = self.sequence.judge(judged, own.alt_m, own.theta_rad, own.psi_rad, own.lat_deg,
+                                              own.lon_deg)
                 events.extend(verdict.events)
                 if verdict.moved_m is not None:
                     obs = self._stack.move_reference(*verdict.moved_m)

@@ -30,3 +30,18 @@ def test_the_default_graph_flies_the_demo_over_a_late_sparse_link(tmp_path, airc
     assert summary["final"]["D_m"] < 2400.0
     companion = (out / "companion.log").read_text()
     assert "stabilised" in companion  # the mode it flew in, set by the companion before each module
+
+
+def test_the_default_graph_flies_the_demo_over_the_degraded_family_judged_on_fitted_reports(tmp_path):
+    # `--link degraded` draws the link from the family (seed 0: the target's reports 2 s late at 1.2 Hz and
+    # 95 m noisy, dropouts): on the latest report the companion's judge never saw Eq. 11's heading held
+    # for 30 s and timed out in tracking; on the fit of the last 8 s of reports (companion.judged_target)
+    # the same flight succeeds
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "modpilot", "demo", "--instance", str(fresh_instance()), "--quiet",
+                           "--aircraft", "uav_type1", "--link", "degraded", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["result"] == "success" and proc.returncode == 0, proc.stdout + proc.stderr
+    assert summary["link"]["noise"]["target_position_noise_m"] > 50.0  # a noisy link, not the gentle one
+    assert [h["to"] for h in summary["handovers"]] == ["pursuit-track"] and summary["final"]["D_m"] < 2400.0

@@ -1,0 +1,72 @@
+"""The target as the companion judges its missions: its recent reports fitted, not the latest one.
+
+The mission judge (``companion.sequence``) decides handovers and the mission's end on what the
+companion sees. Over a noisy ADS-B link one report is tens of metres off (the link's noise grade:
+``sitl.link_spec``), and at tracking range that is degrees of line of sight -- Eq. 11's
+|h^t - psi| < 5 deg held for 30 s then fails on the noise, not on the flight. :class:`TargetFit`
+keeps the distinct reports of the last ``window_s`` (a held report is not a new one) and fits
+each coordinate with a straight line in time, read at now: the reports' noise averaged, a late
+report moved on by the fitted velocity. The modules still fly the raw telemetry they were
+trained on; only the judge sees the fit.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import Kinematics, ned_offset_m
+
+EARTH_RADIUS_M = 6_371_000.0  # the small-offset conversion back to degrees (a few km: < 1 m off)
+MIN_REPORTS = 3
+
+
+@dataclass(frozen=True)
+class FittedTarget:
+    """A :class:`~companion.geometry.Kinematics` at the fitted position, the reported velocity."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    psi_rad: float
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+
+
+class TargetFit:
+    """The distinct target reports of the last ``window_s``, fitted; ``update`` once per agent step."""
+
+    def __init__(self, window_s: float, step_s: float):
+        if not window_s > 0.0:
+            raise ValueError(f"judge window {window_s!r} s: expected > 0")
+        self.window_s, self.step_s = window_s, step_s
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: tuple[float, float, float] | None = None
+        self._reports: deque[tuple[float, float, float, float]] = deque()  # (t, lat, lon, alt)
+        self._t_s = 0.0
+
+    def update(self, target: Kinematics) -> Kinematics:
+        """This step's report in; the target where the fit of the window puts it now out."""
+        self._t_s += self.step_s
+        where = (target.lat_deg, target.lon_deg, target.alt_m)
+        if where != self._last:  # a new report (a held one repeats the last exactly)
+            self._reports.append((self._t_s, *where))
+            self._last = where
+        while self._reports and self._reports[0][0] < self._t_s - self.window_s:
+            self._reports.popleft()
+        if len(self._reports) < MIN_REPORTS:
+            return target
+        # offsets from the newest report, in its own north-east-up frame (a frame fixed far away
+        # would tilt: 70 km off, its "up" is 385 m off the vertical)
+        lat0, lon0, alt0 = self._reports[-1][1:]
+        t = np.array([r[0] for r in self._reports]) - self._t_s
+        offsets = np.array([ned_offset_m(lat0, lon0, alt0, *r[1:]) for r in self._reports]) * (1.0, 1.0, -1.0)
+        north, east, up = np.polynomial.polynomial.polyfit(t, offsets, 1)[0]  # the line at t = now
+        return FittedTarget(lat0 + math.degrees(north / EARTH_RADIUS_M),
+                            lon0 + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0)))),
+                            alt0 + up, target.psi_rad, target.vn_mps, target.ve_mps, target.vd_mps)
