@@ -11,9 +11,9 @@ trained on; only the judge sees the fit.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,17 +23,14 @@ EARTH_RADIUS_M = 6_371_000.0  # the small-offset conversion back to degrees (a f
 MIN_REPORTS = 3
 
 
-@dataclass(frozen=True)
-class FittedTarget:
-    """A :class:`~companion.geometry.Kinematics` at the fitted position, the reported velocity."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
-    psi_rad: float
-    vn_mps: float
-    ve_mps: float
-    vd_mps: float
+def moved_to(target: Kinematics, lat_deg: float, lon_deg: float, alt_m: float) -> Kinematics:
+    """A copy of ``target`` (a NamedTuple, e.g. ``sitl.state.AircraftState``, or a dataclass, e.g.
+    ``companion.link.Track``) at another position, every other field as reported."""
+    if hasattr(target, "_replace"):
+        return target._replace(lat_deg=lat_deg, lon_deg=lon_deg, alt_m=alt_m)
+    if dataclasses.is_dataclass(target):
+        return dataclasses.replace(target, lat_deg=lat_deg, lon_deg=lon_deg, alt_m=alt_m)
+    raise TypeError(f"a target of type {type(target).__name__}: expected a NamedTuple or a dataclass")
 
 
 class TargetFit:
@@ -67,6 +64,5 @@ class TargetFit:
         t = np.array([r[0] for r in self._reports]) - self._t_s
         offsets = np.array([ned_offset_m(lat0, lon0, alt0, *r[1:]) for r in self._reports]) * (1.0, 1.0, -1.0)
         north, east, up = np.polynomial.polynomial.polyfit(t, offsets, 1)[0]  # the line at t = now
-        return FittedTarget(lat0 + math.degrees(north / EARTH_RADIUS_M),
-                            lon0 + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0)))),
-                            alt0 + up, target.psi_rad, target.vn_mps, target.ve_mps, target.vd_mps)
+        return moved_to(target, lat0 + math.degrees(north / EARTH_RADIUS_M),
+                        lon0 + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0)))), alt0 + up)

@@ -5,17 +5,19 @@ import numpy as np
 import pytest
 
 from modpilot.companion.geometry import ned_offset_m
-from modpilot.companion.judged_target import EARTH_RADIUS_M, FittedTarget, TargetFit
+from modpilot.companion.judged_target import EARTH_RADIUS_M, TargetFit, moved_to
+from modpilot.companion.link import Track
 
 LAT0, LON0, ALT0 = 47.0, 8.0, 7620.0
 SPEED_MPS = 100.0  # north
 
 
-def report(t_s: float, north_noise_m: float = 0.0, east_noise_m: float = 0.0) -> FittedTarget:
+def report(t_s: float, north_noise_m: float = 0.0, east_noise_m: float = 0.0) -> Track:
+    """The companion's telemetry of a target flying north at SPEED_MPS, as one report."""
     north = SPEED_MPS * t_s + north_noise_m
-    return FittedTarget(LAT0 + math.degrees(north / EARTH_RADIUS_M),
-                        LON0 + math.degrees(east_noise_m / (EARTH_RADIUS_M * math.cos(math.radians(LAT0)))),
-                        ALT0, 0.0, SPEED_MPS, 0.0, 0.0)
+    return Track(lat_deg=LAT0 + math.degrees(north / EARTH_RADIUS_M),
+                 lon_deg=LON0 + math.degrees(east_noise_m / (EARTH_RADIUS_M * math.cos(math.radians(LAT0)))),
+                 alt_m=ALT0, vn_mps=SPEED_MPS)
 
 
 def error_m(target, t_s: float) -> float:
@@ -48,10 +50,23 @@ def test_a_held_report_counts_once_and_until_three_the_report_stands():
     second = report(1.0)
     assert fit.update(second) is second
     third = fit.update(report(2.0))
-    assert isinstance(third, FittedTarget) and third.vn_mps == SPEED_MPS  # a fit, the reported velocity
+    assert isinstance(third, Track) and third.vn_mps == SPEED_MPS  # a fit: a copy, the reported velocity
 
 
 @pytest.mark.parametrize("window_s", [0.0, -1.0, math.nan])
 def test_a_window_that_is_not_positive_is_refused(window_s):
     with pytest.raises(ValueError, match="expected > 0"):
         TargetFit(window_s, 0.2)
+
+
+def test_a_fitted_target_keeps_every_field_but_the_position_for_both_telemetry_types():
+    from modpilot.sitl.state import AircraftState
+
+    named = AircraftState(*range(len(AircraftState._fields)))
+    moved = moved_to(named, 1.0, 2.0, 3.0)
+    assert (moved.lat_deg, moved.lon_deg, moved.alt_m) == (1.0, 2.0, 3.0)
+    assert moved._replace(lat_deg=named.lat_deg, lon_deg=named.lon_deg, alt_m=named.alt_m) == named
+    track = report(0.0)
+    assert moved_to(track, 1.0, 2.0, 3.0).vn_mps == track.vn_mps and track.alt_m == ALT0  # a copy, not in place
+    with pytest.raises(TypeError, match="expected a NamedTuple or a dataclass"):
+        moved_to(object(), 1.0, 2.0, 3.0)
