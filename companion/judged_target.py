@@ -17,9 +17,9 @@ from collections import deque
 
 import numpy as np
 
-from .geometry import Kinematics, ned_offset_m
+from .geometry import Kinematics
 
-EARTH_RADIUS_M = 6_371_000.0  # the small-offset conversion back to degrees (a few km: < 1 m off)
+EARTH_RADIUS_M = 6_371_000.0  # the small-offset conversions to and from degrees (a few km: < 1 m off)
 MIN_REPORTS = 3
 
 
@@ -58,11 +58,13 @@ class TargetFit:
             self._reports.popleft()
         if len(self._reports) < MIN_REPORTS:
             return target
-        # offsets from the newest report, in its own north-east-up frame (a frame fixed far away
-        # would tilt: 70 km off, its "up" is 385 m off the vertical)
-        lat0, lon0, alt0 = self._reports[-1][1:]
-        t = np.array([r[0] for r in self._reports]) - self._t_s
-        offsets = np.array([ned_offset_m(lat0, lon0, alt0, *r[1:]) for r in self._reports]) * (1.0, 1.0, -1.0)
-        north, east, up = np.polynomial.polynomial.polyfit(t, offsets, 1)[0]  # the line at t = now
+        # offsets from the newest report, flat (a window is a few km at most: the earth's curvature
+        # drops its far end by < 1 m), so that "up" is the vertical here, not at a point far away
+        data = np.asarray(self._reports)
+        lat0, lon0, alt0 = data[-1, 1:]
+        offsets = np.column_stack((np.radians(data[:, 1] - lat0) * EARTH_RADIUS_M,
+                                   np.radians(data[:, 2] - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0)),
+                                   data[:, 3] - alt0))
+        north, east, up = np.polynomial.polynomial.polyfit(data[:, 0] - self._t_s, offsets, 1)[0]  # at t = now
         return moved_to(target, lat0 + math.degrees(north / EARTH_RADIUS_M),
                         lon0 + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0)))), alt0 + up)

@@ -33,10 +33,10 @@ def test_a_fit_of_noisy_sparse_reports_scatters_less_than_the_reports():
     for k in range(600):  # 120 s at 0.2 s steps, a new report every 5 steps (1 Hz), held in between
         t = 0.2 * (k + 1)
         if k % 5 == 0:
-            held = report(t, *rng.normal(0.0, 95.0, 2)), t  # ADS-B at ~3x its grade
-        judged = fit.update(held[0])
+            held = report(t, *rng.normal(0.0, 95.0, 2))  # ADS-B at ~3x its grade
+        judged = fit.update(held)
         if k > 100:
-            raw.append(error_m(held[0], t))  # the latest report against the truth now (it is up to 0.8 s old)
+            raw.append(error_m(held, t))  # the latest report against the truth now (it is up to 0.8 s old)
             fitted.append(error_m(judged, t))
     # 1-sigma 134 m of noise and up to 80 m of age against a line through ~8 reports: ~70 %
     assert np.sqrt(np.mean(np.square(fitted))) < 0.8 * np.sqrt(np.mean(np.square(raw)))
