@@ -47,7 +47,7 @@ import numpy as np
 from modpilot.mavlink_defs.manual_control import clip
 
 from .contract import Contract, ModuleError, check_contract, module_name, read_contract
-from .estimation import Picture, TargetTrack, course
+from .estimation import Picture, ReportTrack, TargetTrack, course
 from .geometry import wrap_pi
 from .guidance_gains import DEFAULT_GAINS, GuidanceGains
 from .observation import OBSERVATION_SIZE
@@ -124,7 +124,10 @@ class GuidancePilot:
     def reset(self, trim_throttle: float | None = None, held_throttle: float | None = None) -> None:
         """Active from here: its throttle law starts at ``start_throttle``."""
         self.trim_throttle = start_throttle(trim_throttle, held_throttle)
-        self._track = TargetTrack(self.gains.target_window_s, self.step_s, round(self.gains.target_climb_fit_degree))
+        g = self.gains
+        self._track = (ReportTrack(g.target_speed_window_s, g.target_rate_window_s, self.step_s)
+                       if g.target_speed_window_s > 0.0 else
+                       TargetTrack(g.target_window_s, self.step_s, round(g.target_climb_fit_degree)))
         self._dz = None  # the low-passed altitude difference (altitude_filter_s)
         self._pitch_cmd = None  # the low-passed pitch command (pitch_filter_s)
         self._i_path = self._i_pitch = self._i_bank = self._i_speed = 0.0

@@ -21,8 +21,12 @@ class GuidanceGains:
     """The law's parameters (SI units, angles in degrees as named). Defaults: the track mode."""
 
     # -- estimation
-    target_window_s: float = 6.0  # the target's track is fitted over this much of its past
+    target_window_s: float = 6.0  # the target's track is fitted over this much of its past (TargetTrack)
     target_climb_fit_degree: float = 2.0  # 1: its climb rate from a straight-line fit (noisy reports), 2: quadratic
+    # > 0: the target's motion from its distinct reports (estimation.ReportTrack: heading from HCA, speed
+    # fitted along its path over this long, turn rate over target_rate_window_s); 0: the fit above
+    target_speed_window_s: float = 0.0
+    target_rate_window_s: float = 4.0  # ReportTrack's turn rate: a straight line through this much of headings
     altitude_filter_s: float = 0.0  # low-pass time constant of the altitude difference d^z (0: none)
     pitch_filter_s: float = 0.0  # low-pass time constant of the pitch command (0: none): gusts move alpha
     own_lead_s: float = 0.0  # predictor: the own-ship's telemetry is taken to be this old (0: none)
@@ -94,9 +98,15 @@ class GuidanceGains:
         if data.get("target_climb_fit_degree", 2) not in (1, 2):
             raise ModuleError(f"{where}: gain target_climb_fit_degree = {data['target_climb_fit_degree']!r}: "
                               "expected 1 (a straight line) or 2 (a quadratic)")
+        if data.get("target_speed_window_s", 0.0) < 0.0:
+            raise ModuleError(f"{where}: gain target_speed_window_s = {data['target_speed_window_s']!r}: expected a "
+                              "window >= 0 s (0: the quadratic fit of target_window_s)")
         for key in ("altitude_filter_s", "pitch_filter_s"):
             if data.get(key, 0.0) < 0.0:
                 raise ModuleError(f"{where}: gain {key} = {data[key]!r}: expected a time constant >= 0 s (0: no filter)")
+        if data.get("target_rate_window_s", 4.0) <= 0.0:
+            raise ModuleError(f"{where}: gain target_rate_window_s = {data['target_rate_window_s']!r}: expected a "
+                              "window > 0 s")
         for key in ("own_lead_s", "target_lead_s"):
             if not 0.0 <= data.get(key, 0.0) <= MAX_LEAD_S:
                 raise ModuleError(f"{where}: gain {key} = {data[key]!r}: expected 0 to {MAX_LEAD_S:g} s (how old "

@@ -32,14 +32,16 @@ def test_the_default_graph_flies_the_demo_over_a_late_sparse_link(tmp_path, airc
     assert "stabilised" in companion  # the mode it flew in, set by the companion before each module
 
 
-def test_the_default_graph_flies_the_demo_over_the_degraded_family_judged_on_fitted_reports(tmp_path):
+@pytest.mark.parametrize("aircraft", ["uav_type1", "uav_type2"])
+def test_the_default_graph_flies_the_demo_over_the_degraded_family_judged_on_fitted_reports(tmp_path, aircraft):
     # `--link degraded` draws the link from the family (seed 0: the target's reports 2 s late at 1.2 Hz and
     # 95 m noisy, dropouts): on the latest report the companion's judge never saw Eq. 11's heading held
     # for 30 s and timed out in tracking; on the fit of the last 8 s of reports (companion.judged_target)
-    # the same flight succeeds
+    # type 1's flight succeeds, and type 2's since the law estimates the target from its distinct reports
+    # (companion.estimation.ReportTrack; before, it timed out in tracking)
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, "-m", "modpilot", "demo", "--instance", str(fresh_instance()), "--quiet",
-                           "--aircraft", "uav_type1", "--link", "degraded", "--out", str(out)],
+                           "--aircraft", aircraft, "--link", "degraded", "--out", str(out)],
                           capture_output=True, text=True, timeout=600)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["result"] == "success" and proc.returncode == 0, proc.stdout + proc.stderr

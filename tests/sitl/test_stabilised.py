@@ -7,6 +7,7 @@ hold wings level and the nose on the horizon with neutral controls in moderate t
 import math
 import shutil
 
+import numpy as np
 import pytest
 
 from modpilot.aircraft import AIRCRAFT_DIR
@@ -165,6 +166,16 @@ def test_neutral_controls_hold_wings_level_and_the_horizon_in_turbulence(name, a
     assert max(abs(_deg(s.theta_rad)) for s in after) < 1.5
     assert math.sqrt(sum(_deg(s.phi_rad) ** 2 for s in after) / len(after)) < 1.5
 
+
+
+def test_type_1_s_yaw_damper_holds_the_nose_in_severe_turbulence():
+    # tracking needs |h^t - psi| < 5 deg for 30 s: the gusts' yaw is the nose's scatter, 1.47 deg sd at
+    # 25,000 ft with yaw_rate_d 8 (1.87 with the 3 it had: docs/guidance.md, "Its yaw in gusts")
+    world = World("uav_type1", _scenario(25_000, turbulence=6), flight_mode=STABILISED)
+    _, flight = _fly(world, lambda s, w: Controls(throttle_norm=w.trim.throttle_norm), 60.0, seed=3)
+    psi = np.unwrap([s.psi_rad for s in flight[10:]])
+    k = np.arange(len(psi))
+    assert _deg(np.std(psi - np.polyval(np.polyfit(k, psi, 1), k))) < 1.65
 
 # ---------------------------------------------------------------- the world's mode
 def _trajectory(world: World, seed: int, steps: int = 40):
