@@ -208,7 +208,12 @@ class GuidancePilot:
                 self._weave = 1.0 if aspect >= 0.0 else -1.0  # first toward the tail
             elif self._weave * aspect < -math.radians(g.weave_aspect_deg):
                 self._weave = -self._weave  # far enough across the tail: turn back
-            heading += self._weave * math.acos(cos_offset)
+            offset = math.acos(cos_offset)
+            if g.weave_closure_margin_mps > 0.0:  # the closure flown, not the one the offset's geometry meant:
+                closure_now = float(pic.vel[:2] @ rel_h) / max(range_h, 1.0) - receding  # (a tailwind along the
+                if closure_now > brake + g.weave_closure_margin_mps:  # LOS adds to V, not to V cos(offset))
+                    offset = max(offset, math.radians(g.weave_closure_offset_deg))
+            heading += self._weave * offset
             bank_limit = math.radians(g.bank_hard_max_deg)  # tight reversals, and the drag of a hard turn
         elif surplus < 0.0:
             self._weave = 0.0

@@ -56,6 +56,11 @@ class GuidanceGains:
     weave_margin_mps: float = 3.0  # closure above the braking curve tolerated before weaving
     weave_aspect_deg: float = 35.0  # reverse the weave when the UAV is this far off the tail
     weave_turn_rate_deg_s: float = 0.5  # a target turning faster: weave outside its turn only
+    # the weave's offset is at least weave_closure_offset_deg while the ground closure flown exceeds the
+    # braking curve by more than weave_closure_margin_mps (0: off): in a tailwind the offset's geometry,
+    # which takes the ground speed for the airspeed (the observation has none), closes too fast
+    weave_closure_margin_mps: float = 0.0
+    weave_closure_offset_deg: float = 90.0
     trade_height_max_m: float = 200.0  # a surplus climbs up to this above the target (hold: |d^z| < 300 m)
     speed_min_mps: float = 68.0  # below the slowest target (76 m/s); the alpha guard keeps it flyable
     speed_max_mps: float = 185.0  # both reach 190 m/s at ~0.93 throttle
@@ -104,6 +109,12 @@ class GuidanceGains:
         for key in ("altitude_filter_s", "pitch_filter_s"):
             if data.get(key, 0.0) < 0.0:
                 raise ModuleError(f"{where}: gain {key} = {data[key]!r}: expected a time constant >= 0 s (0: no filter)")
+        if data.get("weave_closure_margin_mps", 0.0) < 0.0:
+            raise ModuleError(f"{where}: gain weave_closure_margin_mps = {data['weave_closure_margin_mps']!r}: "
+                              "expected a margin >= 0 m/s (0: off)")
+        if not 0.0 <= data.get("weave_closure_offset_deg", 90.0) <= 180.0:
+            raise ModuleError(f"{where}: gain weave_closure_offset_deg = {data['weave_closure_offset_deg']!r}: "
+                              "expected 0 to 180 deg off the line of sight")
         if data.get("target_rate_window_s", 4.0) <= 0.0:
             raise ModuleError(f"{where}: gain target_rate_window_s = {data['target_rate_window_s']!r}: expected a "
                               "window > 0 s")

@@ -435,3 +435,35 @@ def test_a_predictor_lead_outside_zero_to_five_seconds_is_refused(tmp_path, valu
     (folder / "guidance.toml").write_text(text)
     with pytest.raises(ModuleError, match=r"target_lead_s = .*expected 0 to 5 s"):
         load_guidance(folder)
+
+
+def test_the_weave_turns_wider_while_the_closure_flown_runs_above_the_braking_curve(tmp_path):
+    """150 m/s behind a 100 m/s target 2 km ahead: the braking curve allows 24.5 m/s of closure
+    (sqrt(2 x 0.3 x (2000 - 1000))); the offset's geometry asks acos((100 + 24.5) / 150) = 34 deg
+    off the line of sight, but 50 m/s are being flown -- more than the curve + 5 m/s: the stabilised
+    module turns 90 deg off (docs/guidance.md, "Its weave in a tailwind"); the margin 0 turns 34."""
+    shipped = load_guidance(BASELINE / "pursuit-track-stabilised")
+    assert (shipped.gains.weave_closure_margin_mps, shipped.gains.weave_closure_offset_deg) == (5.0, 90.0)
+    folder = tmp_path / "off"
+    shutil.copytree(BASELINE / "pursuit-track-stabilised", folder)
+    text = (folder / "guidance.toml").read_text()
+    (folder / "guidance.toml").write_text(text.replace("weave_closure_margin_mps = 5.0", "weave_closure_margin_mps = 0.0"))
+    off = load_guidance(folder)
+
+    def offset_deg(pilot, own_mps):
+        pilot.reset()
+        obs = stacked(2000.0, 0.0, 0.0, own_mps=own_mps)
+        return abs(math.degrees(pilot._guide(Picture(obs, pilot._track)).heading))  # the LOS is north
+
+    assert offset_deg(off, 150.0) == pytest.approx(34.3, abs=1.0)
+    assert offset_deg(shipped, 150.0) == pytest.approx(90.0, abs=0.5)
+    # 129 m/s: weaving (4.5 m/s over the curve at the target's speed), 29 m/s flown, within 5 of the
+    # curve -- the geometry's offset, acos(124.5 / 129) = 15 deg, for both
+    slower = offset_deg(shipped, 129.0)
+    assert slower == pytest.approx(offset_deg(off, 129.0), abs=1e-6)
+    assert slower == pytest.approx(15.2, abs=1.0)
+    folder_bad = tmp_path / "bad"
+    shutil.copytree(folder, folder_bad)
+    (folder_bad / "guidance.toml").write_text(text.replace("weave_closure_offset_deg = 90.0", "weave_closure_offset_deg = 200.0"))
+    with pytest.raises(ModuleError, match="weave_closure_offset_deg = 200.0: expected 0 to 180"):
+        load_guidance(folder_bad)
