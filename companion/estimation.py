@@ -120,10 +120,10 @@ class ReportTrack:
 
     For a noisy, sparse link (ADS-B at 1-2 Hz, 30-90 m position noise, the last report held in
     between). :class:`TargetTrack` fits every decision's position, held ones included: a staircase
-    whose quadratic end slope errs by 15-30 m/s there (docs/guidance.md, "Its estimate of the
-    target from the reports"). Here only new reports count, each at the decision it arrived. A report's heading cross
-    angle HCA = |psi - psi^t| (Eq. 2's state, from the same report as its own psi) gives the target's
-    heading but for a sign (psi^t = psi -/+ HCA), chosen as the constants above say; the turn rate is
+    whose quadratic end slope errs by 14-19 m/s (median) there (docs/guidance.md, "Its estimate of
+    the target from the reports"). Here only new reports count, each at the decision it arrived. A
+    report's heading cross angle HCA = |psi - psi^t| (Eq. 2's state, from the same report as its own
+    psi) gives the target's heading but for a sign (psi^t = psi -/+ HCA), chosen as the constants above say; the turn rate is
     the slope of a straight line through the headings of the last ``rate_window_s``; the speed the
     least-squares fit of p_i = p_now - V * integral from t_i to now of (cos psi^t, sin psi^t) dt over
     the last ``window_s`` -- the path the headings draw, so a turn does not shorten it. The climb
@@ -140,7 +140,7 @@ class ReportTrack:
         self.reports.clear()
         self._frames: np.ndarray | None = None
         self._now_s = 0.0
-        self._rate = 0.0
+        self._rate = 0.0  # the last motion()'s turn rate: it carries a heading on to the next report (_take)
 
     def update(self, frames: np.ndarray) -> None:
         """Take one decision's unscaled frames (HISTORY x STATE_SIZE, oldest first)."""
