@@ -123,11 +123,12 @@ class ReportTrack:
     whose quadratic end slope errs by 14-19 m/s (median) there (docs/guidance.md, "Its estimate of
     the target from the reports"). Here only new reports count, each at the decision it arrived. A
     report's heading cross angle HCA = |psi - psi^t| (Eq. 2's state, from the same report as its own
-    psi) gives the target's heading but for a sign (psi^t = psi -/+ HCA), chosen as the constants above say; the turn rate is
-    the slope of a straight line through the headings of the last ``rate_window_s``; the speed the
-    least-squares fit of p_i = p_now - V * integral from t_i to now of (cos psi^t, sin psi^t) dt over
-    the last ``window_s`` -- the path the headings draw, so a turn does not shorten it. The climb
-    rate: a straight line through the altitudes. Same interface as :class:`TargetTrack`.
+    psi) gives the target's heading but for a sign (psi^t = psi -/+ HCA), chosen as the constants
+    above say; the turn rate is the slope of a straight line through the headings of the last
+    ``rate_window_s``; the speed the least-squares fit of p_i = p_now - V * integral from t_i to now
+    of (cos psi^t, sin psi^t) dt over the last ``window_s`` -- the path the headings draw, so a turn
+    does not shorten it. The climb rate: a straight line through the altitudes. Same interface as
+    :class:`TargetTrack`.
     """
 
     def __init__(self, window_s: float, rate_window_s: float, step_s: float):
