@@ -17,7 +17,7 @@ from .link_model import GRADE, Link, LinkModel, LinkNoise
 from .link_spec import LinkFamily, load_link, parse_link
 from .scenario import (Scenario, ScenarioDraw, TargetStart, available_scenarios, load_scenario,
                        parse_scenario, scenario_data)
-from .stabilised import Stabiliser, StabiliserGains, load_gains
+from .stabilised import JsbsimLoops, Stabiliser, StabiliserGains, load_gains
 from .state import AircraftState, LoopSample
 from .target import Envelope, Manoeuvre, Segment, Target
 from .world import World, WorldState
@@ -27,7 +27,7 @@ __all__ = [
     "Gusts", "InitialConditionError", "InitialConditions", "Link", "LinkError", "LinkFamily", "LinkModel",
     "LinkNoise", "Manoeuvre", "NonFiniteStateError",
     "LoopSample", "Scenario", "ScenarioDraw", "ScenarioError", "Segment", "SitlError", "StabilisedModeUnavailable",
-    "Stabiliser", "StabiliserConfigError", "StabiliserGains", "Target", "TargetStart",
+    "JsbsimLoops", "Stabiliser", "StabiliserConfigError", "StabiliserGains", "Target", "TargetStart",
     "TrimError", "TrimResult", "Turbulence", "UnknownAircraftError", "World", "WorldState",
     "available_aircraft", "available_scenarios", "load_gains", "load_link", "load_scenario", "parse_link",
     "parse_scenario", "scenario_data",

@@ -390,9 +390,7 @@ class FlightDynamics:
         self._aileron.set_double_value(min(1.0, max(-1.0, aileron)))
         self._elevator.set_double_value(min(1.0, max(-1.0, elevator)))
         self._rudder.set_double_value(min(1.0, max(-1.0, rudder)))
-        throttle = min(1.0, max(0.0, throttle))
-        for node in self._throttles:
-            node.set_double_value(throttle)
+        self.hold_throttle(throttle)
 
     def hold_surfaces(self, aileron_norm: float, elevator_norm: float, rudder_norm: float) -> None:
         """Set the three surface commands (each already in [-1, 1]: an inner loop's output) and keep the
@@ -400,6 +398,18 @@ class FlightDynamics:
         self._aileron.set_double_value(aileron_norm)
         self._elevator.set_double_value(elevator_norm)
         self._rudder.set_double_value(rudder_norm)
+
+    def hold_throttle(self, throttle_norm: float) -> None:
+        """Set every engine's throttle command, clipped to [0, 1] (a finite number: the caller checked)."""
+        throttle = min(1.0, max(0.0, throttle_norm))
+        for node in self._throttles:
+            node.set_double_value(throttle)
+
+    def node(self, prop: str):
+        """JSBSim's node of property ``prop`` (``jsbsim.FGPropertyNode``: get/set_double_value), or None
+        when the model has no such property: for code that reads or writes it at every step."""
+        manager = self._exec.get_property_manager()
+        return manager.get_node(prop, False) if manager.hasNode(prop) else None
 
     def run(self, frames: int) -> None:
         """Fly ``frames`` JSBSim frames with the controls held (and the gust schedule, if any)."""

@@ -1,4 +1,5 @@
-"""The stabilised flight mode's inner loops (ArduPlane FBWA, PX4 Stabilized): the one implementation.
+"""The stabilised flight mode's inner loops (ArduPlane FBWA, PX4 Stabilized): the law, its gains, and
+where it runs.
 
 In the stabilised mode the pilot's four controls (``sitl.fdm.Controls``) are targets, not
 surfaces:
@@ -9,11 +10,6 @@ surfaces:
 * ``throttle_norm`` passes through;
 * ``rudder_norm`` is added to a turn coordinator / yaw damper that drives the sideslip to zero.
 
-:class:`Stabiliser` turns them into the real surface commands at every JSBSim frame (120 Hz,
-inside the control period, as an autopilot's loops run at sensor rate), from a
-:class:`~sitl.state.LoopSample` of the aircraft. ``sitl.world.World`` runs it in its
-stabilised mode; the SITL vehicle flies a World, so training and the wire fly the same loops.
-
 The loops (gains per radian, per radian/second, at the reference dynamic pressure; scaled by
 ``reference_qbar_pa / qbar`` since a surface's moment goes with the dynamic pressure):
 
@@ -22,10 +18,20 @@ The loops (gains per radian, per radian/second, at the reference dynamic pressur
   the pitch rate of a level turn is not damped away
 * yaw:   rudder   = rudder_norm + k (B beta - R (r - r_turn)), r_turn = g sin(phi) / V
 
+Where they run: inside JSBSim, at every frame (120 Hz, as an autopilot's loops run at sensor
+rate), as the system ``aircraft/systems/stabilised.xml`` that each aircraft's XML includes
+before its ``<flight_control>``; :class:`JsbsimLoops` engages it, writes the gains into it and
+the pilot's targets at each step, so the frames of a control period run without Python between
+them. ``sitl.world.World`` flies it in its stabilised mode; the SITL vehicle flies a World, so
+training and the wire fly the same loops. :class:`Stabiliser` is the same law in Python, one
+frame at a time (:func:`fly_reference`): the reference the JSBSim system is tested against
+(``tests/sitl/test_stabilised_fcs.py``) and the baseline of ``bench/learning_throughput.py``.
+
 The limits and gains are the aircraft's: ``stabilised.toml`` beside its JSBSim XML
-(``aircraft/uav_type1/stabilised.toml``), because they belong to the airframe as its XML does
-(a user's own aircraft folder brings its own), and ship with it as package data. An aircraft
-without one has no stabilised mode (:class:`StabilisedModeUnavailable`).
+(``aircraft/uav_type1/stabilised.toml``) -- the one place they are written -- because they belong
+to the airframe as its XML does (a user's own aircraft folder brings its own), and ship with it
+as package data. An aircraft without one, or whose XML does not include the system, has no
+stabilised mode (:class:`StabilisedModeUnavailable`).
 """
 from __future__ import annotations
 
@@ -36,10 +42,11 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from .errors import StabilisedModeUnavailable, StabiliserConfigError
-from .fdm import Controls, resolve_aircraft
+from .fdm import Controls, FlightDynamics, check_controls, resolve_aircraft
 from .state import LoopSample
 
 CONFIG_FILE = "stabilised.toml"
+SYSTEM_INCLUDE = '<system file="../systems/stabilised"/>'  # what an aircraft XML includes (aircraft/systems/)
 G_MPS2 = 9.80665
 _COS_PHI_MIN = 0.3  # the level-turn pitch rate is bounded beyond ~73 deg of bank
 
@@ -180,3 +187,91 @@ def _integrate(state: float, increment: float, command: float, limit: float) -> 
     if abs(command) >= 1.0 and command * increment > 0:
         return state
     return min(limit, max(-limit, state + increment))
+
+
+# --------------------------------------------------------------------------- inside JSBSim
+_ENGAGED = "fcs/stabilised/engaged"
+_TARGETS = ("fcs/stabilised/roll-cmd-norm", "fcs/stabilised/pitch-cmd-norm", "fcs/stabilised/yaw-cmd-norm")
+_INTEGRATORS = ("fcs/stabilised/roll-integrator", "fcs/stabilised/pitch-integrator")
+# the latched sample of the frame before <- the property it copies
+_SAMPLE = (("fcs/stabilised/sample/phi-rad", "attitude/phi-rad"),
+           ("fcs/stabilised/sample/theta-rad", "attitude/theta-rad"),
+           ("fcs/stabilised/sample/p-rad_sec", "velocities/p-rad_sec"),
+           ("fcs/stabilised/sample/q-rad_sec", "velocities/q-rad_sec"),
+           ("fcs/stabilised/sample/r-rad_sec", "velocities/r-rad_sec"))
+
+
+def _system_gains(g: StabiliserGains, frame_s: float) -> dict[str, float]:
+    """The system's gain properties (aircraft/systems/stabilised.xml) from the aircraft's gains."""
+    return {"roll-limit-rad": math.radians(g.roll_limit_deg), "pitch-limit-rad": math.radians(g.pitch_limit_deg),
+            "reference-qbar-pa": g.reference_qbar_pa, "scale-min": g.gain_scale_min, "scale-max": g.gain_scale_max,
+            "roll-p": g.roll_p, "roll-i-per-frame": g.roll_i_per_s * frame_s, "roll-rate-d": g.roll_rate_d,
+            "roll-i-max": g.roll_i_max, "pitch-p": g.pitch_p, "pitch-i-per-frame": g.pitch_i_per_s * frame_s,
+            "pitch-rate-d": g.pitch_rate_d, "pitch-i-max": g.pitch_i_max, "sideslip-p": g.sideslip_p,
+            "yaw-rate-d": g.yaw_rate_d}
+
+
+class JsbsimLoops:
+    """The stabilised mode of one loaded aircraft, flown by JSBSim's FCS (aircraft/systems/stabilised.xml).
+
+    ``engage`` when the mode starts (a new flight in it, or a change of mode: the integrators start
+    from zero), ``hold(pilot)`` once per control period, ``disengage`` for manual mode and before a
+    trim; the frames between run inside JSBSim.
+    """
+
+    def __init__(self, fdm: FlightDynamics, gains: StabiliserGains | None = None):
+        if fdm.node(_ENGAGED) is None:
+            raise StabilisedModeUnavailable(
+                f"aircraft {fdm.aircraft!r} has a {CONFIG_FILE} but its XML ({fdm.aircraft_xml}) does not include "
+                f"the stabilised system: add {SYSTEM_INCLUDE} before its <flight_control> (the folder "
+                "aircraft/systems/ beside the aircraft's folder, as modpilot's own aircraft have it)")
+        self.fdm = fdm
+        self.gains = gains or load_gains(fdm.aircraft_xml)
+        self._engaged = fdm.node(_ENGAGED)
+        self._targets = [fdm.node(p) for p in _TARGETS]
+        self._integrators = [fdm.node(p) for p in _INTEGRATORS]
+        self._sample = [(fdm.node(latch), fdm.node(source)) for latch, source in _SAMPLE]
+        self._gains = [(fdm.node(f"fcs/stabilised/gain/{name}"), value)
+                       for name, value in _system_gains(self.gains, 1.0 / fdm.frame_rate_hz).items()]
+
+    @property
+    def engaged(self) -> bool:
+        return self._engaged.get_double_value() != 0.0
+
+    def engage(self) -> None:
+        """Start the loops from the state now: the gains written (JSBSim resets a system's declared
+        properties at every reset), integrators at zero, the sample the current frame's."""
+        for node, value in self._gains:
+            node.set_double_value(value)
+        for integrator in self._integrators:
+            integrator.set_double_value(0.0)
+        for latch, source in self._sample:
+            latch.set_double_value(source.get_double_value())
+        self._engaged.set_double_value(1.0)
+
+    def disengage(self) -> None:
+        """Manual mode (or a trim): the pilot's controls go to the surfaces untouched."""
+        self._engaged.set_double_value(0.0)
+
+    def hold(self, pilot: Controls) -> None:
+        """The pilot's targets for the next frames (NaN is an error: it would fly full deflection), the
+        throttle through (clipped to [0, 1])."""
+        check_controls(pilot)
+        roll, pitch, yaw = self._targets
+        roll.set_double_value(pilot.aileron_norm)  # clipped to +-1 by the system, as targets_rad clips
+        pitch.set_double_value(pilot.elevator_norm)
+        yaw.set_double_value(pilot.rudder_norm)
+        self.fdm.hold_throttle(pilot.throttle_norm)
+
+    def integrators(self) -> tuple[float, float]:
+        """(roll, pitch) integrator states: aileron, nose-up elevator."""
+        return tuple(node.get_double_value() for node in self._integrators)
+
+
+def fly_reference(fdm: FlightDynamics, loops: Stabiliser, pilot: Controls, frames: int) -> None:
+    """``frames`` frames of the reference: :class:`Stabiliser` in Python between JSBSim frames (the
+    loops as they ran before they moved into JSBSim), with the JSBSim system disengaged."""
+    fdm.hold(pilot)  # the throttle, and the checks
+    for _ in range(frames):
+        fdm.hold_surfaces(*loops.deflections(pilot, fdm.loop_sample()))
+        fdm.run(1)

@@ -12,12 +12,12 @@ Flight modes (``mavlink_defs.flight_modes.FLIGHT_MODE_NAMES``, the names a modul
 were; in "stabilised" they are roll / pitch targets, throttle and pedal, and the inner loops of
 ``sitl.stabilised`` fly the surfaces at every JSBSim frame of the period. ``flight_mode=`` sets
 it per world, ``set_flight_mode`` mid-flight; the loops start afresh at every reset and at every
-change of mode.
+change of mode. They run inside JSBSim (``sitl.stabilised.JsbsimLoops``): a step is one write of
+the pilot's targets and 24 JSBSim frames.
 """
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -26,7 +26,7 @@ from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE, MANUAL, STAB
 
 from .fdm import Controls, FlightDynamics, InitialConditions, TrimResult
 from .scenario import Scenario, ScenarioDraw, load_scenario
-from .stabilised import Stabiliser, load_gains
+from .stabilised import JsbsimLoops, load_gains
 from .state import AircraftState
 from .target import Target
 
@@ -63,7 +63,7 @@ class World:
         self.draw: ScenarioDraw | None = None  # this flight's draw of the scenario
         self.start: InitialConditions | None = None
         self.state: WorldState | None = None
-        self._stabiliser: Stabiliser | None = None  # built on the first use of the stabilised mode
+        self._loops: JsbsimLoops | None = None  # built on the first use of the stabilised mode
         self.flight_mode = MANUAL
         self.set_flight_mode(flight_mode)
 
@@ -97,14 +97,16 @@ class World:
         if alt_offset_m:
             start = dataclasses.replace(start, alt_m=start.alt_m + alt_offset_m)
         self.draw, self.start = draw, start
+        if self._loops is not None:
+            self._loops.disengage()  # the trim flies the surfaces itself
         own = self.fdm.reset(start, atmosphere=draw.atmosphere)
         t = draw.target  # placed from the drawn start, before the noise
         target = self.target.reset(t.lat_deg, t.lon_deg, t.alt_m, t.heading_rad, t.speed_mps,
                                    flight=t.segments, envelope=t.envelope)
         self.steps = 0
         self.state = WorldState(0.0, own, target)
-        if self._stabiliser is not None:
-            self._stabiliser.reset()
+        if self.flight_mode == STABILISED:
+            self._loops.engage()
         return self.state
 
     def set_flight_mode(self, mode: str) -> None:
@@ -113,34 +115,33 @@ class World:
         Raises ``mavlink_defs.flight_modes.UnknownFlightMode`` for another name, and
         ``sitl.errors.StabilisedModeUnavailable`` for an aircraft without a stabilised.toml."""
         check_flight_mode(mode)
-        if mode == STABILISED and self._stabiliser is None:
-            self._stabiliser = Stabiliser(load_gains(self.fdm.aircraft_xml), 1.0 / self.fdm.frame_rate_hz)
-        if mode != self.flight_mode and self._stabiliser is not None:
-            self._stabiliser.reset()
+        if mode == STABILISED and self._loops is None:
+            self._loops = JsbsimLoops(self.fdm, load_gains(self.fdm.aircraft_xml))
+        if mode != self.flight_mode and self._loops is not None:
+            if mode == STABILISED:
+                self._loops.engage()
+            else:
+                self._loops.disengage()
         self.flight_mode = mode
+
+    @property
+    def loops(self) -> JsbsimLoops | None:
+        """The stabilised mode's loops inside JSBSim (None before the mode was first used)."""
+        return self._loops
 
     def step(self, controls: Controls) -> WorldState:
         """Hold ``controls`` for one control period; own-ship and target advance together. In the
         stabilised mode they are targets, flown by the inner loops at every frame of the period."""
         if self.flight_mode == MANUAL:
             own = self.fdm.step(controls, self.frames_per_step)
-        else:
-            own = self._step_stabilised(controls)
+        else:  # the loops fly the frames inside JSBSim
+            self._loops.hold(controls)
+            self.fdm.run(self.frames_per_step)
+            own = self.fdm.state()
         target = self.target.step(self.control_period_s)
         self.steps += 1
         self.state = WorldState(self.time_s, own, target)
         return self.state
-
-    def _step_stabilised(self, pilot: Controls) -> AircraftState:
-        fdm, loops = self.fdm, self._stabiliser
-        fdm.hold(pilot)  # checks the pilot's controls (a NaN target would clip to full deflection); the throttle
-        for _ in range(self.frames_per_step):
-            sample = fdm.loop_sample()
-            if not math.isfinite(sum(sample)):
-                fdm.state()  # raises NonFiniteStateError, naming the field
-            fdm.hold_surfaces(*loops.deflections(pilot, sample))
-            fdm.run(1)
-        return fdm.state()
 
     def handover(self) -> None:
         """The mission phase changed (Module #1 -> #2): the target starts its after-handover

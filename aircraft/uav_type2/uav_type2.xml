@@ -137,6 +137,11 @@
     </tank>
   </propulsion>
 
+  <!-- the stabilised mode's inner loops (aircraft/systems/stabilised.xml; limits and gains from
+       stabilised.toml beside this file): they run before <flight_control> in each frame, and only
+       while the mode is engaged (fcs/stabilised/engaged) -->
+  <system file="../systems/stabilised"/>
+
   <flight_control name="modpilot FCS: direct stick to surfaces">
     <channel name="Pitch">
       <summer name="fcs/pitch-trim-sum">

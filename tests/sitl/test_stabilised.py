@@ -129,7 +129,7 @@ def _deg(x):
 
 
 def test_a_30_deg_roll_step_settles_within_three_seconds(level_world):
-    limits = level_world._stabiliser.gains
+    limits = level_world.loops.gains
     # the pitch target held at the trimmed pitch: a pure roll step
     start, flight = _fly(level_world, lambda s, w: Controls(30 / limits.roll_limit_deg,
                                                             -_deg(s.theta_rad) / limits.pitch_limit_deg, 0.0,
@@ -144,7 +144,7 @@ def test_a_30_deg_roll_step_settles_within_three_seconds(level_world):
 
 @pytest.mark.parametrize("step_deg", [5.0, -5.0])
 def test_a_5_deg_pitch_step_settles_within_two_seconds(level_world, step_deg):
-    limits = level_world._stabiliser.gains
+    limits = level_world.loops.gains
     start, flight = _fly(level_world, lambda s, w: Controls(0.0, -(_deg(s.theta_rad) + step_deg)
                                                             / limits.pitch_limit_deg, 0.0, w.trim.throttle_norm),
                          6.0)
@@ -206,7 +206,10 @@ def test_a_mode_change_mid_flight_restarts_the_loops_and_manual_is_unchanged():
         world.set_flight_mode(STABILISED if k < 10 else MANUAL)
         world.step(Controls(0.2, -0.1, 0.0, 0.7))
     world.set_flight_mode(STABILISED)
-    fresh = Stabiliser(world._stabiliser.gains, 1 / 120)
-    sample = world.fdm.loop_sample()
-    assert world._stabiliser.surfaces(Controls(0.2, -0.1, 0.0, 0.7), sample) == \
-        fresh.surfaces(Controls(0.2, -0.1, 0.0, 0.7), sample)
+    assert world.loops.integrators() == (0.0, 0.0)
+    pilot = Controls(0.2, -0.1, 0.0, 0.7)
+    fresh = Stabiliser(world.loops.gains, 1 / 120).deflections(pilot, world.fdm.loop_sample())
+    world.loops.hold(pilot)
+    world.fdm.run(1)  # the first frame after the change: the JSBSim loops as a fresh reference flies it
+    flown = tuple(world.fdm[f"fcs/{s}-cmd-norm"] for s in ("aileron", "elevator", "rudder"))
+    assert flown == pytest.approx(fresh, abs=1e-12) and world.loops.integrators() != (0.0, 0.0)
