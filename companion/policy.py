@@ -57,6 +57,7 @@ LEARNERS = {
     "sac": Learner("stable_baselines3", "SAC", "stable-baselines3", plain_actor=True),
     "tqc": Learner("sb3_contrib", "TQC", "sb3-contrib", plain_actor=True),
     "crossq": Learner("sb3_contrib", "CrossQ", "sb3-contrib", plain_actor=False, target_networks=False),
+    "ppo": Learner("stable_baselines3", "PPO", "stable-baselines3", plain_actor=True, target_networks=False),
     "sbx-sac": Learner("sbx", "SAC", "sbx-rl", plain_actor=False, jax=True),  # JAX
     "sbx-crossq": Learner("sbx", "CrossQ", "sbx-rl", plain_actor=False, jax=True, target_networks=False),
 }

@@ -44,6 +44,7 @@ def resolve_defaults(missions: list[str], given: dict, own_start: bool = False) 
 
 
 DAGGER = "dagger"  # the learner of learned modules (training.dagger), beside SB3's (training.algorithms)
+PPO = "ppo"  # SB3's PPO over N envs at once (training.ppo): on-policy, no replay buffer
 # the teacher of a DAgger run: the guidance law of the mission's kind, flying in the module's flight mode
 DEFAULT_TEACHERS = {("approach", "manual"): "baseline/pursuit-approach", ("track", "manual"): "baseline/pursuit-track",
                     ("approach", "stabilised"): "baseline/pursuit-approach-stabilised",
@@ -60,7 +61,7 @@ RESUME_FREE = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at"
                "workers")  # --workers: the same flights in any number of processes
 # What even --override cannot change: the networks' shapes and inputs, the learner, what it flies and over what.
 RESUME_FIXED = ("algo", "aircraft", "missions", "net_arch", "features", "flight_mode", "residual_over",
-                "residual_scale")
+                "residual_scale", "envs", "ppo", "scenario")
 # SB3's hyperparameters live in the saved model (model.zip) that a resume loads: fixed in a SAC run
 SAC_MODEL_FIELDS = ("learning_rate", "batch_size", "buffer_size", "learning_starts", "gamma", "tau", "train_freq",
                     "gradient_steps", "ent_coef")
@@ -99,6 +100,41 @@ EVAL_SEED = 10_000  # episode i flies seed EVAL_SEED + i
 DEFAULT_NOISE_SCALE = 10.0  # the start noise of Table 4 x 10 (e.g. u +-20 ft/s, altitude +-50 ft)
 SNAPSHOTS = ("module", "best")  # what ships: RUN/module, the run's last state; RUN/best, its best evaluation
 ITERATE_SNAPSHOT = "iterates/eval{n}"  # and a DAgger run's evaluated iterate N (RUN/iterates/evalN)
+
+
+@dataclass
+class PpoSettings:
+    """``--algo ppo``'s own hyperparameters (SB3's PPO; chosen by measurement: docs/training.md), the
+    ``ppo`` section of a run's config.json. The common ones (learning_rate, gamma, net_arch) are
+    TrainConfig's."""
+
+    n_steps: int = 512  # env steps per env per rollout (a rollout is n_steps x envs)
+    batch_size: int = 256  # minibatch of the update
+    n_epochs: int = 10  # passes over each rollout
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    log_std_init: float = -1.0  # the Gaussian's log-std at the start (SB3's 0 is std 1: most of the box)
+
+    def validate(self, envs: int) -> None:
+        whole = {"n_steps": self.n_steps, "batch_size": self.batch_size, "n_epochs": self.n_epochs}
+        for name, value in whole.items():
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"ppo.{name}={value!r}: expected a whole number >= 1")
+        if self.n_steps * envs < 2:
+            raise ValueError(f"ppo.n_steps x envs = {self.n_steps * envs}: a rollout needs at least 2 env steps")
+        if self.batch_size > self.n_steps * envs:
+            raise ValueError(f"ppo.batch_size={self.batch_size}: more than a rollout's {self.n_steps * envs} env steps "
+                             f"(n_steps {self.n_steps} x envs {envs})")
+        for name in ("gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm", "log_std_init"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"ppo.{name}={value!r}: expected a finite number")
+        if not 0.0 <= self.gae_lambda <= 1.0 or self.clip_range <= 0 or min(self.ent_coef, self.vf_coef) < 0:
+            raise ValueError(f"ppo: gae_lambda={self.gae_lambda!r} in [0, 1], clip_range={self.clip_range!r} > 0, "
+                             f"ent_coef={self.ent_coef!r} and vf_coef={self.vf_coef!r} >= 0 expected")
 
 
 @dataclass
@@ -157,12 +193,14 @@ class TrainConfig:
     action_repeat: int = 1  # the student decides every N agent steps and holds its action (the decision period)
     range_curriculum: float = 0.0  # > 0: training flights draw this share of the family's difficulty ranges at first
     override: bool = False  # a resume may change the config (resume_changes); not part of the run's identity
-    workers: int = 1  # --algo dagger: processes that fly an iteration's flights and an evaluation's (the same flights)
+    workers: int = 1  # processes: DAgger's flights and evaluations; PPO's envs (the same flights in any number)
+    envs: int = 1  # --algo ppo: envs stepped together (training.vector), in `workers` processes
+    ppo: PpoSettings = field(default_factory=PpoSettings)  # --algo ppo's own section
 
     @property
     def kind(self) -> str:
         """The module kind this run makes (companion.kinds): "learned" (--algo dagger), "residual"
-        (a correction over residual_over) or "sac"."""
+        (a correction over residual_over) or "sac" (a trained actor: SAC's, PPO's, ...)."""
         return "learned" if self.algo == DAGGER else "residual" if self.residual_over else "sac"
 
     def validate(self) -> None:
@@ -170,8 +208,15 @@ class TrainConfig:
 
         if self.algo not in ALGOS + (DAGGER,):
             raise ValueError(f"algo={self.algo!r}: expected one of {ALGOS + (DAGGER,)}")
+        if isinstance(self.ppo, dict):  # read back from a config.json
+            self.ppo = PpoSettings(**self.ppo)
         if self.algo == DAGGER:
             self._validate_dagger()
+        elif self.algo == PPO:
+            self._validate_ppo()
+        elif self.envs != 1:
+            raise ValueError(f"envs={self.envs!r}: --envs is --algo ppo's (SAC and DAgger fly one env per process; "
+                             "DAgger's --workers fly its flights in parallel)")
         elif (self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight
               or self.action_repeat != 1 or self.range_curriculum or self.workers != 1):
             raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat / workers / "
@@ -208,6 +253,36 @@ class TrainConfig:
             raise ValueError("residual_over and imitate: a residual starts from its base already; choose one")
         if self.imitate and self.init_from:
             raise ValueError("imitate and init_from both set the first weights: choose one")
+
+    def _validate_ppo(self) -> None:
+        from modpilot.companion.contract import FLIGHT_MODES
+
+        from .vector import check_envs
+
+        check_envs(self.envs, self.workers)
+        self.ppo.validate(self.envs)
+        if self.flight_mode not in FLIGHT_MODES:
+            raise ValueError(f"flight_mode={self.flight_mode!r}: expected one of {FLIGHT_MODES}")
+        if self.curriculum:
+            raise ValueError("--algo ppo trains over the scenario family's own draws, without Algorithm 2's "
+                             "curriculum (its counter would live in each worker): give --no-curriculum")
+        for name in ("residual_over", "imitate", "link", "teacher"):
+            if getattr(self, name):
+                raise ValueError(f"{name}: not an option of --algo ppo (a plain actor over the observation; "
+                                 "--init-from starts it from a PPO module)")
+        if self.privileged_teacher or self.sac_weight or self.action_repeat != 1 or self.range_curriculum:
+            raise ValueError("privileged_teacher / sac_weight / action_repeat / range_curriculum: --algo dagger only")
+        if self.scenario is not None:
+            from modpilot.sitl.scenario import load_scenario
+
+            load_scenario(self.scenario)  # an unknown name or a bad file: now, before anything is written
+        if self.init_from:
+            from modpilot.companion.contract import read_contract
+
+            source = read_contract(Path(self.init_from).expanduser())
+            if source.algo != PPO:
+                raise ValueError(f"init_from={self.init_from!r}: a {source.algo!r} module; --algo ppo starts from "
+                                 "a PPO module's weights (RUN/module or RUN/best of a PPO run)")
 
     def _validate_dagger(self) -> None:  # noqa: C901 -- one check per option
         from modpilot.companion.contract import FLIGHT_MODES

@@ -66,7 +66,7 @@ class EvalCallback(BaseCallback):
                  episodes: int, stop_at: float | None, wall_s, cpu_s=None, processes: int = 1,
                  contract: dict | None = None,
                  scenario: str | None = None, pilot_of=None, finish_module=None, log=None, display=None,
-                 should_stop=None):
+                 should_stop=None, flight_mode: str = "manual"):
         super().__init__()
         self.log, self.display = log or (lambda _text: None), display
         self.should_stop = should_stop or (lambda: False)
@@ -75,6 +75,7 @@ class EvalCallback(BaseCallback):
         self.every, self.episodes, self.stop_at, self.wall_s = every_steps, episodes, stop_at, wall_s
         self.cpu_s = cpu_s or (lambda: self.wall_s() * processes)
         self.processes, self.contract, self.scenario = processes, contract or {}, scenario
+        self.flight_mode = flight_mode  # the mode the policy flies in (a PPO run's --flight-mode)
         self.pilot_of = pilot_of or ModelPilot  # model -> the pilot its module will be (a residual: base + it)
         self.finish_module = finish_module  # called on best/ after the actor is written
         self.path = run / "evaluations.csv"
@@ -118,7 +119,7 @@ class EvalCallback(BaseCallback):
         rows = []
         for i in range(self.episodes):
             env = MissionEnv(self.aircraft, self.missions, reward=self.reward, scenario=self.scenario,
-                             reference="flight")
+                             reference="flight", flight_mode=self.flight_mode)
             try:
                 rows.append(fly_episode(env, [pilot] * len(self.missions), EVAL_SEED + i, stop=self.should_stop))
             finally:

@@ -46,7 +46,7 @@ from modpilot.companion.missions import load_mission
 
 from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
 from .budget import PlainProgress, Spent, count, minutes, nothing_left, stop_reason
-from .config import TrainConfig, resume_changes
+from .config import PPO, TrainConfig, resume_changes
 from .curriculum import Algorithm2, CurriculumCallback
 from .env import MissionEnv
 from .eval_callback import EvalCallback, read_evaluations
@@ -55,6 +55,7 @@ from .residual_env import ResidualEnv, finish_residual_module, residual_pilot
 from .sensing import SensorFamily
 from .train_callbacks import EPISODE_FIELDS, BudgetProgress, Checkpoint, EpisodeLog, SignalStop, StopOnSignal
 from .transfer import check_source, transfer_weights
+from .vector import RolloutWorkerDied
 
 
 def _missions_digest(missions: list[str]) -> str:
@@ -115,7 +116,8 @@ def run_training(cfg: TrainConfig, command: str = "", *, log=None, display=None)
         idle = _nothing_to_do(cfg, run, ckpt, log)
         if idle is not None:
             return idle
-    source = check_source(cfg) if cfg.init_from and not resuming else None  # before anything is written
+    # before anything is written (a PPO run starts from a PPO module's model.zip: checked by cfg.validate)
+    source = check_source(cfg) if cfg.init_from and not resuming and cfg.algo != PPO else None
     created = not run.exists()
     run.mkdir(parents=True, exist_ok=True)
     try:
@@ -125,9 +127,14 @@ def run_training(cfg: TrainConfig, command: str = "", *, log=None, display=None)
             shutil.rmtree(run, ignore_errors=True)
         raise
     start = Spent.of(progress)
+    worker_cpu = None
+    if cfg.algo == PPO:
+        from .ppo import WorkerCpu
+
+        worker_cpu = WorkerCpu(env)  # the run's CPU counts its rollout workers' too
     episodes = EpisodeLog(run / "episodes.csv", progress["episodes"], algorithm, cfg.episodes, progress["wall_s"],
                           None if cfg.wall_minutes is None else cfg.wall_minutes * 60.0, cpu_offset_s=start.cpu_s,
-                          max_cpu_s=None if cfg.cpu_minutes is None else cfg.cpu_minutes * 60.0)
+                          max_cpu_s=None if cfg.cpu_minutes is None else cfg.cpu_minutes * 60.0, extra_cpu_s=worker_cpu)
     contract = _contract(cfg, command)
     stop = SignalStop()
     evaluator = _evaluator(cfg, run, episodes, contract, log, display, stop) if cfg.eval_every else None
@@ -135,11 +142,19 @@ def run_training(cfg: TrainConfig, command: str = "", *, log=None, display=None)
     remaining = max(0, budget - progress["env_steps"]) if cfg.episodes is None else budget
     trained = bool(remaining) and (cfg.episodes is None or progress["episodes"] < cfg.episodes)
     with stop:  # from here until the module is written, a signal asks training to stop (and no more)
-        if trained:
-            callbacks = _callbacks(cfg, ckpt, episodes, algorithm, stop, evaluator, display)
-            with display if display is not None else nullcontext():
-                model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=False,
-                            reset_num_timesteps=not resuming, tb_log_name=cfg.algo)
+        try:
+            if trained:
+                callbacks = _callbacks(cfg, ckpt, episodes, algorithm, stop, evaluator, display)
+                with display if display is not None else nullcontext():
+                    model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=False,
+                                reset_num_timesteps=not resuming, tb_log_name=cfg.algo)
+        except RolloutWorkerDied as exc:
+            env.close()
+            raise RolloutWorkerDied(f"{exc}; the run's last checkpoint stands: run the same command to resume "
+                                    "from it") from None
+        except BaseException:
+            env.close()  # worker processes end with the run
+            raise
         final = Spent.of(json.loads((ckpt / "progress.json").read_text())) if (ckpt / "progress.json").exists() \
             else start
         module = _write_module(cfg, run, model, contract, final)
@@ -153,7 +168,13 @@ def run_training(cfg: TrainConfig, command: str = "", *, log=None, display=None)
 
 def _callbacks(cfg: TrainConfig, ckpt: Path, episodes: EpisodeLog, algorithm: Algorithm2 | None, stop: SignalStop,
                evaluator: EvalCallback | None, display) -> CallbackList:
-    return CallbackList([StopOnSignal(stop), episodes, Checkpoint(ckpt, cfg.checkpoint_every, episodes, algorithm)]
+    if cfg.algo == PPO:  # at rollout boundaries, where a resume continues exactly (training.ppo)
+        from .ppo import RolloutCheckpoint
+
+        checkpoint = RolloutCheckpoint(ckpt, episodes, lambda folder, steps: _save_progress(folder, steps, episodes))
+    else:
+        checkpoint = Checkpoint(ckpt, cfg.checkpoint_every, episodes, algorithm)
+    return CallbackList([StopOnSignal(stop), episodes, checkpoint]
                         + ([CurriculumCallback(algorithm)] if algorithm else [])
                         + ([BudgetProgress(cfg, episodes, display)] if display is not None else [])  # bar first
                         + ([evaluator] if evaluator else []))
@@ -237,7 +258,8 @@ def _minus(total: Spent, before: Spent) -> Spent:
 def _contract(cfg: TrainConfig, command: str) -> dict:
     return dict(kind=cfg.kind, algo=cfg.algo, aircraft=cfg.aircraft,
                 missions=list(cfg.missions), reward=cfg.reward, command=command or shlex.join(sys.argv),
-                seed=cfg.seed, init_from=cfg.init_from or cfg.imitate, hyperparameters=_hyperparameters(cfg))
+                seed=cfg.seed, init_from=cfg.init_from or cfg.imitate, hyperparameters=_hyperparameters(cfg),
+                flight_mode=cfg.flight_mode if cfg.algo == PPO else "manual")
 
 
 def _evaluator(cfg: TrainConfig, run: Path, episodes: EpisodeLog, contract: dict, log, display,
@@ -246,6 +268,8 @@ def _evaluator(cfg: TrainConfig, run: Path, episodes: EpisodeLog, contract: dict
     if cfg.residual_over:
         hooks = dict(pilot_of=lambda model: residual_pilot(model, cfg.residual_over, cfg.residual_scale),
                      finish_module=lambda folder: finish_residual_module(folder, cfg.residual_over, cfg.residual_scale))
+    if cfg.algo == PPO:  # over the family it trains on, in its flight mode
+        hooks.update(scenario=cfg.scenario, flight_mode=cfg.flight_mode)
     return EvalCallback(run, cfg.aircraft, list(cfg.missions), cfg.reward, every_steps=cfg.eval_every,
                         episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=episodes.wall_s, cpu_s=episodes.cpu_s,
                         contract=contract, log=log, display=display, should_stop=lambda: stop.requested, **hooks)
@@ -309,6 +333,8 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
                          "or conditions differ): resume with the files the run began with, or start a new run")
     (run / "config.json").write_text(json.dumps({**asdict(cfg), "missions_sha256": missions_sha}, indent=2))
 
+    if cfg.algo == PPO:
+        return _set_up_ppo(cfg, run, ckpt, resuming)
     mission_last = load_mission(cfg.missions[-1])
     algorithm = None
     progress = {"env_steps": 0, "episodes": 0, "wall_s": 0.0, "cpu_s": 0.0}
@@ -357,7 +383,59 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
     return env, model, algorithm, progress
 
 
+def _set_up_ppo(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool):
+    """The PPO run's envs and model: new (or from a PPO module's weights), or the checkpoint's with each
+    env's flight replayed to where it was (training.ppo)."""
+    from .ppo import load_model, make_envs, new_model
+
+    envs = make_envs(cfg)
+    progress = {"env_steps": 0, "episodes": 0, "wall_s": 0.0, "cpu_s": 0.0}
+    try:
+        if resuming:
+            try:
+                progress = json.loads((ckpt / "progress.json").read_text())
+                model = load_model(ckpt, envs)
+            except Exception as exc:  # zip, pickle, json and replay errors of many kinds
+                raise ModuleError(f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
+                                  "move the folder aside to start afresh, or restore the checkpoint") from exc
+            _truncate_csv(run / "episodes.csv", progress["episodes"])
+            spent = Spent.of(progress)
+            _stderr(f"resuming {run} from its checkpoint: {spent.env_steps} env steps, {spent.episodes} episodes, "
+                    f"{minutes(spent.cpu_s / 60.0)} CPU-minutes; each env's flight replayed to where it was")
+        else:
+            model = new_model(cfg, envs, run)
+            if cfg.init_from:
+                model.set_parameters(str(Path(cfg.init_from).expanduser() / MODEL_FILE), exact_match=True,
+                                     device="cpu")
+                _stderr(f"initialised from {cfg.init_from}")
+    except BaseException:
+        envs.close()
+        raise
+    return envs, model, None, progress
+
+
+def _save_progress(folder: Path, env_steps: int | None, episodes: EpisodeLog) -> None:
+    """progress.json: ``env_steps`` (and the episodes) where the checkpoint is; None keeps those of the
+    last checkpoint and adds the time spent since (a stop inside a rollout)."""
+    from .train_callbacks import _atomic
+
+    path = folder / "progress.json"
+    if env_steps is None:
+        if not path.exists():
+            return
+        progress = json.loads(path.read_text())
+    else:
+        progress = {"env_steps": env_steps, "episodes": episodes.episode}
+    progress.update(wall_s=episodes.wall_s(), cpu_s=episodes.cpu_s())
+    folder.mkdir(parents=True, exist_ok=True)
+    _atomic(path, lambda p: Path(p).write_text(json.dumps(progress)))
+
+
 def _hyperparameters(cfg: TrainConfig) -> dict:
+    if cfg.algo == PPO:  # the common ones and its own section
+        return {k: v for k, v in asdict(cfg).items()
+                if k in ("net_arch", "learning_rate", "gamma", "envs", "ppo", "scenario", "flight_mode", "eval_every",
+                         "eval_episodes", "stop_at")}
     return {k: v for k, v in asdict(cfg).items()
             if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps", "gamma", "tau",
                      "learning_starts", "curriculum", "curriculum_counts", "ent_coef", "imitate", "demo_episodes", "critic_warmup_steps", "residual_over", "residual_scale", "sensor_mix", "eval_every",

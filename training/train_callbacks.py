@@ -24,8 +24,9 @@ class EpisodeLog(BaseCallback):
 
     def __init__(self, path: Path, start_episode: int, algorithm: Algorithm2 | None,
                  max_episodes: int | None, wall_offset_s: float, max_wall_s: float | None = None,
-                 cpu_offset_s: float = 0.0, max_cpu_s: float | None = None):
+                 cpu_offset_s: float = 0.0, max_cpu_s: float | None = None, extra_cpu_s=None):
         super().__init__()
+        self.extra_cpu_s = extra_cpu_s or (lambda: 0.0)  # CPU seconds of this session's worker processes
         self.path, self.episode = path, start_episode
         self.algorithm, self.max_episodes, self.max_wall_s = algorithm, max_episodes, max_wall_s
         self.wall_offset_s, self.cpu_offset_s, self.max_cpu_s = wall_offset_s, cpu_offset_s, max_cpu_s
@@ -62,7 +63,7 @@ class EpisodeLog(BaseCallback):
     def cpu_s(self) -> float:
         """CPU seconds (user + system, all threads) this run has used: unlike wall x processes, not
         inflated when other work shares the cores."""
-        return self.cpu_offset_s + time.process_time() - self.started_cpu
+        return self.cpu_offset_s + time.process_time() - self.started_cpu + self.extra_cpu_s()
 
     def _on_training_end(self) -> None:
         self.file.close()

@@ -15,8 +15,9 @@ from rich.console import Console
 from modpilot.companion.contract import FLIGHT_MODES
 from modpilot.training.algorithms import ALGOS
 from modpilot.training.config import (CURRICULUM_COUNTS, DAGGER, DAGGER_EVAL_EVERY, DAGGER_LEARNING_RATE,
-                                      DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED, SNAPSHOTS, TASK_DEFAULTS,
-                                      TrainConfig, resolve_defaults)
+                                      DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED, PPO, SNAPSHOTS, TASK_DEFAULTS,
+                                      PpoSettings, TrainConfig, resolve_defaults)
+from modpilot.training.vector import MAX_ENVS_PER_CORE
 from modpilot.training.rewards import REWARD_VARIANTS
 
 from .common import config_from, ctrl_c_says
@@ -36,18 +37,22 @@ def _add_train(sub) -> None:
     hold = next(iter(TASK_DEFAULTS.values()))  # what the sustained missions share
     holds = " / ".join(TASK_DEFAULTS)
     bases = " / ".join(v["residual_over"] for v in TASK_DEFAULTS.values())
-    t = sub.add_parser("train", help="train one module (aircraft x mission) with SAC",
-                       description="Train one module with SB3 SAC, Algorithm 2's curriculum and start "
-                       "noise. Resumable: run the same command again to continue a killed or stopped run from its "
-                       "last checkpoint (other options are refused with the fields that differ, unless --override); the budget (--env-steps / --episodes, --wall-minutes, --cpu-minutes) is the "
-                       "run's total over every session, so a resume whose budget is spent says so and trains nothing "
-                       "(give a larger one to continue). Ctrl-C stops it within an env step, writes a checkpoint and "
-                       "the module, and exits 130. The trained module is written to RUN_DIR/module. For the task's "
-                       f"sustained missions ({', '.join(TASK_DEFAULTS)}) the defaults are the learner that "
-                       "learned fastest per CPU-minute (docs/training.md): a residual over the guidance law "
-                       f"(--residual-over baseline/pursuit-MISSION), --reward {hold['reward']}, --eval-every "
-                       f"{hold['eval_every']}; --from-scratch trains plain SAC instead. The paper's missions keep "
-                       "plain SAC.")
+    t = sub.add_parser("train", help="train one module (aircraft x mission): SAC, PPO or DAgger",
+                       description="Train one module with a learner (--algo): SB3's SAC and its siblings (the "
+                       "paper's learner, one env), PPO over --envs envs at once (the learner with the most env "
+                       "steps per CPU-second: docs/training.md), or DAgger (a learned module taught by a guidance "
+                       "law). The options below the common ones are grouped by learner: each group names the "
+                       "learner it belongs to. Resumable: run the same command again to continue a killed or "
+                       "stopped run from its last checkpoint (other options are refused with the fields that "
+                       "differ, unless --override; a PPO run continues exactly, as if never stopped); the budget "
+                       "(--env-steps / --episodes, --wall-minutes, --cpu-minutes) is the run's total over every "
+                       "session, so a resume whose budget is spent says so and trains nothing (give a larger one "
+                       "to continue). Ctrl-C stops it within an env step, writes a checkpoint and the module, and "
+                       "exits 130. The trained module is written to RUN_DIR/module. For the task's sustained "
+                       f"missions ({', '.join(TASK_DEFAULTS)}) SAC's defaults are a residual over the guidance "
+                       f"law (--residual-over baseline/pursuit-MISSION), --reward {hold['reward']}, --eval-every "
+                       f"{hold['eval_every']}; --from-scratch trains plain SAC; PPO and DAgger take the reward and "
+                       "evaluations alone. The paper's missions keep plain SAC.")
     t.add_argument("--aircraft", default=d.aircraft, help="aircraft (default: %(default)s)")
     t.add_argument("--mission", nargs="+", default=d.missions, metavar="MISSION",
                    help="mission name(s) or .toml path(s); two in a row (approach track) train one "
@@ -112,13 +117,13 @@ def _add_train(sub) -> None:
     dagger.add_argument("--features", default=d.features, help="the network's input, a feature set of "
                         "companion.features (default: %(default)s)")
     dagger.add_argument("--flight-mode", default=d.flight_mode, choices=FLIGHT_MODES,
-                        help="the vehicle mode the module flies in (default: %(default)s)")
+                        help="--algo dagger and ppo: the vehicle mode the module flies in (default: %(default)s)")
     dagger.add_argument("--link", nargs="+", default=d.link, metavar="FAMILY", help="train and evaluate over a "
                         "degraded link: link families (a shipped name -- gentle, degraded: training/links/ -- a TOML "
                         "file with a [link] table, or its JSON), one drawn per flight with equal odds (default: "
                         "perfect telemetry)")
     dagger.add_argument("--scenario", default=d.scenario, metavar="FAMILY",
-                        help="the scenario family training and its evaluations draw from, a name of sitl/scenarios "
+                        help="--algo dagger and ppo: the scenario family training and its evaluations draw from, a name of sitl/scenarios "
                         "(e.g. track-any-rough, approach-any-rough: the families in rough air) or a file (default: "
                         "the mission's own)")
     dagger.add_argument("--privileged-teacher", action="store_true", default=d.privileged_teacher,
@@ -147,12 +152,29 @@ def _add_train(sub) -> None:
                         "action_repeat); the estimation still sees every step and the teacher labels every state "
                         "(default: %(default)s)")
     dagger.add_argument("--workers", type=int, default=d.workers, metavar="N",
-                        help="processes that fly each iteration's flights and each evaluation's: the same flights "
+                        help="--algo ppo: processes that step the --envs envs (each its share, batched); --algo "
+                        "dagger: processes that fly each iteration's flights and each evaluation's: the same flights "
                         "and numbers as one process, in less wall time; the run's CPU-minutes (--cpu-minutes, the "
                         "card) count the workers' CPU too; not with --sac-weight (default: %(default)s)")
     dagger.add_argument("--critic-warmup-steps", type=int, default=d.critic_warmup_steps, metavar="STEPS",
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")
+    p, ppo = PpoSettings(), t.add_argument_group("--algo ppo (SB3's PPO over N envs at once: training.ppo)")
+    ppo.add_argument("--envs", type=int, default=d.envs, metavar="N",
+                     help=f"envs stepped together, in --workers processes (1 to {MAX_ENVS_PER_CORE} per core; "
+                     "default: %(default)s)")
+    ppo.add_argument("--n-steps", type=int, default=p.n_steps, metavar="STEPS",
+                     help="env steps per env per rollout; a rollout is STEPS x --envs (default: %(default)s)")
+    ppo.add_argument("--ppo-batch-size", type=int, default=p.batch_size, metavar="B",
+                     help="minibatch of PPO's update (default: %(default)s)")
+    ppo.add_argument("--n-epochs", type=int, default=p.n_epochs, metavar="E",
+                     help="passes over each rollout (default: %(default)s)")
+    ppo.add_argument("--gae-lambda", type=float, default=p.gae_lambda, help="GAE's lambda (default: %(default)s)")
+    ppo.add_argument("--clip-range", type=float, default=p.clip_range, help="PPO's ratio clip (default: %(default)s)")
+    ppo.add_argument("--ppo-ent-coef", type=float, default=p.ent_coef, metavar="C",
+                     help="entropy bonus (default: %(default)s)")
+    ppo.add_argument("--log-std-init", type=float, default=p.log_std_init, metavar="L",
+                     help="the Gaussian's log-std at the start (SB3's 0 is std 1; default: %(default)s)")
     learner = t.add_mutually_exclusive_group()
     learner.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a "
                          f"correction added to this module's command (companion.residual; default: {bases} for "
@@ -205,19 +227,26 @@ def _add_train(sub) -> None:
 def train_config(args: argparse.Namespace, console: Console) -> TrainConfig:
     """The run's TrainConfig from the options: each field by its name, the budget, the missions and
     the mission's defaults (said, not hidden: the run's config.json and card hold them too)."""
-    dagger = args.algo == DAGGER
+    dagger, ppo = args.algo == DAGGER, args.algo == PPO
     chosen, taken = resolve_defaults(
         list(args.mission), {name: getattr(args, name) for name in MISSION_DEFAULTS},
-        own_start=bool(args.from_scratch or args.imitate or args.init_from or dagger))
+        own_start=bool(args.from_scratch or args.imitate or args.init_from or dagger or ppo))
     if dagger and args.eval_every is None:
         chosen["eval_every"] = taken["eval_every"] = DAGGER_EVAL_EVERY
+    if ppo and args.curriculum:  # the family draws its difficulty per flight; the counter would live in each worker
+        args.curriculum = False
+        taken["curriculum"] = "off"
     if taken:
         console.print("defaults for " + " ".join(args.mission) + ": " + ", ".join(
-            f"--{k.replace('_', '-')} {v}" for k, v in taken.items()), markup=False, highlight=False)
+            "--no-curriculum" if k == "curriculum" else f"--{k.replace('_', '-')} {v}" for k, v in taken.items()),
+            markup=False, highlight=False)
     return config_from(
         TrainConfig, args, **chosen, missions=list(args.mission), env_steps=None if args.episodes else args.env_steps,
         learning_rate=args.learning_rate or (DAGGER_LEARNING_RATE if dagger else TrainConfig.learning_rate),
-        residual_scale=list(args.residual_scale))
+        residual_scale=list(args.residual_scale),
+        ppo=PpoSettings(n_steps=args.n_steps, batch_size=args.ppo_batch_size, n_epochs=args.n_epochs,
+                        gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ppo_ent_coef,
+                        log_std_init=args.log_std_init))
 
 
 # Ctrl-C outside the training loop (set-up, imitation); inside it, the loop stops and says so
