@@ -38,9 +38,12 @@ ACTION_MIRROR = np.array([-1.0, 1.0, 1.0, -1.0], dtype=np.float32)
 
 def action_to_stick(action: Sequence[float]) -> StickCommand:
     """(s_x, s_y, tau, rho) -> stick command, clipped to the ranges above."""
-    s_x, s_y, tau, rho = (float(a) for a in action)
-    return StickCommand(aileron_norm=clip(s_x, -1.0, 1.0), elevator_norm=clip(s_y, -1.0, 1.0),
-                        rudder_norm=clip(rho, -1.0, 1.0), throttle_norm=clip(tau, 0.0, 1.0))
+    s_x, s_y, tau, rho = action.tolist() if isinstance(action, np.ndarray) else (float(a) for a in action)
+    # clipped as mavlink_defs.manual_control.clip does (NaN stays NaN), inline: it runs at every env step
+    return StickCommand(-1.0 if s_x < -1.0 else 1.0 if s_x > 1.0 else s_x,
+                        -1.0 if s_y < -1.0 else 1.0 if s_y > 1.0 else s_y,
+                        -1.0 if rho < -1.0 else 1.0 if rho > 1.0 else rho,
+                        0.0 if tau < 0.0 else 1.0 if tau > 1.0 else tau)
 
 
 def stick_to_action(stick: StickCommand) -> np.ndarray:

@@ -45,7 +45,6 @@ The stack holds the last ``HISTORY`` observations, oldest first (5 x 20 = 100 in
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Protocol
 
 import numpy as np
@@ -106,25 +105,29 @@ def state_vector(own: Telemetry, geometry: Geometry, ref_lat_deg: float, ref_lon
         wrap_pi(geometry.heading_to_target_rad - own.psi_rad),
         geometry.distance_m, geometry.aspect_angle_rad, geometry.heading_cross_angle_rad,
     ])
-    return np.clip(raw / SCALES, -CLIP, CLIP)
+    raw /= SCALES
+    return np.minimum(np.maximum(raw, -CLIP, out=raw), CLIP, out=raw)  # np.clip's result, without its overhead
 
 
 class ObservationStack:
-    """The last ``HISTORY`` state vectors, oldest first, as one float32 vector of 100."""
+    """The last ``HISTORY`` state vectors, oldest first, as one float32 vector of 100.
+
+    Kept as one (HISTORY, STATE_SIZE) array, shifted by a row at each push (no per-step list or
+    concatenation: the env's step pays for this at every agent step)."""
 
     def __init__(self, history: int = HISTORY):
         self.history = history
-        self._frames: deque[np.ndarray] = deque(maxlen=history)
+        self._frames = np.zeros((history, STATE_SIZE))
 
     def reset(self, first: np.ndarray) -> np.ndarray:
         """Start a new episode: the history is the first state repeated."""
-        self._frames.clear()
-        for _ in range(self.history):
-            self._frames.append(first)
+        self._frames[:] = first
         return self.vector()
 
     def push(self, state: np.ndarray) -> np.ndarray:
-        self._frames.append(state)
+        frames = self._frames
+        frames[:-1] = frames[1:]  # overlapping: numpy copies through a buffer
+        frames[-1] = state
         return self.vector()
 
     def move_reference(self, north_m: float, east_m: float) -> np.ndarray:
@@ -132,9 +135,8 @@ class ObservationStack:
         re-expressed from the new point (what a module handed over to expects)."""
         shift = np.zeros(STATE_SIZE)
         shift[INDEX["x"]], shift[INDEX["y"]] = north_m / SCALES[INDEX["x"]], east_m / SCALES[INDEX["y"]]
-        for i, frame in enumerate(self._frames):
-            self._frames[i] = np.clip(frame - shift, -CLIP, CLIP)
+        self._frames = np.clip(self._frames - shift, -CLIP, CLIP)
         return self.vector()
 
     def vector(self) -> np.ndarray:
-        return np.concatenate(self._frames).astype(np.float32)
+        return self._frames.astype(np.float32).reshape(-1)

@@ -227,6 +227,7 @@ class Link:
 
     def __init__(self, model: LinkModel, rng: np.random.Generator):
         self.model, self.rng = model, rng
+        self._perfect = model.perfect  # asked at every step: once per flight
         link_gaps, target_gaps = [], []
         if model.dropouts_per_min or model.target_dropouts_per_min:
             spawned = rng.spawn(2)  # new streams: the noise's stays what it is
@@ -245,13 +246,13 @@ class Link:
 
     def observe(self, t_s: float, own: AircraftState, target: AircraftState) -> tuple[AircraftState, AircraftState]:
         """What the pilot sees at ``t_s``, given the true states of that instant (times never go back)."""
-        if self.model.perfect:
+        if self._perfect:
             return own, target
         return self._own.observe(t_s, own), self._target.observe(t_s, target)
 
     def target_report_age_s(self, t_s: float) -> float:
         """How old the target's report the pilot holds is at ``t_s`` (ADSB_VEHICLE.tslc)."""
-        return 0.0 if self.model.perfect else t_s - self._target.sample_s
+        return 0.0 if self._perfect else t_s - self._target.sample_s
 
     # ------------------------------------------------------------------ noise (draw order: the contract)
     def _moved(self, s: AircraftState, sigma_h_m: float, sigma_v_m: float) -> dict:

@@ -222,7 +222,7 @@ class MissionEnv(gym.Env):
         stick = action if isinstance(action, StickCommand) else action_to_stick(action)
         previous = self._geometry
         try:
-            state = self.world.step(Controls(**stick._asdict()))
+            state = self.world.step(Controls(*stick))  # StickCommand's fields are Controls' own, in order
         except NonFiniteStateError:
             return self._finish(CRASH, previous, self._stack.vector(), nonfinite=True)
         self.steps += 1

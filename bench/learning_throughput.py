@@ -1,0 +1,214 @@
+"""Experience per CPU-second: the world, the env and the learning loops against raw JSBSim, in one run.
+
+    python bench/learning_throughput.py [--json] [--quick] [--learners all]
+
+Measured on type 1 flying track-hold over the track-any family (one 0.2 s agent step = 24 JSBSim
+frames), each as env steps per CPU-second (user + system of every process involved) and as a
+share of the ceiling, raw JSBSim measured in the same run:
+
+* ``raw JSBSim``: ``FGFDMExec.run()`` x 24 and the four controls set (the ceiling);
+* ``World.step`` in manual and stabilised mode (the stabilised mode's loops inside JSBSim);
+* ``World.step, stabilised, Python loops``: the same loops in Python at every frame (the reference,
+  ``sitl.stabilised.fly_reference``: how the stabilised mode ran before its loops moved into JSBSim);
+* ``MissionEnv.step`` in manual and stabilised mode (observation, geometry, reward, judge, link);
+* the learning loops: SB3 PPO and SAC with the settings of ``LEARNERS`` (env + rollout + update),
+  PPO with its envs in this process (1 worker) and in 2 worker processes; for those, env steps per
+  wall-second too (what two workers buy on two cores).
+
+The world and env rows alternate short timed chunks with raw JSBSim and report medians, so a change
+of load on the machine hits both alike. ``--json`` prints the rows as JSON (for docs/performance.md).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+os.environ.setdefault("JSBSIM_DEBUG", "0")
+
+import numpy as np  # noqa: E402
+
+from bench.sim_speed import make_raw  # noqa: E402
+from modpilot.sitl import Controls, World  # noqa: E402
+from modpilot.sitl.stabilised import Stabiliser, fly_reference, load_gains  # noqa: E402
+
+AIRCRAFT, MISSION, SCENARIO = "uav_type1", "track-hold", "track-any"
+# learner rows: name -> (algo, settings). PPO: the shipped defaults (training.config.PpoSettings) at 64x64 and
+# 256x256; SAC: SB3's defaults as modpilot trains them (256x256, batch 256, train_freq 4) and the cheapest that
+# still learns in the literature's ranges (64x64, batch 128, one gradient step every 8 env steps).
+LEARNERS = {
+    "PPO 64x64, 8 envs, n_steps 512, batch 256, 10 epochs": ("ppo", dict(net_arch=[64, 64], envs=8)),
+    "PPO 256x256, 8 envs, n_steps 512, batch 256, 10 epochs": ("ppo", dict(net_arch=[256, 256], envs=8)),
+    "PPO 64x64, 8 envs, n_steps 512, batch 1024, 5 epochs": ("ppo", dict(net_arch=[64, 64], envs=8, batch_size=1024,
+                                                                         n_epochs=5)),
+    "SAC 256x256, batch 256, 1 update / 4 steps": ("sac", dict(net_arch=[256, 256], batch_size=256, train_freq=4)),
+    "SAC 256x256, batch 256, 1 update / step": ("sac", dict(net_arch=[256, 256], batch_size=256, train_freq=1)),
+    "SAC 64x64, batch 128, 1 update / 8 steps": ("sac", dict(net_arch=[64, 64], batch_size=128, train_freq=8)),
+}
+QUICK = ("PPO 64x64, 8 envs, n_steps 512, batch 256, 10 epochs", "SAC 64x64, batch 128, 1 update / 8 steps")
+
+
+def _cpu() -> float:
+    return time.process_time()
+
+
+# ------------------------------------------------------------------ world and env steppers
+def world_stepper(mode: str):
+    world = World(AIRCRAFT, SCENARIO, flight_mode="manual" if mode == "reference" else mode)
+    world.reset(seed=0)
+    controls = Controls(0.1, -0.05, 0.0, world.trim.throttle_norm)
+    if mode == "reference":
+        loops, fdm, frames = Stabiliser(load_gains(AIRCRAFT), 1.0 / world.fdm.frame_rate_hz), world.fdm, 24
+
+        def steps(n: int) -> None:
+            for _ in range(n):
+                fly_reference(fdm, loops, controls, frames)
+                fdm.state()
+                world.target.step(world.control_period_s)
+        return steps
+    step = world.step
+
+    def steps(n: int) -> None:
+        for _ in range(n):
+            step(controls)
+    return steps
+
+
+def env_stepper(mode: str):
+    from modpilot.training.registration import mission_env
+
+    env = mission_env(MISSION, AIRCRAFT, scenario=SCENARIO, flight_mode=mode, reward="task")
+    env.reset(seed=0)
+    action = np.array([0.05, -0.02, 0.75, 0.0], dtype=np.float32)
+
+    def steps(n: int) -> None:
+        for _ in range(n):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+    return steps
+
+
+def interleaved(raw, ours, chunk: int, rounds: int) -> tuple[float, float, float]:
+    """(raw steps per CPU-s, ours, median ratio ours/raw) from alternating timed chunks."""
+    raw_s, ours_s, ratios = [], [], []
+    for _ in range(rounds):
+        c = _cpu()
+        raw(chunk, 24)
+        r = (_cpu() - c) / chunk
+        c = _cpu()
+        ours(chunk)
+        o = (_cpu() - c) / chunk
+        raw_s.append(r)
+        ours_s.append(o)
+        ratios.append(r / o)
+    return 1.0 / statistics.median(raw_s), 1.0 / statistics.median(ours_s), statistics.median(ratios)
+
+
+# ------------------------------------------------------------------ learning loops
+def _ppo_model(settings: dict, workers: int, run: Path):
+    from modpilot.training.config import PpoSettings, TrainConfig
+    from modpilot.training.ppo import make_envs, new_model
+
+    ppo = PpoSettings(**{k: settings[k] for k in ("batch_size", "n_epochs", "n_steps") if k in settings})
+    cfg = TrainConfig(algo="ppo", aircraft=AIRCRAFT, missions=[MISSION], scenario=SCENARIO, flight_mode="stabilised",
+                      reward="task", curriculum=False, net_arch=settings["net_arch"], envs=settings["envs"],
+                      workers=workers, ppo=ppo, run_dir=str(run))
+    cfg.validate()
+    envs = make_envs(cfg)
+    return new_model(cfg, envs, run), envs, cfg.ppo.n_steps * cfg.envs
+
+
+def _sac_model(settings: dict):
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.monitor import Monitor
+
+    from modpilot.training.registration import mission_env
+
+    env = Monitor(mission_env(MISSION, AIRCRAFT, scenario=SCENARIO, flight_mode="stabilised", reward="task"))
+    model = SAC("MlpPolicy", env, batch_size=settings["batch_size"], train_freq=settings["train_freq"],
+                gradient_steps=1, learning_starts=0, buffer_size=100_000,
+                policy_kwargs={"net_arch": settings["net_arch"]}, seed=0, device="cpu")
+    return model, env, 2_000
+
+
+def learning_row(name: str, workers: int, steps: int) -> dict:
+    """Env steps per CPU-second (every process) and per wall-second of one learner's whole loop."""
+    import tempfile
+
+    import torch
+
+    from modpilot.training.ppo import worker_cpu_s
+
+    torch.set_num_threads(1)
+    algo, settings = LEARNERS[name]
+    with tempfile.TemporaryDirectory() as tmp:
+        if algo == "ppo":
+            model, envs, warm = _ppo_model(settings, workers, Path(tmp))
+        else:
+            model, envs, warm = _sac_model(settings)
+        try:
+            model.learn(warm)  # start-up (workers, the first rollout or buffer) outside the timing
+            cpu, workers_cpu, wall = _cpu(), worker_cpu_s(envs), time.perf_counter()
+            model.learn(steps, reset_num_timesteps=False)
+            cpu_s = _cpu() - cpu + worker_cpu_s(envs) - workers_cpu
+            wall_s = time.perf_counter() - wall
+        finally:
+            envs.close()
+    return {"what": name + (f", {workers} workers" if algo == "ppo" else ""), "steps": steps,
+            "steps_per_cpu_s": steps / cpu_s, "steps_per_wall_s": steps / wall_s, "workers": workers}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--chunk", type=int, default=300, help="agent steps per timed chunk (default: %(default)s)")
+    p.add_argument("--rounds", type=int, default=15, help="alternating rounds per row (default: %(default)s)")
+    p.add_argument("--learn-steps", type=int, default=16_384,
+                   help="env steps timed per learning row (default: %(default)s)")
+    p.add_argument("--learners", choices=("quick", "all"), default="quick",
+                   help="quick: the chosen PPO and SAC settings; all: every row of LEARNERS (default: %(default)s)")
+    p.add_argument("--quick", action="store_true", help="fewer rounds and steps: a smoke run")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    args = p.parse_args()
+    if args.quick:
+        args.chunk, args.rounds, args.learn_steps = 100, 3, 4096
+    raw = make_raw(AIRCRAFT)
+    rows = []
+    ceiling = None
+    for what, make in (("World.step, manual", lambda: world_stepper("manual")),
+                       ("World.step, stabilised", lambda: world_stepper("stabilised")),
+                       ("World.step, stabilised, Python loops (before)", lambda: world_stepper("reference")),
+                       ("MissionEnv.step, manual", lambda: env_stepper("manual")),
+                       ("MissionEnv.step, stabilised", lambda: env_stepper("stabilised"))):
+        raw_rate, rate, ratio = interleaved(raw, make(), args.chunk, args.rounds)
+        ceiling = raw_rate if ceiling is None else statistics.median([ceiling, raw_rate])
+        rows.append({"what": what, "steps_per_cpu_s": rate, "share_of_raw": ratio})
+        print(f"  {what}: {rate:,.0f} steps/CPU-s, {ratio:.2f} of raw", file=sys.stderr, flush=True)
+    rows.insert(0, {"what": "raw JSBSim, 24 frames + 4 controls", "steps_per_cpu_s": ceiling, "share_of_raw": 1.0})
+    names = list(LEARNERS) if args.learners == "all" else list(QUICK)
+    for name in names:
+        for workers in ((1, 2) if LEARNERS[name][0] == "ppo" else (1,)):
+            row = learning_row(name, workers, args.learn_steps)
+            row["share_of_raw"] = row["steps_per_cpu_s"] / ceiling
+            rows.append(row)
+            print(f"  {row['what']}: {row['steps_per_cpu_s']:,.0f} steps/CPU-s ({row['share_of_raw']:.2f} of raw), "
+                  f"{row['steps_per_wall_s']:,.0f} steps/wall-s", file=sys.stderr, flush=True)
+    if args.json:
+        print(json.dumps({"aircraft": AIRCRAFT, "mission": MISSION, "scenario": SCENARIO, "cores": os.cpu_count(),
+                          "rows": rows}, indent=2))
+        return 0
+    print(f"{AIRCRAFT}, {MISSION} over {SCENARIO}; {os.cpu_count()} cores; CPU = user + system of every process")
+    print(f"{'what':<78} {'steps/CPU-s':>12} {'of raw':>7} {'steps/wall-s':>13}")
+    for row in rows:
+        wall = f"{row['steps_per_wall_s']:>13,.0f}" if "steps_per_wall_s" in row else f"{'':>13}"
+        print(f"{row['what']:<78} {row['steps_per_cpu_s']:>12,.0f} {row['share_of_raw']:>7.2f} {wall}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
