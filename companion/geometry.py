@@ -53,44 +53,57 @@ def wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % TWO_PI - math.pi
 
 
-def _ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+def _frame(lat_deg: float, lon_deg: float) -> tuple[float, float, float, float]:
+    """sin / cos of latitude and longitude: what the ECEF position and the NED frame of a point both need
+    (computed once per point and step: relative_geometry runs at every env step)."""
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-    s, c = math.sin(lat), math.cos(lat)
+    return math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+
+
+def _ecef_in(frame: tuple[float, float, float, float], alt_m: float) -> tuple[float, float, float]:
+    """A point's ECEF position (WGS-84, m) from its _frame and altitude."""
+    s, c, so, co = frame
     n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * s * s)
-    return ((n + alt_m) * c * math.cos(lon), (n + alt_m) * c * math.sin(lon),
-            (n * (1.0 - WGS84_E2) + alt_m) * s)
+    return (n + alt_m) * c * co, (n + alt_m) * c * so, (n * (1.0 - WGS84_E2) + alt_m) * s
+
+
+def _ned_in(frame: tuple[float, float, float, float], dx: float, dy: float, dz: float) -> tuple[float, float, float]:
+    """An ECEF vector expressed in the north-east-down frame of a point's _frame."""
+    sl, cl, so, co = frame
+    return (-sl * co * dx - sl * so * dy + cl * dz, -so * dx + co * dy, -cl * co * dx - cl * so * dy - sl * dz)
+
+
+def _ecef(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+    return _ecef_in(_frame(lat_deg, lon_deg), alt_m)
 
 
 def _to_ned(lat_deg: float, lon_deg: float, dx: float, dy: float, dz: float) -> tuple[float, float, float]:
     """An ECEF vector expressed in the north-east-down frame at (lat, lon)."""
-    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-    sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
-    north = -sl * co * dx - sl * so * dy + cl * dz
-    east = -so * dx + co * dy
-    down = -cl * co * dx - cl * so * dy - sl * dz
-    return north, east, down
+    return _ned_in(_frame(lat_deg, lon_deg), dx, dy, dz)
 
 
 def ned_offset_m(lat0_deg: float, lon0_deg: float, alt0_m: float,
                  lat1_deg: float, lon1_deg: float, alt1_m: float) -> tuple[float, float, float]:
     """Point 1 relative to point 0 in point 0's local north-east-down frame (exact, via ECEF)."""
-    x0, y0, z0 = _ecef(lat0_deg, lon0_deg, alt0_m)
+    frame0 = _frame(lat0_deg, lon0_deg)
+    x0, y0, z0 = _ecef_in(frame0, alt0_m)
     x1, y1, z1 = _ecef(lat1_deg, lon1_deg, alt1_m)
-    return _to_ned(lat0_deg, lon0_deg, x1 - x0, y1 - y0, z1 - z0)
+    return _ned_in(frame0, x1 - x0, y1 - y0, z1 - z0)
 
 
 def relative_geometry(own: Kinematics, target: Kinematics) -> Geometry:
     """The paper's S_relative between ``own`` (the UAV) and ``target``."""
-    x0, y0, z0 = _ecef(own.lat_deg, own.lon_deg, own.alt_m)
-    x1, y1, z1 = _ecef(target.lat_deg, target.lon_deg, target.alt_m)
+    own_frame, target_frame = _frame(own.lat_deg, own.lon_deg), _frame(target.lat_deg, target.lon_deg)
+    x0, y0, z0 = _ecef_in(own_frame, own.alt_m)
+    x1, y1, z1 = _ecef_in(target_frame, target.alt_m)
     dx, dy, dz = x1 - x0, y1 - y0, z1 - z0
-    north, east, down = _to_ned(own.lat_deg, own.lon_deg, dx, dy, dz)  # the UAV's frame
+    north, east, down = _ned_in(own_frame, dx, dy, dz)  # the UAV's frame
     up = -down
     horizontal = math.hypot(north, east)
     distance = math.sqrt(horizontal * horizontal + up * up)
     # AA, in the target's own local frame (its velocity is given there): the angle between
     # its tail (minus its velocity) and the UAV seen from the target (minus the LOS).
-    t_north, t_east, t_down = _to_ned(target.lat_deg, target.lon_deg, dx, dy, dz)
+    t_north, t_east, t_down = _ned_in(target_frame, dx, dy, dz)
     vn, ve, vd = target.vn_mps, target.ve_mps, target.vd_mps
     speed = math.sqrt(vn * vn + ve * ve + vd * vd)
     if speed < 1e-6:  # a target at rest: its heading stands for its velocity
