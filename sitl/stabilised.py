@@ -191,7 +191,7 @@ def _integrate(state: float, increment: float, command: float, limit: float) -> 
 
 # --------------------------------------------------------------------------- inside JSBSim
 _ENGAGED = "fcs/stabilised/engaged"
-_TARGETS = ("fcs/stabilised/roll-cmd-norm", "fcs/stabilised/pitch-cmd-norm", "fcs/stabilised/yaw-cmd-norm")
+_TARGETS = ("fcs/stabilised/roll-target-rad", "fcs/stabilised/pitch-target-rad", "fcs/stabilised/yaw-cmd-norm")
 _INTEGRATORS = ("fcs/stabilised/roll-integrator", "fcs/stabilised/pitch-integrator")
 # the latched sample of the frame before <- the property it copies
 _SAMPLE = (("fcs/stabilised/sample/phi-rad", "attitude/phi-rad"),
@@ -203,8 +203,7 @@ _SAMPLE = (("fcs/stabilised/sample/phi-rad", "attitude/phi-rad"),
 
 def _system_gains(g: StabiliserGains, frame_s: float) -> dict[str, float]:
     """The system's gain properties (aircraft/systems/stabilised.xml) from the aircraft's gains."""
-    return {"roll-limit-rad": math.radians(g.roll_limit_deg), "pitch-limit-rad": math.radians(g.pitch_limit_deg),
-            "reference-qbar-pa": g.reference_qbar_pa, "scale-min": g.gain_scale_min, "scale-max": g.gain_scale_max,
+    return {"reference-qbar-pa": g.reference_qbar_pa, "scale-min": g.gain_scale_min, "scale-max": g.gain_scale_max,
             "roll-p": g.roll_p, "roll-i-per-frame": g.roll_i_per_s * frame_s, "roll-rate-d": g.roll_rate_d,
             "roll-i-max": g.roll_i_max, "pitch-p": g.pitch_p, "pitch-i-per-frame": g.pitch_i_per_s * frame_s,
             "pitch-rate-d": g.pitch_rate_d, "pitch-i-max": g.pitch_i_max, "sideslip-p": g.sideslip_p,
@@ -231,6 +230,7 @@ class JsbsimLoops:
         self._targets = [fdm.node(p) for p in _TARGETS]
         self._integrators = [fdm.node(p) for p in _INTEGRATORS]
         self._sample = [(fdm.node(latch), fdm.node(source)) for latch, source in _SAMPLE]
+        self._targets_rad = Stabiliser(self.gains, 1.0 / fdm.frame_rate_hz).targets_rad  # the stick -> targets map
         self._gains = [(fdm.node(f"fcs/stabilised/gain/{name}"), value)
                        for name, value in _system_gains(self.gains, 1.0 / fdm.frame_rate_hz).items()]
 
@@ -258,8 +258,9 @@ class JsbsimLoops:
         throttle through (clipped to [0, 1])."""
         check_controls(pilot)
         roll, pitch, yaw = self._targets
-        roll.set_double_value(pilot.aileron_norm)  # clipped to +-1 by the system, as targets_rad clips
-        pitch.set_double_value(pilot.elevator_norm)
+        roll_rad, pitch_rad = self._targets_rad(pilot)  # constant over the period: once, here
+        roll.set_double_value(roll_rad)
+        pitch.set_double_value(pitch_rad)
         yaw.set_double_value(pilot.rudder_norm)
         self.fdm.hold_throttle(pilot.throttle_norm)
 

@@ -7,7 +7,8 @@
 
   The numbers are not here: sitl/stabilised.py writes the aircraft's limits and gains from
   its stabilised.toml into the fcs/stabilised/gain/* properties when the mode engages, and the
-  pilot's four controls into fcs/stabilised/*-cmd-norm (and the throttle) at every step. The
+  pilot's targets into fcs/stabilised/*-target-rad and its pedal into fcs/stabilised/yaw-cmd-norm
+  (and the throttle) at every step. The
   equations, term for term, are those of sitl.stabilised.Stabiliser, the reference that
   tests/sitl/test_stabilised_fcs.py flies this system against:
 
@@ -30,11 +31,11 @@
 
   <!-- set by sitl.stabilised.JsbsimLoops -->
   <property value="0">fcs/stabilised/engaged</property>
-  <property value="0">fcs/stabilised/roll-cmd-norm</property>   <!-- aileron_norm: x roll limit -->
-  <property value="0">fcs/stabilised/pitch-cmd-norm</property>  <!-- elevator_norm: x -pitch limit -->
-  <property value="0">fcs/stabilised/yaw-cmd-norm</property>    <!-- rudder_norm: added to the yaw loop -->
-  <property value="0.785398">fcs/stabilised/gain/roll-limit-rad</property>
-  <property value="0.261799">fcs/stabilised/gain/pitch-limit-rad</property>
+  <!-- the pilot's targets, once per control period: clip(aileron_norm) x roll limit, -clip(elevator_norm)
+       x pitch limit (sitl.stabilised.Stabiliser.targets_rad), rudder_norm added to the yaw loop -->
+  <property value="0">fcs/stabilised/roll-target-rad</property>
+  <property value="0">fcs/stabilised/pitch-target-rad</property>
+  <property value="0">fcs/stabilised/yaw-cmd-norm</property>
   <property value="6380">fcs/stabilised/gain/reference-qbar-pa</property>
   <property value="0.5">fcs/stabilised/gain/scale-min</property>
   <property value="2.5">fcs/stabilised/gain/scale-max</property>
@@ -84,14 +85,15 @@
       </function>
     </fcs_function>
 
+    <fcs_function name="fcs/stabilised/sin-phi">
+      <function> <sin> <property>fcs/stabilised/sample/phi-rad</property> </sin> </function>
+    </fcs_function>
+
     <!-- roll: bank error, roll rate damped, integrated -->
     <fcs_function name="fcs/stabilised/roll-error-rad">
       <function>
         <difference>
-          <product>
-            <max> <value>-1</value> <min> <value>1</value> <property>fcs/stabilised/roll-cmd-norm</property> </min> </max>
-            <property>fcs/stabilised/gain/roll-limit-rad</property>
-          </product>
+          <property>fcs/stabilised/roll-target-rad</property>
           <property>fcs/stabilised/sample/phi-rad</property>
         </difference>
       </function>
@@ -144,11 +146,7 @@
     <fcs_function name="fcs/stabilised/pitch-error-rad">
       <function>
         <difference>
-          <product>
-            <value>-1</value>
-            <max> <value>-1</value> <min> <value>1</value> <property>fcs/stabilised/pitch-cmd-norm</property> </min> </max>
-            <property>fcs/stabilised/gain/pitch-limit-rad</property>
-          </product>
+          <property>fcs/stabilised/pitch-target-rad</property>
           <property>fcs/stabilised/sample/theta-rad</property>
         </difference>
       </function>
@@ -157,8 +155,8 @@
       <function>
         <quotient>
           <product> <value>9.80665</value>
-                    <sin> <property>fcs/stabilised/sample/phi-rad</property> </sin>
-                    <sin> <property>fcs/stabilised/sample/phi-rad</property> </sin> </product>
+                    <property>fcs/stabilised/sin-phi</property>
+                    <property>fcs/stabilised/sin-phi</property> </product>
           <product> <property>fcs/stabilised/tas-mps</property>
                     <max> <cos> <property>fcs/stabilised/sample/phi-rad</property> </cos> <value>0.3</value> </max> </product>
         </quotient>
@@ -223,7 +221,7 @@
               <product> <property>fcs/stabilised/gain/yaw-rate-d</property>
                         <difference>
                           <property>fcs/stabilised/sample/r-rad_sec</property>
-                          <quotient> <product> <value>9.80665</value> <sin> <property>fcs/stabilised/sample/phi-rad</property> </sin> </product>
+                          <quotient> <product> <value>9.80665</value> <property>fcs/stabilised/sin-phi</property> </product>
                                      <property>fcs/stabilised/tas-mps</property> </quotient>
                         </difference> </product>
             </difference>
