@@ -58,7 +58,7 @@ CURRICULUM_COUNTS = ("condition", "score")  # what makes the curriculum's N grow
 # A resume compares the run's saved config with the one given, apart from these: the budget (a total over the
 # run, raised to continue it), the override itself, and what the SAC runner adds to config.json.
 RESUME_FREE = ("env_steps", "episodes", "wall_minutes", "cpu_minutes", "stop_at", "override", "missions_sha256",
-               "workers")  # --workers: the same flights in any number of processes
+               "workers", "worker_backend", "ray_address")  # the same flights in any number of processes, anywhere
 # What even --override cannot change: the networks' shapes and inputs, the learner, what it flies and over what.
 RESUME_FIXED = ("algo", "aircraft", "missions", "net_arch", "features", "flight_mode", "residual_over",
                 "residual_scale", "envs", "ppo", "scenario")
@@ -195,6 +195,8 @@ class TrainConfig:
     override: bool = False  # a resume may change the config (resume_changes); not part of the run's identity
     workers: int = 1  # processes: DAgger's flights and evaluations; PPO's envs (the same flights in any number)
     envs: int = 1  # --algo ppo: envs stepped together (training.vector), in `workers` processes
+    worker_backend: str = "local"  # --algo ppo: the workers are processes here ("local") or Ray actors ("ray")
+    ray_address: str | None = None  # worker_backend "ray": the cluster to join (None: a private one here)
     ppo: PpoSettings = field(default_factory=PpoSettings)  # --algo ppo's own section
 
     @property
@@ -259,7 +261,14 @@ class TrainConfig:
 
         from .vector import check_envs
 
-        check_envs(self.envs, self.workers)
+        from .vector import BACKENDS
+
+        if self.worker_backend not in BACKENDS:
+            raise ValueError(f"worker_backend={self.worker_backend!r}: expected one of {BACKENDS}")
+        if self.worker_backend == "local":  # a cluster's cores are counted when it is joined
+            check_envs(self.envs, self.workers)
+        elif self.workers < 2:
+            raise ValueError("worker_backend 'ray' with workers=1: give --workers N (Ray actors, one CPU each)")
         self.ppo.validate(self.envs)
         if self.flight_mode not in FLIGHT_MODES:
             raise ValueError(f"flight_mode={self.flight_mode!r}: expected one of {FLIGHT_MODES}")

@@ -3,7 +3,8 @@
 What differs from the off-policy learners of ``training.train`` (which runs all of them):
 
 * **the envs** -- ``cfg.envs`` copies of the mission's env (``training.registration.mission_env``:
-  the scenario family and flight mode asked for), in ``cfg.workers`` processes (``training.vector``),
+  the scenario family and flight mode asked for), in ``cfg.workers`` processes (``training.vector``)
+  or Ray actors (``cfg.worker_backend = "ray"``, on the cluster at ``cfg.ray_address``),
   each wrapped in :class:`~training.resumable.Resumable` and SB3's ``Monitor``; env i's first
   flight is seeded ``cfg.seed + i``;
 * **the model** -- ``PPO("MlpPolicy")`` with the ``ppo`` section of the config (``PpoSettings``), the
@@ -52,7 +53,11 @@ def make_envs(cfg: TrainConfig):
     """The run's VecEnv: ``cfg.envs`` envs in ``cfg.workers`` processes, seeded ``cfg.seed + i``."""
     factory = functools.partial(_env, tuple(cfg.missions), cfg.aircraft, cfg.scenario, cfg.flight_mode, cfg.reward,
                                 cfg.gamma)
-    envs = make_vec_env(factory, cfg.envs, cfg.workers)
+    if cfg.worker_backend == "ray":
+        from .ray_backend import connect
+
+        connect(cfg.ray_address, cpus=cfg.workers)
+    envs = make_vec_env(factory, cfg.envs, cfg.workers, backend=cfg.worker_backend)
     envs.seed(cfg.seed)
     return envs
 
@@ -82,10 +87,13 @@ def load_model(ckpt: Path, envs) -> PPO:
 
 
 def worker_cpu_s(envs) -> float:
-    """CPU seconds (user + system) the envs' worker processes have used (0 for envs in this process)."""
+    """CPU seconds (user + system) the envs' workers have used (0 for envs in this process): read from
+    /proc for processes here, asked of Ray actors."""
+    from .vector import ShardedVecEnv
+
     processes = getattr(envs, "processes", None)
     if not processes:
-        return 0.0
+        return envs.worker_cpu_s() if isinstance(envs, ShardedVecEnv) else 0.0
     tick = os.sysconf("SC_CLK_TCK")
     total = 0.0
     for process in processes:

@@ -6,8 +6,12 @@
   no inter-process traffic, the policy's forward pass batched over N observations;
 * ``workers=W > 1`` -- :class:`BatchedSubprocVecEnv`: W worker processes, each holding its share of
   the N envs and stepping them in a batch, so one round trip per worker per step instead of one
-  per env (SB3's ``SubprocVecEnv`` is W = N). Env i is the same env in either layout: the same
-  seeds give the same flights (tests/training/test_vector.py).
+  per env (SB3's ``SubprocVecEnv`` is W = N);
+* ``backend="ray"`` -- ``training.ray_backend.RayVecEnv``: the same shards as W Ray actors on the
+  cluster ``ray.init`` joined (docs/cluster.md).
+
+Env i is the same env in every layout: the same seeds give the same flights
+(tests/training/test_vector.py).
 
 ``factory(i)`` builds env i (it must be picklable for workers > 1: a module-level function or a
 ``functools.partial`` of one). Env i's first reset is seeded ``seed + i`` (``VecEnv.seed``); later
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from typing import Any, Callable, Sequence
 
 import gymnasium as gym
@@ -47,8 +52,19 @@ def check_envs(envs: int, workers: int = 1, cores: int | None = None) -> None:
         raise ValueError(f"workers={workers!r}: expected 1 to envs ({envs}) processes")
 
 
-def make_vec_env(factory: Callable[[int], gym.Env], envs: int, workers: int = 1) -> VecEnv:
-    """``envs`` envs from ``factory`` in ``workers`` processes (1: this one)."""
+BACKENDS = ("local", "ray")  # where the workers run: processes on this machine, or Ray actors on a cluster
+
+
+def make_vec_env(factory: Callable[[int], gym.Env], envs: int, workers: int = 1, backend: str = "local") -> VecEnv:
+    """``envs`` envs from ``factory`` in ``workers`` processes (1: this one), or Ray actors (``backend="ray"``:
+    ``ray.init`` first)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r}: expected one of {BACKENDS}")
+    if backend == "ray":  # the cores are the cluster's
+        from .ray_backend import RayVecEnv, cluster_cpus
+
+        check_envs(envs, workers, cores=cluster_cpus())
+        return RayVecEnv(factory, envs, workers)
     check_envs(envs, workers)
     if workers == 1:
         return DummyVecEnv([(lambda i=i: factory(i)) for i in range(envs)])
@@ -66,204 +82,145 @@ def _shares(envs: int, workers: int) -> list[list[int]]:
     return out
 
 
+class _Shard:
+    """A worker's share of the envs (indices ``indices`` of the whole), stepped in a batch: what a worker
+    process or a Ray actor holds. Each method answers one request of the learner."""
+
+    def __init__(self, factory: Callable[[int], gym.Env], indices: list[int]):
+        self.envs = [factory(i) for i in indices]
+
+    def step(self, actions) -> list[tuple]:
+        results = []
+        for env, action in zip(self.envs, actions):
+            obs, reward, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+            info["TimeLimit.truncated"] = truncated and not terminated
+            reset_info = {}
+            if done:  # SB3's VecEnv convention: the last observation in info, the next episode begun
+                info["terminal_observation"] = obs
+                obs, reset_info = env.reset()
+            results.append((obs, reward, done, info, reset_info))
+        return results
+
+    def reset(self, seeds: list, options: list) -> list[tuple]:
+        return [env.reset(seed=seed, **({"options": option} if option else {}))
+                for env, seed, option in zip(self.envs, seeds, options)]
+
+    def get_attr(self, name: str) -> list:
+        return [getattr(env, name) for env in self.envs]
+
+    def set_attr(self, name: str, values: list) -> None:
+        for env, value in zip(self.envs, values):
+            setattr(env, name, value)
+
+    def env_method(self, name: str, args, kwargs, which: list[int]) -> list:
+        return [getattr(self.envs[k], name)(*args, **kwargs) for k in which]
+
+    def is_wrapped(self, wrapper_class) -> list[bool]:
+        from stable_baselines3.common.env_util import is_wrapped
+
+        return [is_wrapped(env, wrapper_class) for env in self.envs]
+
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system) this worker's process has used."""
+        return time.process_time()
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
 def _worker(remote, parent_remote, factory_wrapper, indices: list[int]) -> None:  # pragma: no cover - child
     parent_remote.close()
-    factory = factory_wrapper.var
-    envs = [factory(i) for i in indices]
-    seeds: list[int | None] = [None] * len(envs)
-    options: list[dict] = [{} for _ in envs]
+    shard = _Shard(factory_wrapper.var, indices)
     try:
         while True:
-            cmd, data = remote.recv()
-            if cmd == "step":
-                results = []
-                for env, action in zip(envs, data):
-                    obs, reward, terminated, truncated, info = env.step(action)
-                    done = terminated or truncated
-                    info["TimeLimit.truncated"] = truncated and not terminated
-                    reset_info = {}
-                    if done:  # SB3's VecEnv convention: the last observation in info, the next episode begun
-                        info["terminal_observation"] = obs
-                        obs, reset_info = env.reset()
-                    results.append((obs, reward, done, info, reset_info))
-                remote.send(results)
-            elif cmd == "reset":
-                out = []
-                for k, env in enumerate(envs):
-                    obs, info = env.reset(seed=seeds[k], **({"options": options[k]} if options[k] else {}))
-                    out.append((obs, info))
-                seeds = [None] * len(envs)
-                remote.send(out)
-            elif cmd == "seed":
-                seeds = list(data)
-                remote.send(None)
-            elif cmd == "options":
-                options = list(data)
-                remote.send(None)
-            elif cmd == "get_attr":
-                remote.send([getattr(envs[k], data) for k in range(len(envs))])
-            elif cmd == "set_attr":
-                name, values = data
-                for env, value in zip(envs, values):
-                    setattr(env, name, value)
-                remote.send(None)
-            elif cmd == "env_method":
-                name, args, kwargs, which = data
-                remote.send([getattr(envs[k], name)(*args, **kwargs) for k in which])
-            elif cmd == "is_wrapped":
-                from stable_baselines3.common.env_util import is_wrapped
-
-                remote.send([is_wrapped(env, data) for env in envs])
-            elif cmd == "close":
-                for env in envs:
-                    env.close()
+            method, args = remote.recv()
+            remote.send(getattr(shard, method)(*args))
+            if method == "close":
                 remote.close()
                 return
-            else:
-                raise NotImplementedError(cmd)
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass
 
 
-class BatchedSubprocVecEnv(VecEnv):
-    """N envs in W worker processes, each stepping its share of the envs in one round trip."""
+class ShardedVecEnv(VecEnv):
+    """N envs in W workers, each stepping its share (a :class:`_Shard`) in one round trip per request.
+    Subclasses say how a request reaches a worker (``_submit``) and how its answer comes back (``_answer``)."""
 
-    def __init__(self, factory: Callable[[int], gym.Env], envs: int, workers: int, start_method: str | None = None):
+    def _start(self, envs: int, workers: int) -> None:
         self.waiting, self.closed = False, False
-        self._shares = _shares(envs, workers)
-        context = mp.get_context(start_method or ("forkserver" if "forkserver" in mp.get_all_start_methods()
-                                                  else "spawn"))
-        self.remotes, self.processes = [], []
-        for w, indices in enumerate(self._shares):
-            remote, work_remote = context.Pipe()
-            process = context.Process(target=_worker, args=(work_remote, remote, CloudpickleWrapper(factory), indices),
-                                      daemon=True, name=f"modpilot-rollout-{w}")
-            process.start()
-            work_remote.close()
-            self.remotes.append(remote)
-            self.processes.append(process)
-        self.remotes[0].send(("get_attr", "observation_space"))
-        observation_space = self._receive(0)[0]
-        self.remotes[0].send(("get_attr", "action_space"))
-        action_space = self._receive(0)[0]
+        self.shares = _shares(envs, workers)
+        observation_space = self._ask(0, "get_attr", "observation_space")[0]
+        action_space = self._ask(0, "get_attr", "action_space")[0]
         super().__init__(envs, observation_space, action_space)
 
-    # ------------------------------------------------------------------ transport
-    def _receive(self, w: int):
-        try:
-            return self.remotes[w].recv()
-        except (EOFError, ConnectionResetError, BrokenPipeError):
-            process = self.processes[w]
-            process.join(timeout=1.0)
-            self.closed = True
-            raise RolloutWorkerDied(f"rollout worker {w} (pid {process.pid}, envs {self._shares[w][0]}-"
-                                    f"{self._shares[w][-1]}) died (exit code {process.exitcode}) while the learner "
-                                    "waited on it") from None
+    def _submit(self, w: int, method: str, *args):
+        raise NotImplementedError
 
-    def _send(self, w: int, message) -> None:
-        try:
-            self.remotes[w].send(message)
-        except (BrokenPipeError, ConnectionResetError, EOFError):
-            self._receive(w)  # names the worker
+    def _answer(self, w: int, ticket):
+        raise NotImplementedError
 
-    def _gather(self) -> list:
-        out = []
-        for w in range(len(self.remotes)):
-            out.extend(self._receive(w))
-        return out
+    def _ask(self, w: int, method: str, *args):
+        return self._answer(w, self._submit(w, method, *args))
+
+    def _ask_all(self, method: str, per_worker=lambda w, share: ()) -> list:
+        tickets = [self._submit(w, method, *per_worker(w, share)) for w, share in enumerate(self.shares)]
+        return [self._answer(w, t) for w, t in enumerate(tickets)]
+
+    def _died(self, w: int, detail: str) -> RolloutWorkerDied:
+        self.closed = True
+        share = self.shares[w]
+        return RolloutWorkerDied(f"rollout worker {w} ({detail}, envs {share[0]}-{share[-1]}) died while the "
+                                 "learner waited on it")
 
     # ------------------------------------------------------------------ VecEnv
     def step_async(self, actions: np.ndarray) -> None:
-        for w, indices in enumerate(self._shares):
-            self._send(w, ("step", [actions[i] for i in indices]))
+        self._tickets = [self._submit(w, "step", [actions[i] for i in share]) for w, share in enumerate(self.shares)]
         self.waiting = True
 
     def step_wait(self):
-        results = self._gather()
+        results = [r for w, t in enumerate(self._tickets) for r in self._answer(w, t)]
         self.waiting = False
         obs, rewards, dones, infos, reset_infos = zip(*results)
         for i, done in enumerate(dones):
             if done:
                 self.reset_infos[i] = reset_infos[i]
-        return (np.stack(obs), np.asarray(rewards, dtype=np.float32), np.asarray(dones, dtype=bool), list(infos))
+        return np.stack(obs), np.asarray(rewards, dtype=np.float32), np.asarray(dones, dtype=bool), list(infos)
 
     def reset(self):
-        for w, indices in enumerate(self._shares):
-            self._send(w, ("seed", [self._seeds[i] for i in indices]))
-        for w in range(len(self.remotes)):
-            self._receive(w)
-        if any(self._options):
-            for w, indices in enumerate(self._shares):
-                self._send(w, ("options", [self._options[i] for i in indices]))
-            for w in range(len(self.remotes)):
-                self._receive(w)
-        for w in range(len(self.remotes)):
-            self._send(w, ("reset", None))
-        results = self._gather()
-        obs, self.reset_infos = zip(*results)
-        self.reset_infos = list(self.reset_infos)
+        results = [r for rs in self._ask_all("reset", lambda w, share: ([self._seeds[i] for i in share],
+                                                                         [self._options[i] for i in share]))
+                   for r in rs]
+        obs, infos = zip(*results)
+        self.reset_infos = list(infos)
         self._reset_seeds()
         self._reset_options()
         return np.stack(obs)
 
-    def close(self) -> None:
-        if self.closed:
-            return
-        if self.waiting:
-            try:
-                self._gather()
-            except RolloutWorkerDied:
-                pass
-        for w in range(len(self.remotes)):
-            try:
-                self.remotes[w].send(("close", None))
-            except (BrokenPipeError, ConnectionResetError, EOFError):
-                pass
-        for process in self.processes:
-            process.join(timeout=5.0)
-            if process.is_alive():
-                process.terminate()
-        self.closed = True
-
-    def _by_worker(self, indices) -> dict[int, list[int]]:
-        wanted = set(self._get_indices(indices))
-        return {w: [k for k, i in enumerate(share) if i in wanted] for w, share in enumerate(self._shares)
-                if any(i in wanted for i in share)}
-
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        wanted = self._get_indices(indices)
-        values = []
-        for w in range(len(self.remotes)):
-            self._send(w, ("get_attr", attr_name))
-        for w in range(len(self.remotes)):
-            values.extend(self._receive(w))
-        return [values[i] for i in wanted]
+        values = [v for vs in self._ask_all("get_attr", lambda w, share: (attr_name,)) for v in vs]
+        return [values[i] for i in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         wanted = set(self._get_indices(indices))
         current = self.get_attr(attr_name)
-        for w, share in enumerate(self._shares):
-            self._send(w, ("set_attr", (attr_name, [value if i in wanted else current[i] for i in share])))
-        for w in range(len(self.remotes)):
-            self._receive(w)
+        self._ask_all("set_attr", lambda w, share: (attr_name, [value if i in wanted else current[i] for i in share]))
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        out = []
-        targets = self._by_worker(indices)
-        for w, which in targets.items():
-            self._send(w, ("env_method", (method_name, method_args, method_kwargs, which)))
-        for w in targets:
-            out.extend(self._receive(w))
-        return out
+        wanted = set(self._get_indices(indices))
+        targets = {w: [k for k, i in enumerate(share) if i in wanted] for w, share in enumerate(self.shares)}
+        tickets = {w: self._submit(w, "env_method", method_name, method_args, method_kwargs, which)
+                   for w, which in targets.items() if which}
+        return [v for w, t in tickets.items() for v in self._answer(w, t)]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        wanted = self._get_indices(indices)
-        flags = []
-        for w in range(len(self.remotes)):
-            self._send(w, ("is_wrapped", wrapper_class))
-        for w in range(len(self.remotes)):
-            flags.extend(self._receive(w))
-        return [flags[i] for i in wanted]
+        flags = [f for fs in self._ask_all("is_wrapped", lambda w, share: (wrapper_class,)) for f in fs]
+        return [flags[i] for i in self._get_indices(indices)]
+
+    def worker_cpu_s(self) -> float:
+        """CPU seconds the workers have used (asked of each: one round trip)."""
+        return float(sum(self._ask_all("cpu_s")))
 
     def _get_indices(self, indices) -> Sequence[int]:
         if indices is None:
@@ -273,4 +230,60 @@ class BatchedSubprocVecEnv(VecEnv):
         return indices
 
 
-__all__ = ["BatchedSubprocVecEnv", "MAX_ENVS_PER_CORE", "RolloutWorkerDied", "check_envs", "make_vec_env"]
+class BatchedSubprocVecEnv(ShardedVecEnv):
+    """N envs in W worker processes on this machine, each stepping its share in one round trip."""
+
+    def __init__(self, factory: Callable[[int], gym.Env], envs: int, workers: int, start_method: str | None = None):
+        context = mp.get_context(start_method or ("forkserver" if "forkserver" in mp.get_all_start_methods()
+                                                  else "spawn"))
+        self.remotes, self.processes = [], []
+        for w, indices in enumerate(_shares(envs, workers)):
+            remote, work_remote = context.Pipe()
+            process = context.Process(target=_worker, args=(work_remote, remote, CloudpickleWrapper(factory), indices),
+                                      daemon=True, name=f"modpilot-rollout-{w}")
+            process.start()
+            work_remote.close()
+            self.remotes.append(remote)
+            self.processes.append(process)
+        self._start(envs, workers)
+
+    def _submit(self, w: int, method: str, *args):
+        try:
+            self.remotes[w].send((method, args))
+        except (BrokenPipeError, ConnectionResetError, EOFError):
+            raise self._dead(w) from None
+        return w
+
+    def _answer(self, w: int, ticket):
+        try:
+            return self.remotes[w].recv()
+        except (EOFError, ConnectionResetError, BrokenPipeError):
+            raise self._dead(w) from None
+
+    def _dead(self, w: int) -> RolloutWorkerDied:
+        process = self.processes[w]
+        process.join(timeout=1.0)
+        return self._died(w, f"pid {process.pid}, exit code {process.exitcode}")
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        if self.waiting:
+            try:
+                self.step_wait()
+            except RolloutWorkerDied:
+                pass
+        for remote in self.remotes:
+            try:
+                remote.send(("close", ()))
+            except (BrokenPipeError, ConnectionResetError, EOFError):
+                pass
+        for process in self.processes:
+            process.join(timeout=5.0)
+            if process.is_alive():
+                process.terminate()
+        self.closed = True
+
+
+__all__ = ["BACKENDS", "BatchedSubprocVecEnv", "MAX_ENVS_PER_CORE", "RolloutWorkerDied", "ShardedVecEnv", "check_envs",
+           "make_vec_env"]

@@ -23,6 +23,21 @@ def config_from(cls, args: argparse.Namespace, **computed):
     return cls(**{**given, **computed})
 
 
+def add_section(group, section: str, cls, helps: dict[str, str]) -> None:
+    """One option per field of ``cls`` (a config section: ``TrainConfig.ppo``), ``--SECTION-FIELD``, its
+    dest ``SECTION.FIELD``, its default the field's own; ``helps``: each field's help."""
+    defaults = cls()
+    for f in fields(cls):
+        default = getattr(defaults, f.name)
+        group.add_argument(f"--{section}-{f.name.replace('_', '-')}", dest=f"{section}.{f.name}", type=type(default),
+                           default=default, metavar=f.name.upper(), help=f"{helps[f.name]} (default: %(default)s)")
+
+
+def section_from(cls, args: argparse.Namespace, section: str):
+    """The ``cls`` section filled from the options :func:`add_section` made."""
+    return cls(**{f.name: getattr(args, f"{section}.{f.name}") for f in fields(cls)})
+
+
 def ctrl_c_says(what: str):
     """A long command's run: Ctrl-C is one line, ``interrupted: <what>``, no traceback, and exit 130
     (``modpilot.progress.interrupted``)."""

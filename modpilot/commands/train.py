@@ -20,9 +20,20 @@ from modpilot.training.config import (CURRICULUM_COUNTS, DAGGER, DAGGER_EVAL_EVE
 from modpilot.training.vector import MAX_ENVS_PER_CORE
 from modpilot.training.rewards import REWARD_VARIANTS
 
-from .common import config_from, ctrl_c_says
+from .common import add_section, config_from, ctrl_c_says, section_from
 
 MISSION_DEFAULTS = ("reward", "residual_over", "eval_every")  # given by the mission unless told (resolve_defaults)
+PPO_HELP = {  # --ppo-FIELD: training.config.PpoSettings
+    "n_steps": "env steps per env per rollout; a rollout is N_STEPS x --envs",
+    "batch_size": "minibatch of PPO's update",
+    "n_epochs": "passes over each rollout",
+    "gae_lambda": "GAE's lambda",
+    "clip_range": "PPO's ratio clip",
+    "ent_coef": "entropy bonus",
+    "vf_coef": "the value loss's weight",
+    "max_grad_norm": "gradient norm clip",
+    "log_std_init": "the Gaussian's log-std at the start (SB3's 0 is std 1)",
+}
 
 
 def add_parser(sub) -> None:
@@ -159,22 +170,17 @@ def _add_train(sub) -> None:
     dagger.add_argument("--critic-warmup-steps", type=int, default=d.critic_warmup_steps, metavar="STEPS",
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")
-    p, ppo = PpoSettings(), t.add_argument_group("--algo ppo (SB3's PPO over N envs at once: training.ppo)")
+    ppo = t.add_argument_group("--algo ppo (SB3's PPO over N envs at once: training.ppo)")
     ppo.add_argument("--envs", type=int, default=d.envs, metavar="N",
                      help=f"envs stepped together, in --workers processes (1 to {MAX_ENVS_PER_CORE} per core; "
                      "default: %(default)s)")
-    ppo.add_argument("--n-steps", type=int, default=p.n_steps, metavar="STEPS",
-                     help="env steps per env per rollout; a rollout is STEPS x --envs (default: %(default)s)")
-    ppo.add_argument("--ppo-batch-size", type=int, default=p.batch_size, metavar="B",
-                     help="minibatch of PPO's update (default: %(default)s)")
-    ppo.add_argument("--n-epochs", type=int, default=p.n_epochs, metavar="E",
-                     help="passes over each rollout (default: %(default)s)")
-    ppo.add_argument("--gae-lambda", type=float, default=p.gae_lambda, help="GAE's lambda (default: %(default)s)")
-    ppo.add_argument("--clip-range", type=float, default=p.clip_range, help="PPO's ratio clip (default: %(default)s)")
-    ppo.add_argument("--ppo-ent-coef", type=float, default=p.ent_coef, metavar="C",
-                     help="entropy bonus (default: %(default)s)")
-    ppo.add_argument("--log-std-init", type=float, default=p.log_std_init, metavar="L",
-                     help="the Gaussian's log-std at the start (SB3's 0 is std 1; default: %(default)s)")
+    ppo.add_argument("--worker-backend", choices=("local", "ray"), default=d.worker_backend,
+                     help="where the --workers run: processes on this machine, or Ray actors (one CPU each) on a "
+                     "cluster (--ray-address; docs/cluster.md) (default: %(default)s)")
+    ppo.add_argument("--ray-address", default=d.ray_address, metavar="HOST:PORT",
+                     help="--worker-backend ray: the cluster to join (default: a private one on this machine, "
+                     "loopback only)")
+    add_section(ppo, "ppo", PpoSettings, PPO_HELP)
     learner = t.add_mutually_exclusive_group()
     learner.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a "
                          f"correction added to this module's command (companion.residual; default: {bases} for "
@@ -244,9 +250,7 @@ def train_config(args: argparse.Namespace, console: Console) -> TrainConfig:
         TrainConfig, args, **chosen, missions=list(args.mission), env_steps=None if args.episodes else args.env_steps,
         learning_rate=args.learning_rate or (DAGGER_LEARNING_RATE if dagger else TrainConfig.learning_rate),
         residual_scale=list(args.residual_scale),
-        ppo=PpoSettings(n_steps=args.n_steps, batch_size=args.ppo_batch_size, n_epochs=args.n_epochs,
-                        gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ppo_ent_coef,
-                        log_std_init=args.log_std_init))
+        ppo=section_from(PpoSettings, args, "ppo"))
 
 
 # Ctrl-C outside the training loop (set-up, imitation); inside it, the loop stops and says so

@@ -1,7 +1,7 @@
 """The subcommands' options fill their config dataclasses by field name, so the defaults are the configs' own."""
 import argparse
 import inspect
-from dataclasses import fields
+from dataclasses import fields, is_dataclass
 
 import pytest
 from rich.console import Console
@@ -50,7 +50,10 @@ def test_every_option_is_a_field_or_said_to_be_handled_by_hand(command, cls, by_
     """An option named unlike its field would never reach the config: each dest is a field, or one of the few
     the command computes."""
     dests = {a.dest for a in subparser(command)._actions if not isinstance(a, argparse._HelpAction)}
-    assert dests - {f.name for f in fields(cls)} == by_hand
+    # a learner's own section: --ppo-n-steps -> ppo.n_steps
+    sections = {f"{f.name}.{g.name}" for f in fields(cls) if is_dataclass(f.default_factory)
+                for g in fields(f.default_factory)}
+    assert dests - {f.name for f in fields(cls)} - sections == by_hand
 
 
 def test_train_options_reach_the_config_by_name():

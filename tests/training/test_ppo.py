@@ -50,8 +50,8 @@ def test_a_resumed_run_ends_with_the_weights_of_a_run_never_stopped(tmp_path):
 
 def _train(run: Path, *args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "modpilot", "train", "--algo", "ppo", "--mission", "track-hold",
-                             "--flight-mode", "stabilised", "--net-arch", "16", "--n-steps", "64",
-                             "--ppo-batch-size", "64", "--n-epochs", "1", "--eval-every", "0", "--no-progress",
+                             "--flight-mode", "stabilised", "--net-arch", "16", "--ppo-n-steps", "64",
+                             "--ppo-batch-size", "64", "--ppo-n-epochs", "1", "--eval-every", "0", "--no-progress",
                              "--run-dir", str(run),
                              *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -79,7 +79,7 @@ def test_a_dead_worker_stops_the_run_in_one_line_and_the_same_command_resumes_it
     out, err = process.communicate(timeout=60)
     assert process.returncode == 2, out + err
     errors = [line for line in err.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1 and "rollout worker" in errors[0] and "died (exit code -9)" in errors[0], err
+    assert len(errors) == 1 and "rollout worker" in errors[0] and "exit code -9" in errors[0], err
     assert "run the same command to resume" in errors[0] and "Traceback" not in err
     saved = json.loads((run / "checkpoint" / "progress.json").read_text())["env_steps"]
     assert 0 < saved < 4000
@@ -94,7 +94,7 @@ def test_a_dead_worker_stops_the_run_in_one_line_and_the_same_command_resumes_it
     (("--envs", "0"), "envs=0: expected a whole number of envs >= 1"),
     (("--envs", "99"), "envs=99: more than 8 per core"),
     (("--envs", "2", "--workers", "3"), "workers=3: expected 1 to envs (2) processes"),
-    (("--envs", "4", "--ppo-batch-size", "512", "--n-steps", "64"), "ppo.batch_size=512: more than a rollout's 256"),
+    (("--envs", "4", "--ppo-batch-size", "512"), "ppo.batch_size=512: more than a rollout's 256"),
     (("--scenario", "track-anyy"), "track-anyy"),
 ])
 def test_bad_options_are_one_line_and_leave_no_folder(tmp_path, args, says):

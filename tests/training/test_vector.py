@@ -73,8 +73,8 @@ def test_a_worker_that_dies_ends_the_step_with_one_line_naming_it():
         victim = vec.processes[1]
         os.kill(victim.pid, signal.SIGKILL)
         time.sleep(0.2)
-        with pytest.raises(RolloutWorkerDied, match=rf"rollout worker 1 \(pid {victim.pid}, envs 2-3\) died "
-                           r"\(exit code -9\) while the learner waited on it"):
+        with pytest.raises(RolloutWorkerDied, match=rf"rollout worker 1 \(pid {victim.pid}, exit code -9, envs 2-3\) "
+                           r"died while the learner waited on it"):
             vec.step(_actions(1, 4)[0])
     finally:
         vec.close()
