@@ -2,6 +2,7 @@
 DAgger with SAC's critics (``training.dagger_sac``). One place that knows both, so neither imports the other back."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from .config import TrainConfig
@@ -18,3 +19,20 @@ def train_dagger(cfg: TrainConfig, command: str = "", log=print) -> Path | None:
     """Run or resume a DAgger run; returns the module folder (RUN/module; None when stopped before the first
     iteration was whole). ``dagger_run(cfg).run()`` keeps the run's ``state`` (``stop_reason``, ``interrupted``)."""
     return dagger_run(cfg, command).run(log)
+
+
+@dataclass(frozen=True)
+class DaggerOutcome:
+    """What one call of :func:`run_dagger` did (the learner interface of ``training.learners``)."""
+
+    module: Path | None  # RUN/module (None: stopped before the first whole iteration)
+    interrupted: bool  # Ctrl-C: the last whole iteration stands, its line is said
+    best: Path | None = None  # RUN/best, the best evaluated student
+
+
+def run_dagger(cfg: TrainConfig, command: str = "", *, log=print, display=None) -> DaggerOutcome:
+    """Run or resume a DAgger run (``training.learners``' interface; DAgger says its progress in lines)."""
+    run = dagger_run(cfg, command)
+    module = run.run(log=log)
+    best = None if module is None else module.parent / "best"
+    return DaggerOutcome(module, bool(run.interrupted), best)

@@ -87,6 +87,17 @@ class TrainOutcome:
     session: Spent  # this session's part of them
     evaluations: tuple[dict, ...] = ()  # RUN/evaluations.csv
 
+    @property
+    def interrupted(self) -> bool:
+        """Ctrl-C stopped it (its one line is said; the checkpoint and the module are written)."""
+        return self.signal == "SIGINT"
+
+    @property
+    def best(self) -> Path | None:
+        """RUN/best, the best evaluated policy, when an evaluation wrote one."""
+        best = self.module.parent / "best"
+        return best if (best / "module.json").is_file() else None
+
 
 def _stderr(text: str) -> None:
     print(text, file=sys.stderr, flush=True)

@@ -13,7 +13,7 @@ from pathlib import Path
 from rich.console import Console
 
 from modpilot.companion.contract import FLIGHT_MODES
-from modpilot.training.algorithms import ALGOS
+from modpilot.training.learners import DAGGER_GROUP, LEARNER_NAMES, LEARNER_TABLE, PPO_GROUP, SB3_OFF_POLICY
 from modpilot.training.config import (CURRICULUM_COUNTS, DAGGER, DAGGER_EVAL_EVERY, DAGGER_LEARNING_RATE,
                                       DEFAULT_NOISE_SCALE, EVAL_EPISODES, EVAL_SEED, PPO, SNAPSHOTS, TASK_DEFAULTS,
                                       PpoSettings, TrainConfig, resolve_defaults)
@@ -48,7 +48,8 @@ def _add_train(sub) -> None:
     hold = next(iter(TASK_DEFAULTS.values()))  # what the sustained missions share
     holds = " / ".join(TASK_DEFAULTS)
     bases = " / ".join(v["residual_over"] for v in TASK_DEFAULTS.values())
-    t = sub.add_parser("train", help="train one module (aircraft x mission): SAC, PPO or DAgger",
+    t = sub.add_parser("train", help="train one module (aircraft x mission): SAC, PPO or DAgger", add_help=False,
+                       usage="modpilot train --run-dir DIR [--algo NAME] [--mission MISSION] [options]",
                        description="Train one module with a learner (--algo): SB3's SAC and its siblings (the "
                        "paper's learner, one env), PPO over --envs envs at once (the learner with the most env "
                        "steps per CPU-second: docs/training.md), or DAgger (a learned module taught by a guidance "
@@ -64,6 +65,8 @@ def _add_train(sub) -> None:
                        f"law (--residual-over baseline/pursuit-MISSION), --reward {hold['reward']}, --eval-every "
                        f"{hold['eval_every']}; --from-scratch trains plain SAC; PPO and DAgger take the reward and "
                        "evaluations alone. The paper's missions keep plain SAC.")
+    t.add_argument("-h", "--help", action=LearnerHelp,
+                   help="show this help and exit; after --algo NAME: the common options and NAME's own alone")
     t.add_argument("--aircraft", default=d.aircraft, help="aircraft (default: %(default)s)")
     t.add_argument("--mission", nargs="+", default=d.missions, metavar="MISSION",
                    help="mission name(s) or .toml path(s); two in a row (approach track) train one "
@@ -99,12 +102,12 @@ def _add_train(sub) -> None:
     t.add_argument("--init-from", metavar="MODULE", help="start from this module's weights (training.transfer): "
                    "a run's RUN/module gives actor and critics, a shipped module (modules/paper/module1) its "
                    "actor.pt with fresh critics; the networks must be as wide as --net-arch")
-    t.add_argument("--algo", choices=ALGOS + (DAGGER,), default=d.algo,
-                   help="the learner: SB3 SAC, sb3-contrib's TQC / CrossQ, or SBX's (JAX) SAC / CrossQ when "
-                   "sbx-rl is installed (training.algorithms); dagger: a learned module (a network over estimated "
-                   "features, no guidance law in its loop) taught by a teacher on the states it visits "
-                   "(training.dagger) (default: %(default)s)")
-    dagger = t.add_argument_group("--algo dagger")
+    t.add_argument("--algo", choices=LEARNER_NAMES, default=None,
+                   help="the learner (training.learners): " + "; ".join(f"{e.name}: {e.summary}" for e in
+                                                                         LEARNER_TABLE.values())
+                   + f" (default: {d.algo}). `modpilot train --algo NAME --help` shows the common options and "
+                   "NAME's own alone")
+    dagger = t.add_argument_group(DAGGER_GROUP)
     dagger.add_argument("--teacher", metavar="MODULE", help="the module whose actions label the student's states "
                         "(default: the guidance law of the mission's kind in the module's flight mode, "
                         "baseline/pursuit-track or baseline/pursuit-track-stabilised, ...-approach...)")
@@ -127,13 +130,13 @@ def _add_train(sub) -> None:
                         "time constant (default: at once)")
     dagger.add_argument("--features", default=d.features, help="the network's input, a feature set of "
                         "companion.features (default: %(default)s)")
-    dagger.add_argument("--flight-mode", default=d.flight_mode, choices=FLIGHT_MODES,
+    t.add_argument("--flight-mode", default=d.flight_mode, choices=FLIGHT_MODES,
                         help="--algo dagger and ppo: the vehicle mode the module flies in (default: %(default)s)")
     dagger.add_argument("--link", nargs="+", default=d.link, metavar="FAMILY", help="train and evaluate over a "
                         "degraded link: link families (a shipped name -- gentle, degraded: training/links/ -- a TOML "
                         "file with a [link] table, or its JSON), one drawn per flight with equal odds (default: "
                         "perfect telemetry)")
-    dagger.add_argument("--scenario", default=d.scenario, metavar="FAMILY",
+    t.add_argument("--scenario", default=d.scenario, metavar="FAMILY",
                         help="--algo dagger and ppo: the scenario family training and its evaluations draw from, a name of sitl/scenarios "
                         "(e.g. track-any-rough, approach-any-rough: the families in rough air) or a file (default: "
                         "the mission's own)")
@@ -162,7 +165,7 @@ def _add_train(sub) -> None:
                         "and its action is held in between, in training and in the shipped module (its contract's "
                         "action_repeat); the estimation still sees every step and the teacher labels every state "
                         "(default: %(default)s)")
-    dagger.add_argument("--workers", type=int, default=d.workers, metavar="N",
+    t.add_argument("--workers", type=int, default=d.workers, metavar="N",
                         help="--algo ppo: processes that step the --envs envs (each its share, batched); --algo "
                         "dagger: processes that fly each iteration's flights and each evaluation's: the same flights "
                         "and numbers as one process, in less wall time; the run's CPU-minutes (--cpu-minutes, the "
@@ -170,7 +173,7 @@ def _add_train(sub) -> None:
     dagger.add_argument("--critic-warmup-steps", type=int, default=d.critic_warmup_steps, metavar="STEPS",
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")
-    ppo = t.add_argument_group("--algo ppo (SB3's PPO over N envs at once: training.ppo)")
+    ppo = t.add_argument_group(PPO_GROUP)
     ppo.add_argument("--envs", type=int, default=d.envs, metavar="N",
                      help=f"envs stepped together, in --workers processes (1 to {MAX_ENVS_PER_CORE} per core; "
                      "default: %(default)s)")
@@ -181,22 +184,23 @@ def _add_train(sub) -> None:
                      help="--worker-backend ray: the cluster to join (default: a private one on this machine, "
                      "loopback only)")
     add_section(ppo, "ppo", PpoSettings, PPO_HELP)
-    learner = t.add_mutually_exclusive_group()
+    sac = t.add_argument_group(SB3_OFF_POLICY)
+    learner = sac.add_mutually_exclusive_group()
     learner.add_argument("--residual-over", metavar="MODULE", help="train a residual module: SAC learns a "
                          f"correction added to this module's command (companion.residual; default: {bases} for "
                          f"{holds}, none otherwise)")
     learner.add_argument("--from-scratch", action="store_true", help="no residual base even for a -hold mission: "
                          "the network alone flies (plain SAC)")
-    t.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale,
+    sac.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale,
                    metavar=("SX", "SY", "TAU", "RHO"),
                    help="--residual-over: the correction's authority per axis (default: %(default)s)")
-    t.add_argument("--sensor-mix", action="store_true", default=d.sensor_mix,
+    sac.add_argument("--sensor-mix", action="store_true", default=d.sensor_mix,
                    help="train on telemetry drawn per episode (training.sensing.SensorFamily): perfect or 1-3 "
                    "agent steps late, half the episodes with GNSS/ADS-B-grade noise x U(0, 1.5); the "
                    "evaluations during training stay on perfect telemetry")
-    t.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
+    sac.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
                    "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
-    t.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
+    sac.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
                    help="--imitate: the teacher's flights (default: %(default)s)")
     t.add_argument("--eval-every", type=int, metavar="STEPS",
                    help="evaluate deterministically every STEPS env steps on fixed seeds; keeps RUN/best/ "
@@ -206,21 +210,21 @@ def _add_train(sub) -> None:
                    "(default: %(default)s)")
     t.add_argument("--stop-at", type=float, default=d.stop_at, metavar="SHARE", help="stop once an evaluation's "
                    "success reaches SHARE, e.g. 0.95 (needs --eval-every)")
-    t.add_argument("--ent-coef", default=d.ent_coef, help="SAC's entropy coefficient: auto, auto_0.05 (auto from "
+    sac.add_argument("--ent-coef", default=d.ent_coef, help="SAC's entropy coefficient: auto, auto_0.05 (auto from "
                    "0.05: for --imitate) or a number (default: %(default)s)")
     t.add_argument("--net-arch", type=int, nargs="+", default=d.net_arch,
                    help="hidden layer widths of actor and critics (default: %(default)s)")
-    t.add_argument("--train-freq", type=int, default=d.train_freq,
+    sac.add_argument("--train-freq", type=int, default=d.train_freq,
                    help="env steps between SAC updates (default: %(default)s)")
-    t.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
+    sac.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
                    help="gradient steps per update (default: %(default)s)")
-    t.add_argument("--batch-size", type=int, default=d.batch_size, help="minibatch size (default: %(default)s)")
+    sac.add_argument("--batch-size", type=int, default=d.batch_size, help="minibatch size (default: %(default)s)")
     t.add_argument("--learning-rate", type=float,
                    help=f"Adam step size of actor and critics (default: {d.learning_rate}; --algo dagger: the "
                    f"network's, {DAGGER_LEARNING_RATE})")
-    t.add_argument("--learning-starts", type=int, default=d.learning_starts,
+    sac.add_argument("--learning-starts", type=int, default=d.learning_starts,
                    help="env steps of random actions before learning (default: %(default)s)")
-    t.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
+    sac.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
                    "(default: %(default)s)")
     t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, metavar="STEPS",
                    help="save model, replay buffer and curriculum every STEPS env steps; a killed run resumes "
@@ -230,9 +234,27 @@ def _add_train(sub) -> None:
     t.set_defaults(run=run_train)
 
 
+class LearnerHelp(argparse._HelpAction):
+    """``--help``: every option; after ``--algo NAME``, the common options and NAME's group alone (the other
+    learners' groups hidden)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        algo = getattr(namespace, "algo", None)
+        if algo is not None:
+            keep = LEARNER_TABLE[algo].help_group
+            others = {e.help_group for e in LEARNER_TABLE.values()} - {keep}
+            for group in parser._action_groups:
+                if group.title in others:
+                    for action in group._group_actions:
+                        action.help = argparse.SUPPRESS
+        parser.print_help()
+        parser.exit()
+
+
 def train_config(args: argparse.Namespace, console: Console) -> TrainConfig:
     """The run's TrainConfig from the options: each field by its name, the budget, the missions and
     the mission's defaults (said, not hidden: the run's config.json and card hold them too)."""
+    args.algo = args.algo or TrainConfig.algo  # None: not given (--help shows every learner's options)
     dagger, ppo = args.algo == DAGGER, args.algo == PPO
     chosen, taken = resolve_defaults(
         list(args.mission), {name: getattr(args, name) for name in MISSION_DEFAULTS},
@@ -257,43 +279,23 @@ def train_config(args: argparse.Namespace, console: Console) -> TrainConfig:
 @ctrl_c_says("before training began or after it ended: a resumed run's checkpoint stands, a new run leaves "
              "no folder")
 def run_train(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.progress import INTERRUPTED_EXIT, TrainingProgress, quick_exit
+    from modpilot.training.learners import runner
+
     cfg = train_config(args, console)
     command = "modpilot " + " ".join(sys.argv[1:])
-    return _run_dagger(cfg, command, console) if cfg.algo == DAGGER else _run_sac(cfg, command, console,
-                                                                                  args.no_progress)
-
-
-def _run_sac(cfg: TrainConfig, command: str, console: Console, no_progress: bool) -> int:
-    from modpilot.progress import INTERRUPTED_EXIT, TrainingProgress, quick_exit
-    from modpilot.training.train import run_training
 
     def line(text: str) -> None:
         console.print(text, markup=False, highlight=False, soft_wrap=True)
 
-    display = None if no_progress else TrainingProgress(f"training {Path(cfg.run_dir).name}")
-    outcome = run_training(cfg, command=command, log=line, display=display)
-    if outcome.signal == "SIGINT":  # its one line is said
+    display = None if args.no_progress else TrainingProgress(f"training {Path(cfg.run_dir).name}")
+    outcome = runner(cfg.algo)(cfg, command, log=line, display=display)  # training.learners: one interface
+    if outcome.interrupted:  # its one line is said
         quick_exit()
         return INTERRUPTED_EXIT
-    if outcome.written:
-        best = outcome.module.parent / "best"
-        line(f"module written to {outcome.module}"
-             + (f"; the best evaluated policy: {best}" if (best / "module.json").is_file() else ""))
-    return 0
-
-
-def _run_dagger(cfg: TrainConfig, command: str, console: Console) -> int:
-    from modpilot.progress import INTERRUPTED_EXIT, quick_exit
-    from modpilot.training.dagger_runs import dagger_run
-
-    run = dagger_run(cfg, command)
-    module = run.run(log=lambda line: console.print(line, markup=False, highlight=False))
-    if module is not None:
-        console.print(f"module written to {module}; the best evaluated student: {module.parent / 'best'}",
-                      markup=False, highlight=False)
-    if run.interrupted:
-        quick_exit()
-        return INTERRUPTED_EXIT
+    if outcome.module is not None and getattr(outcome, "written", True):
+        best = outcome.best
+        line(f"module written to {outcome.module}" + (f"; the best evaluated policy: {best}" if best else ""))
     return 0
 
 
