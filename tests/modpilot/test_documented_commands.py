@@ -153,7 +153,7 @@ def test_a_documented_command_parses_and_names_what_exists(where, command, monke
     for token in tokens[1:]:  # every option it names is one of the subcommand's (what --help lists)
         if token.startswith("--"):
             assert token.split("=", 1)[0] in known, f"{where}: `{command}`: {tokens[0]} has no option {token}"
-    if any(_is_placeholder(t) for t in tokens[1:]):  # a synopsis: no more to check
+    if any(_is_placeholder(t) for t in tokens[1:]) or "--help" in tokens:  # a synopsis, or help: no more to check
         return
     monkeypatch.setattr(argparse.ArgumentParser, "error", _raise)
     try:
