@@ -38,19 +38,22 @@ from modpilot.sitl import Controls, World  # noqa: E402
 from modpilot.sitl.stabilised import Stabiliser, fly_reference, load_gains  # noqa: E402
 
 AIRCRAFT, MISSION, SCENARIO = "uav_type1", "track-hold", "track-any"
-# learner rows: name -> (algo, settings). PPO: the shipped defaults (training.config.PpoSettings) at 64x64 and
-# 256x256; SAC: SB3's defaults as modpilot trains them (256x256, batch 256, train_freq 4) and the cheapest that
-# still learns in the literature's ranges (64x64, batch 128, one gradient step every 8 env steps).
+# learner rows: name -> (algo, settings). PPO: as modpilot trains it by default (64x64, 16 envs, rollouts of 4,096,
+# batch 1,024, 5 epochs) and at RL Zoo's usual 256x256 / batch 256 / 10 epochs; SAC: as modpilot trains it (256x256,
+# batch 256, train_freq 4), at one update per env step (the literature's default), and the cheapest measured
+# (64x64, batch 128, one gradient step every 8 env steps).
 LEARNERS = {
-    "PPO 64x64, 8 envs, n_steps 512, batch 256, 10 epochs": ("ppo", dict(net_arch=[64, 64], envs=8)),
-    "PPO 256x256, 8 envs, n_steps 512, batch 256, 10 epochs": ("ppo", dict(net_arch=[256, 256], envs=8)),
-    "PPO 64x64, 8 envs, n_steps 512, batch 1024, 5 epochs": ("ppo", dict(net_arch=[64, 64], envs=8, batch_size=1024,
-                                                                         n_epochs=5)),
-    "SAC 256x256, batch 256, 1 update / 4 steps": ("sac", dict(net_arch=[256, 256], batch_size=256, train_freq=4)),
+    "PPO 64x64, 16 envs, n_steps 256, batch 1024, 5 epochs (default)": ("ppo", dict(net_arch=[64, 64], envs=16)),
+    "PPO 64x64, 16 envs, n_steps 256, batch 256, 10 epochs": ("ppo", dict(net_arch=[64, 64], envs=16,
+                                                                          batch_size=256, n_epochs=10)),
+    "PPO 256x256, 16 envs, n_steps 256, batch 256, 10 epochs": ("ppo", dict(net_arch=[256, 256], envs=16,
+                                                                            batch_size=256, n_epochs=10)),
+    "SAC 256x256, batch 256, 1 update / 4 steps (default)": ("sac", dict(net_arch=[256, 256], batch_size=256,
+                                                                          train_freq=4)),
     "SAC 256x256, batch 256, 1 update / step": ("sac", dict(net_arch=[256, 256], batch_size=256, train_freq=1)),
     "SAC 64x64, batch 128, 1 update / 8 steps": ("sac", dict(net_arch=[64, 64], batch_size=128, train_freq=8)),
 }
-QUICK = ("PPO 64x64, 8 envs, n_steps 512, batch 256, 10 epochs", "SAC 64x64, batch 128, 1 update / 8 steps")
+QUICK = ("PPO 64x64, 16 envs, n_steps 256, batch 1024, 5 epochs (default)", "SAC 64x64, batch 128, 1 update / 8 steps")
 
 
 def _cpu() -> float:
@@ -193,7 +196,9 @@ def main() -> int:
     names = list(LEARNERS) if args.learners == "all" else list(QUICK)
     for name in names:
         for workers in ((1, 2) if LEARNERS[name][0] == "ppo" else (1,)):
-            row = learning_row(name, workers, args.learn_steps)
+            # SAC's update per env step is the cost: a quarter of the steps measures it as well
+            steps = args.learn_steps if LEARNERS[name][0] == "ppo" else max(1024, args.learn_steps // 4)
+            row = learning_row(name, workers, steps)
             row["share_of_raw"] = row["steps_per_cpu_s"] / ceiling
             rows.append(row)
             print(f"  {row['what']}: {row['steps_per_cpu_s']:,.0f} steps/CPU-s ({row['share_of_raw']:.2f} of raw), "

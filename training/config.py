@@ -108,9 +108,9 @@ class PpoSettings:
     ``ppo`` section of a run's config.json. The common ones (learning_rate, gamma, net_arch) are
     TrainConfig's."""
 
-    n_steps: int = 512  # env steps per env per rollout (a rollout is n_steps x envs)
-    batch_size: int = 256  # minibatch of the update
-    n_epochs: int = 10  # passes over each rollout
+    n_steps: int = 256  # env steps per env per rollout (a rollout is n_steps x envs: 4,096 at 16 envs)
+    batch_size: int = 1024  # minibatch of the update
+    n_epochs: int = 5  # passes over each rollout
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.0

@@ -97,6 +97,8 @@ def worker_cpu_s(envs) -> float:
     tick = os.sysconf("SC_CLK_TCK")
     total = 0.0
     for process in processes:
+        if process is None:  # the share stepped in this process: its CPU is this process's
+            continue
         try:
             fields = Path(f"/proc/{process.pid}/stat").read_text().rsplit(")", 1)[1].split()
             total += (int(fields[11]) + int(fields[12])) / tick  # utime, stime (proc(5), fields 14 and 15)

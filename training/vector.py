@@ -4,9 +4,10 @@
 
 * ``workers=1`` -- the N envs in this process, stepped one after another (SB3's ``DummyVecEnv``):
   no inter-process traffic, the policy's forward pass batched over N observations;
-* ``workers=W > 1`` -- :class:`BatchedSubprocVecEnv`: W worker processes, each holding its share of
-  the N envs and stepping them in a batch, so one round trip per worker per step instead of one
-  per env (SB3's ``SubprocVecEnv`` is W = N);
+* ``workers=W > 1`` -- :class:`BatchedSubprocVecEnv`: W workers, each holding its share of the N
+  envs and stepping them in a batch -- this process (which would otherwise wait) and W - 1 worker
+  processes, one round trip per worker per step instead of one per env (SB3's ``SubprocVecEnv``
+  is W = N processes beside an idle learner);
 * ``backend="ray"`` -- ``training.ray_backend.RayVecEnv``: the same shards as W Ray actors on the
   cluster ``ray.init`` joined (docs/cluster.md).
 
@@ -82,6 +83,16 @@ def _shares(envs: int, workers: int) -> list[list[int]]:
     return out
 
 
+def _packed(array: np.ndarray) -> tuple:
+    array = np.ascontiguousarray(array)
+    return array.dtype.str, array.shape, array.tobytes()
+
+
+def _unpacked(packed: tuple) -> np.ndarray:
+    dtype, shape, data = packed
+    return np.frombuffer(data, dtype=dtype).reshape(shape)
+
+
 class _Shard:
     """A worker's share of the envs (indices ``indices`` of the whole), stepped in a batch: what a worker
     process or a Ray actor holds. Each method answers one request of the learner."""
@@ -89,18 +100,23 @@ class _Shard:
     def __init__(self, factory: Callable[[int], gym.Env], indices: list[int]):
         self.envs = [factory(i) for i in indices]
 
-    def step(self, actions) -> list[tuple]:
-        results = []
-        for env, action in zip(self.envs, actions):
+    def step(self, actions: tuple) -> tuple:
+        """One step of every env of the shard. Arrays travel as (dtype, shape, bytes): pickling a numpy
+        array costs ~10 us, which at 4 envs a worker was a third of a round trip."""
+        actions = _unpacked(actions)
+        observations, rewards, dones, infos, reset_infos = [], [], [], [], {}
+        for k, (env, action) in enumerate(zip(self.envs, actions)):
             obs, reward, terminated, truncated, info = env.step(action)
             done = terminated or truncated
             info["TimeLimit.truncated"] = truncated and not terminated
-            reset_info = {}
             if done:  # SB3's VecEnv convention: the last observation in info, the next episode begun
                 info["terminal_observation"] = obs
-                obs, reset_info = env.reset()
-            results.append((obs, reward, done, info, reset_info))
-        return results
+                obs, reset_infos[k] = env.reset()
+            observations.append(obs)
+            rewards.append(float(reward))
+            dones.append(bool(done))
+            infos.append(info)
+        return _packed(np.stack(observations)), rewards, dones, infos, reset_infos
 
     def reset(self, seeds: list, options: list) -> list[tuple]:
         return [env.reset(seed=seed, **({"options": option} if option else {}))
@@ -176,17 +192,23 @@ class ShardedVecEnv(VecEnv):
 
     # ------------------------------------------------------------------ VecEnv
     def step_async(self, actions: np.ndarray) -> None:
-        self._tickets = [self._submit(w, "step", [actions[i] for i in share]) for w, share in enumerate(self.shares)]
+        actions = np.asarray(actions)
+        self._tickets = [self._submit(w, "step", _packed(actions[share[0]:share[-1] + 1]))
+                         for w, share in enumerate(self.shares)]
         self.waiting = True
 
     def step_wait(self):
-        results = [r for w, t in enumerate(self._tickets) for r in self._answer(w, t)]
+        answers = [self._answer(w, t) for w, t in enumerate(self._tickets)]
         self.waiting = False
-        obs, rewards, dones, infos, reset_infos = zip(*results)
-        for i, done in enumerate(dones):
-            if done:
-                self.reset_infos[i] = reset_infos[i]
-        return np.stack(obs), np.asarray(rewards, dtype=np.float32), np.asarray(dones, dtype=bool), list(infos)
+        obs, rewards, dones, infos = [], [], [], []
+        for share, (packed, r, d, i, reset_infos) in zip(self.shares, answers):
+            obs.append(_unpacked(packed))
+            rewards += r
+            dones += d
+            infos += i
+            for k, reset_info in reset_infos.items():
+                self.reset_infos[share[k]] = reset_info
+        return (np.concatenate(obs), np.asarray(rewards, dtype=np.float32), np.asarray(dones, dtype=bool), infos)
 
     def reset(self):
         results = [r for rs in self._ask_all("reset", lambda w, share: ([self._seeds[i] for i in share],
@@ -231,13 +253,16 @@ class ShardedVecEnv(VecEnv):
 
 
 class BatchedSubprocVecEnv(ShardedVecEnv):
-    """N envs in W worker processes on this machine, each stepping its share in one round trip."""
+    """N envs in W workers on this machine: the first share in this process (it would wait idle for the
+    others otherwise), the other W - 1 in worker processes, each stepping its share in one round trip;
+    the remote shards step while the local one does."""
 
     def __init__(self, factory: Callable[[int], gym.Env], envs: int, workers: int, start_method: str | None = None):
         context = mp.get_context(start_method or ("forkserver" if "forkserver" in mp.get_all_start_methods()
                                                   else "spawn"))
-        self.remotes, self.processes = [], []
-        for w, indices in enumerate(_shares(envs, workers)):
+        shares = _shares(envs, workers)
+        self.remotes, self.processes = [None], [None]  # worker 0 is this process
+        for w, indices in enumerate(shares[1:], start=1):
             remote, work_remote = context.Pipe()
             process = context.Process(target=_worker, args=(work_remote, remote, CloudpickleWrapper(factory), indices),
                                       daemon=True, name=f"modpilot-rollout-{w}")
@@ -245,9 +270,12 @@ class BatchedSubprocVecEnv(ShardedVecEnv):
             work_remote.close()
             self.remotes.append(remote)
             self.processes.append(process)
+        self.local = _Shard(factory, shares[0])
         self._start(envs, workers)
 
     def _submit(self, w: int, method: str, *args):
+        if w == 0:  # answered when asked for: after the remote shards have their requests
+            return method, args
         try:
             self.remotes[w].send((method, args))
         except (BrokenPipeError, ConnectionResetError, EOFError):
@@ -255,6 +283,9 @@ class BatchedSubprocVecEnv(ShardedVecEnv):
         return w
 
     def _answer(self, w: int, ticket):
+        if w == 0:
+            method, args = ticket
+            return getattr(self.local, method)(*args)
         try:
             return self.remotes[w].recv()
         except (EOFError, ConnectionResetError, BrokenPipeError):
@@ -273,12 +304,13 @@ class BatchedSubprocVecEnv(ShardedVecEnv):
                 self.step_wait()
             except RolloutWorkerDied:
                 pass
-        for remote in self.remotes:
+        self.local.close()
+        for remote in self.remotes[1:]:
             try:
                 remote.send(("close", ()))
             except (BrokenPipeError, ConnectionResetError, EOFError):
                 pass
-        for process in self.processes:
+        for process in self.processes[1:]:
             process.join(timeout=5.0)
             if process.is_alive():
                 process.terminate()

@@ -23,6 +23,7 @@ from modpilot.training.rewards import REWARD_VARIANTS
 from .common import add_section, config_from, ctrl_c_says, section_from
 
 MISSION_DEFAULTS = ("reward", "residual_over", "eval_every")  # given by the mission unless told (resolve_defaults)
+PPO_NET_ARCH, PPO_ENVS = [64, 64], 16  # --algo ppo's defaults: the cheapest per env step measured (docs/training.md)
 PPO_HELP = {  # --ppo-FIELD: training.config.PpoSettings
     "n_steps": "env steps per env per rollout; a rollout is N_STEPS x --envs",
     "batch_size": "minibatch of PPO's update",
@@ -174,9 +175,9 @@ def _add_train(sub) -> None:
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")
     ppo = t.add_argument_group(PPO_GROUP)
-    ppo.add_argument("--envs", type=int, default=d.envs, metavar="N",
+    ppo.add_argument("--envs", type=int, default=None, metavar="N",
                      help=f"envs stepped together, in --workers processes (1 to {MAX_ENVS_PER_CORE} per core; "
-                     "default: %(default)s)")
+                     f"default: {PPO_ENVS})")
     ppo.add_argument("--worker-backend", choices=("local", "ray"), default=d.worker_backend,
                      help="where the --workers run: processes on this machine, or Ray actors (one CPU each) on a "
                      "cluster (--ray-address; docs/cluster.md) (default: %(default)s)")
@@ -212,8 +213,10 @@ def _add_train(sub) -> None:
                    "success reaches SHARE, e.g. 0.95 (needs --eval-every)")
     sac.add_argument("--ent-coef", default=d.ent_coef, help="SAC's entropy coefficient: auto, auto_0.05 (auto from "
                    "0.05: for --imitate) or a number (default: %(default)s)")
-    t.add_argument("--net-arch", type=int, nargs="+", default=d.net_arch,
-                   help="hidden layer widths of actor and critics (default: %(default)s)")
+    t.add_argument("--net-arch", type=int, nargs="+", default=None,
+                   help=f"hidden layer widths of actor and critics (default: {' '.join(map(str, d.net_arch))}; "
+                   f"--algo ppo: {' '.join(map(str, PPO_NET_ARCH))}, measured the cheapest per env step: "
+                   "docs/training.md)")
     sac.add_argument("--train-freq", type=int, default=d.train_freq,
                    help="env steps between SAC updates (default: %(default)s)")
     sac.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
@@ -264,9 +267,18 @@ def train_config(args: argparse.Namespace, console: Console) -> TrainConfig:
     if ppo and args.curriculum:  # the family draws its difficulty per flight; the counter would live in each worker
         args.curriculum = False
         taken["curriculum"] = "off"
+    if ppo and args.net_arch is None:
+        args.net_arch = taken["net_arch"] = PPO_NET_ARCH
+    if ppo and args.envs is None:
+        args.envs = taken["envs"] = PPO_ENVS
+    if args.net_arch is None:
+        args.net_arch = TrainConfig().net_arch
+    if args.envs is None:
+        args.envs = TrainConfig.envs
     if taken:
         console.print("defaults for " + " ".join(args.mission) + ": " + ", ".join(
-            "--no-curriculum" if k == "curriculum" else f"--{k.replace('_', '-')} {v}" for k, v in taken.items()),
+            "--no-curriculum" if k == "curriculum" else f"--{k.replace('_', '-')} "
+            + (" ".join(map(str, v)) if isinstance(v, list) else str(v)) for k, v in taken.items()),
             markup=False, highlight=False)
     return config_from(
         TrainConfig, args, **chosen, missions=list(args.mission), env_steps=None if args.episodes else args.env_steps,

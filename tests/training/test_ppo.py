@@ -74,7 +74,7 @@ def test_a_dead_worker_stops_the_run_in_one_line_and_the_same_command_resumes_it
         assert process.poll() is None and time.monotonic() < deadline, process.communicate()
         time.sleep(0.2)
     workers = _grandchildren(process.pid)
-    assert len(workers) == 2, workers
+    assert len(workers) == 1, workers  # worker 1; worker 0 is the run's own process
     os.kill(workers[0], signal.SIGKILL)
     out, err = process.communicate(timeout=60)
     assert process.returncode == 2, out + err

@@ -70,7 +70,7 @@ def test_a_worker_that_dies_ends_the_step_with_one_line_naming_it():
         vec.seed(1)
         vec.reset()
         vec.step(_actions(1, 4)[0])
-        victim = vec.processes[1]
+        victim = vec.processes[1]  # worker 1: envs 2-3 (worker 0, envs 0-1, is this process)
         os.kill(victim.pid, signal.SIGKILL)
         time.sleep(0.2)
         with pytest.raises(RolloutWorkerDied, match=rf"rollout worker 1 \(pid {victim.pid}, exit code -9, envs 2-3\) "
