@@ -12,8 +12,9 @@ share of the ceiling, raw JSBSim measured in the same run:
   ``sitl.stabilised.fly_reference``: how the stabilised mode ran before its loops moved into JSBSim);
 * ``MissionEnv.step`` in manual and stabilised mode (observation, geometry, reward, judge, link);
 * the learning loops: SB3 PPO and SAC with the settings of ``LEARNERS`` (env + rollout + update),
-  PPO with its envs in this process (1 worker) and in 2 worker processes; for those, env steps per
-  wall-second too (what two workers buy on two cores).
+  PPO with its envs in this process (1 worker) and in 2 workers (this process and one more), the two
+  timed in alternating rounds; for those, env steps per wall-second too (what two workers buy on two
+  cores).
 
 The world and env rows alternate short timed chunks with raw JSBSim and report medians, so a change
 of load on the machine hits both alike. ``--json`` prints the rows as JSON (for docs/performance.md).
@@ -140,46 +141,67 @@ def _sac_model(settings: dict):
     return model, env, 2_000
 
 
-def learning_row(name: str, workers: int, steps: int) -> dict:
-    """Env steps per CPU-second (every process) and per wall-second of one learner's whole loop."""
+def _timed_learn(model, envs, steps: int) -> tuple[float, float]:
+    """(CPU seconds of every process, wall seconds) of ``steps`` more env steps of learning."""
+    from modpilot.training.ppo import worker_cpu_s
+
+    cpu, workers_cpu, wall = _cpu(), worker_cpu_s(envs), time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return _cpu() - cpu + worker_cpu_s(envs) - workers_cpu, time.perf_counter() - wall
+
+
+def learning_rows(name: str, steps: int, rounds: int) -> list[dict]:
+    """Env steps per CPU-second (every process) and per wall-second of one learner's whole loop. PPO: with its
+    envs in this process and in 2 workers, both built first and timed in alternating rounds (medians)."""
     import tempfile
 
     import torch
 
-    from modpilot.training.ppo import worker_cpu_s
-
     torch.set_num_threads(1)
     algo, settings = LEARNERS[name]
+    layouts = (1, 2) if algo == "ppo" else (1,)
     with tempfile.TemporaryDirectory() as tmp:
-        if algo == "ppo":
-            model, envs, warm = _ppo_model(settings, workers, Path(tmp))
-        else:
-            model, envs, warm = _sac_model(settings)
+        runs = {}
         try:
-            model.learn(warm)  # start-up (workers, the first rollout or buffer) outside the timing
-            cpu, workers_cpu, wall = _cpu(), worker_cpu_s(envs), time.perf_counter()
-            model.learn(steps, reset_num_timesteps=False)
-            cpu_s = _cpu() - cpu + worker_cpu_s(envs) - workers_cpu
-            wall_s = time.perf_counter() - wall
+            for workers in layouts:
+                model, envs, warm = (_ppo_model(settings, workers, Path(tmp) / str(workers)) if algo == "ppo"
+                                     else _sac_model(settings))
+                runs[workers] = (model, envs)
+                model.learn(warm)  # start-up (workers, the first rollout or buffer) outside the timing
+            timings = {w: [] for w in layouts}
+            for _ in range(rounds if algo == "ppo" else 1):
+                for workers, (model, envs) in runs.items():
+                    timings[workers].append(_timed_learn(model, envs, steps // (rounds if algo == "ppo" else 1)))
         finally:
-            envs.close()
-    return {"what": name + (f", {workers} workers" if algo == "ppo" else ""), "steps": steps,
-            "steps_per_cpu_s": steps / cpu_s, "steps_per_wall_s": steps / wall_s, "workers": workers}
+            for _, envs in runs.values():
+                envs.close()
+    rows = []
+    for workers, times in timings.items():
+        n = steps // len(times)
+        rows.append({"what": name + (f", {workers} worker{'s' if workers > 1 else ''}" if algo == "ppo" else ""),
+                     "steps": steps, "workers": workers,
+                     "steps_per_cpu_s": statistics.median(n / cpu for cpu, _ in times),
+                     "steps_per_wall_s": statistics.median(n / wall for _, wall in times)})
+    if algo == "ppo":
+        rows[-1]["wall_speedup"] = rows[-1]["steps_per_wall_s"] / rows[0]["steps_per_wall_s"]
+    return rows
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--chunk", type=int, default=300, help="agent steps per timed chunk (default: %(default)s)")
     p.add_argument("--rounds", type=int, default=15, help="alternating rounds per row (default: %(default)s)")
-    p.add_argument("--learn-steps", type=int, default=16_384,
+    p.add_argument("--learn-steps", type=int, default=32_768,
                    help="env steps timed per learning row (default: %(default)s)")
+    p.add_argument("--learn-rounds", type=int, default=4,
+                   help="PPO: alternating rounds of the 1- and 2-worker layouts (default: %(default)s)")
     p.add_argument("--learners", choices=("quick", "all"), default="quick",
                    help="quick: the chosen PPO and SAC settings; all: every row of LEARNERS (default: %(default)s)")
     p.add_argument("--quick", action="store_true", help="fewer rounds and steps: a smoke run")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = p.parse_args()
     if args.quick:
-        args.chunk, args.rounds, args.learn_steps = 100, 3, 4096
+        args.chunk, args.rounds, args.learn_steps, args.learn_rounds = 100, 3, 8192, 2
     raw = make_raw(AIRCRAFT)
     rows = []
     ceiling = None
@@ -195,23 +217,24 @@ def main() -> int:
     rows.insert(0, {"what": "raw JSBSim, 24 frames + 4 controls", "steps_per_cpu_s": ceiling, "share_of_raw": 1.0})
     names = list(LEARNERS) if args.learners == "all" else list(QUICK)
     for name in names:
-        for workers in ((1, 2) if LEARNERS[name][0] == "ppo" else (1,)):
-            # SAC's update per env step is the cost: a quarter of the steps measures it as well
-            steps = args.learn_steps if LEARNERS[name][0] == "ppo" else max(1024, args.learn_steps // 4)
-            row = learning_row(name, workers, steps)
+        # SAC's update per env step is the cost: a quarter of the steps measures it as well
+        steps = args.learn_steps if LEARNERS[name][0] == "ppo" else max(1024, args.learn_steps // 4)
+        for row in learning_rows(name, steps, args.learn_rounds):
             row["share_of_raw"] = row["steps_per_cpu_s"] / ceiling
             rows.append(row)
+            speedup = f" ({row['wall_speedup']:.2f}x one worker)" if "wall_speedup" in row else ""
             print(f"  {row['what']}: {row['steps_per_cpu_s']:,.0f} steps/CPU-s ({row['share_of_raw']:.2f} of raw), "
-                  f"{row['steps_per_wall_s']:,.0f} steps/wall-s", file=sys.stderr, flush=True)
+                  f"{row['steps_per_wall_s']:,.0f} steps/wall-s{speedup}", file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps({"aircraft": AIRCRAFT, "mission": MISSION, "scenario": SCENARIO, "cores": os.cpu_count(),
                           "rows": rows}, indent=2))
         return 0
     print(f"{AIRCRAFT}, {MISSION} over {SCENARIO}; {os.cpu_count()} cores; CPU = user + system of every process")
-    print(f"{'what':<78} {'steps/CPU-s':>12} {'of raw':>7} {'steps/wall-s':>13}")
+    print(f"{'what':<78} {'steps/CPU-s':>12} {'of raw':>7} {'steps/wall-s':>13} {'x 1 worker':>10}")
     for row in rows:
         wall = f"{row['steps_per_wall_s']:>13,.0f}" if "steps_per_wall_s" in row else f"{'':>13}"
-        print(f"{row['what']:<78} {row['steps_per_cpu_s']:>12,.0f} {row['share_of_raw']:>7.2f} {wall}")
+        speedup = f"{row['wall_speedup']:>10.2f}" if "wall_speedup" in row else f"{'':>10}"
+        print(f"{row['what']:<78} {row['steps_per_cpu_s']:>12,.0f} {row['share_of_raw']:>7.2f} {wall} {speedup}")
     return 0
 
 
