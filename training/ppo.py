@@ -108,12 +108,12 @@ def worker_cpu_s(envs) -> float:
 
 
 class WorkerCpu:
-    """The workers' CPU seconds, read at most every ``period_s`` (a file read per worker)."""
+    """The workers' CPU seconds, read at most every ``period_s`` (a /proc read per local worker, a request per Ray
+    actor)."""
 
     def __init__(self, envs, period_s: float = 1.0):
         self.envs, self.period_s = envs, period_s
         self._value, self._at = 0.0, -float("inf")
-        self.offset_s = 0.0  # what workers of earlier sessions used (in progress.json's cpu_s already)
 
     def __call__(self) -> float:
         if time.monotonic() - self._at >= self.period_s:

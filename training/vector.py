@@ -53,7 +53,7 @@ def check_envs(envs: int, workers: int = 1, cores: int | None = None) -> None:
         raise ValueError(f"workers={workers!r}: expected 1 to envs ({envs}) processes")
 
 
-BACKENDS = ("local", "ray")  # where the workers run: processes on this machine, or Ray actors on a cluster
+BACKENDS = ("local", "ray")  # where the workers run: local processes, or Ray actors on a cluster
 
 
 def make_vec_env(factory: Callable[[int], gym.Env], envs: int, workers: int = 1, backend: str = "local") -> VecEnv:
@@ -253,7 +253,7 @@ class ShardedVecEnv(VecEnv):
 
 
 class BatchedSubprocVecEnv(ShardedVecEnv):
-    """N envs in W workers on this machine: the first share in this process (it would wait idle for the
+    """N envs in W workers on the local machine: the first share in this process (it would wait idle for the
     others otherwise), the other W - 1 in worker processes, each stepping its share in one round trip;
     the remote shards step while the local one does."""
 

@@ -179,10 +179,10 @@ def _add_train(sub) -> None:
                      help=f"envs stepped together, in --workers processes (1 to {MAX_ENVS_PER_CORE} per core; "
                      f"default: {PPO_ENVS})")
     ppo.add_argument("--worker-backend", choices=("local", "ray"), default=d.worker_backend,
-                     help="where the --workers run: processes on this machine, or Ray actors (one CPU each) on a "
+                     help="where the --workers run: local processes, or Ray actors (one CPU each) on a "
                      "cluster (--ray-address; docs/cluster.md) (default: %(default)s)")
     ppo.add_argument("--ray-address", default=d.ray_address, metavar="HOST:PORT",
-                     help="--worker-backend ray: the cluster to join (default: a private one on this machine, "
+                     help="--worker-backend ray: the cluster to join (default: a private one on the local machine, "
                      "loopback only)")
     add_section(ppo, "ppo", PpoSettings, PPO_HELP)
     sac = t.add_argument_group(SB3_OFF_POLICY)
