@@ -54,10 +54,12 @@ def make_envs(cfg: TrainConfig):
     factory = functools.partial(_env, tuple(cfg.missions), cfg.aircraft, cfg.scenario, cfg.flight_mode, cfg.reward,
                                 cfg.gamma)
     if cfg.worker_backend == "ray":
-        from .ray_backend import connect
+        from .ray_workers import connect, ray_vec_env
 
         connect(cfg.ray_address, cpus=cfg.workers)
-    envs = make_vec_env(factory, cfg.envs, cfg.workers, backend=cfg.worker_backend)
+        envs = ray_vec_env(factory, cfg.envs, cfg.workers)
+    else:
+        envs = make_vec_env(factory, cfg.envs, cfg.workers)
     envs.seed(cfg.seed)
     return envs
 

@@ -8,8 +8,8 @@
   envs and stepping them in a batch -- this process (which would otherwise wait) and W - 1 worker
   processes, one round trip per worker per step instead of one per env (SB3's ``SubprocVecEnv``
   is W = N processes beside an idle learner);
-* ``backend="ray"`` -- ``training.ray_backend.RayVecEnv``: the same shards as W Ray actors on the
-  cluster ``ray.init`` joined (docs/cluster.md).
+* on Ray -- ``training.ray_workers.RayVecEnv``: the same shards as W Ray actors on the cluster
+  ``connect`` joined (docs/cluster.md).
 
 Env i is the same env in every layout: the same seeds give the same flights
 (tests/training/test_vector.py).
@@ -53,19 +53,12 @@ def check_envs(envs: int, workers: int = 1, cores: int | None = None) -> None:
         raise ValueError(f"workers={workers!r}: expected 1 to envs ({envs}) processes")
 
 
-BACKENDS = ("local", "ray")  # where the workers run: local processes, or Ray actors on a cluster
+BACKENDS = ("local", "ray")  # where the workers run: local processes, or Ray actors (training.ray_workers)
 
 
-def make_vec_env(factory: Callable[[int], gym.Env], envs: int, workers: int = 1, backend: str = "local") -> VecEnv:
-    """``envs`` envs from ``factory`` in ``workers`` processes (1: this one), or Ray actors (``backend="ray"``:
-    ``ray.init`` first)."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend={backend!r}: expected one of {BACKENDS}")
-    if backend == "ray":  # the cores are the cluster's
-        from .ray_backend import RayVecEnv, cluster_cpus
-
-        check_envs(envs, workers, cores=cluster_cpus())
-        return RayVecEnv(factory, envs, workers)
+def make_vec_env(factory: Callable[[int], gym.Env], envs: int, workers: int = 1) -> VecEnv:
+    """``envs`` envs from ``factory`` in ``workers`` local workers (1: this process alone); on Ray:
+    ``training.ray_workers.ray_vec_env``."""
     check_envs(envs, workers)
     if workers == 1:
         return DummyVecEnv([(lambda i=i: factory(i)) for i in range(envs)])

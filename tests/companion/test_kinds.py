@@ -64,10 +64,10 @@ def test_only_a_kind_that_may_says_any_aircraft():
 
 
 def test_a_learner_outside_the_table_is_refused_with_the_table():
-    with pytest.raises(ModuleError, match=r"unknown learner 'ppo': expected one of \['sac', 'tqc'"):
-        learner_class("ppo")
-    assert learner_class("sac").__name__ == "SAC"
-    assert {name for name, row in LEARNERS.items() if row.plain_actor} == {"sac", "tqc"}
+    with pytest.raises(ModuleError, match=r"unknown learner 'a2c': expected one of \['sac', 'tqc'"):
+        learner_class("a2c")
+    assert learner_class("sac").__name__ == "SAC" and learner_class("ppo").__name__ == "PPO"
+    assert {name for name, row in LEARNERS.items() if row.plain_actor} == {"sac", "tqc", "ppo"}
 
 
 def test_the_residual_adds_its_clipped_correction_within_its_scale_and_the_action_box():

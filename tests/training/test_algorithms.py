@@ -34,7 +34,7 @@ def test_a_contrib_learner_trains_and_its_module_flies(tmp_path, algo, plain_act
 
 def test_an_unknown_learner_is_refused(tmp_path):
     with pytest.raises(ValueError, match="algo"):
-        train(TrainConfig(run_dir=str(tmp_path / "x"), algo="ppo", **TINY), progress_bar=False)
+        train(TrainConfig(run_dir=str(tmp_path / "x"), algo="a2c", **TINY), progress_bar=False)
 
 
 def test_an_sbx_learner_without_sbx_is_refused_with_the_install_command(tmp_path):
