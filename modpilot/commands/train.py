@@ -230,7 +230,8 @@ def _add_train(sub) -> None:
     sac.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
                    "(default: %(default)s)")
     t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, metavar="STEPS",
-                   help="save model, replay buffer and curriculum every STEPS env steps; a killed run resumes "
+                   help="save model, replay buffer and curriculum every STEPS env steps (--algo ppo: at every "
+                   "rollout boundary, whatever STEPS); a killed run resumes "
                    "from the last (default: %(default)s)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines (the evaluations "
                    "and the summary are still said; piped output gets plain lines anyway)")
