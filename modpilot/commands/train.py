@@ -132,15 +132,16 @@ def _add_train(sub) -> None:
     dagger.add_argument("--features", default=d.features, help="the network's input, a feature set of "
                         "companion.features (default: %(default)s)")
     t.add_argument("--flight-mode", default=d.flight_mode, choices=FLIGHT_MODES,
-                        help="--algo dagger and ppo: the vehicle mode the module flies in (default: %(default)s)")
+                   help="--algo dagger and ppo: the vehicle mode the module flies in (default: %(default)s)")
     dagger.add_argument("--link", nargs="+", default=d.link, metavar="FAMILY", help="train and evaluate over a "
                         "degraded link: link families (a shipped name -- gentle, degraded: training/links/ -- a TOML "
                         "file with a [link] table, or its JSON), one drawn per flight with equal odds (default: "
                         "perfect telemetry)")
     t.add_argument("--scenario", default=d.scenario, metavar="FAMILY",
-                        help="--algo dagger and ppo: the scenario family training and its evaluations draw from, a name of sitl/scenarios "
-                        "(e.g. track-any-rough, approach-any-rough: the families in rough air) or a file (default: "
-                        "the mission's own)")
+                   help="--algo dagger and ppo: the scenario family training and its evaluations draw from, "
+                   "a name of sitl/scenarios "
+                   "(e.g. track-any-rough, approach-any-rough: the families in rough air) or a file (default: "
+                   "the mission's own)")
     dagger.add_argument("--privileged-teacher", action="store_true", default=d.privileged_teacher,
                         help="with --link: the teacher labels from the true state, the student sees only the link "
                         "(teacher-student distillation)")
@@ -167,10 +168,10 @@ def _add_train(sub) -> None:
                         "action_repeat); the estimation still sees every step and the teacher labels every state "
                         "(default: %(default)s)")
     t.add_argument("--workers", type=int, default=d.workers, metavar="N",
-                        help="--algo ppo: processes that step the --envs envs (each its share, batched); --algo "
-                        "dagger: processes that fly each iteration's flights and each evaluation's: the same flights "
-                        "and numbers as one process, in less wall time; the run's CPU-minutes (--cpu-minutes, the "
-                        "card) count the workers' CPU too; not with --sac-weight (default: %(default)s)")
+                   help="--algo ppo: processes that step the --envs envs (each its share, batched); --algo "
+                   "dagger: processes that fly each iteration's flights and each evaluation's: the same flights "
+                   "and numbers as one process, in less wall time; the run's CPU-minutes (--cpu-minutes, the "
+                   "card) count the workers' CPU too; not with --sac-weight (default: %(default)s)")
     dagger.add_argument("--critic-warmup-steps", type=int, default=d.critic_warmup_steps, metavar="STEPS",
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")
@@ -193,16 +194,16 @@ def _add_train(sub) -> None:
     learner.add_argument("--from-scratch", action="store_true", help="no residual base even for a -hold mission: "
                          "the network alone flies (plain SAC)")
     sac.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale,
-                   metavar=("SX", "SY", "TAU", "RHO"),
-                   help="--residual-over: the correction's authority per axis (default: %(default)s)")
+                     metavar=("SX", "SY", "TAU", "RHO"),
+                     help="--residual-over: the correction's authority per axis (default: %(default)s)")
     sac.add_argument("--sensor-mix", action="store_true", default=d.sensor_mix,
-                   help="train on telemetry drawn per episode (training.sensing.SensorFamily): perfect or 1-3 "
-                   "agent steps late, half the episodes with GNSS/ADS-B-grade noise x U(0, 1.5); the "
-                   "evaluations during training stay on perfect telemetry")
+                     help="train on telemetry drawn per episode (training.sensing.SensorFamily): perfect or 1-3 "
+                     "agent steps late, half the episodes with GNSS/ADS-B-grade noise x U(0, 1.5); the "
+                     "evaluations during training stay on perfect telemetry")
     sac.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
-                   "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
+                     "modules/baseline/pursuit-track): its flights fill the replay buffer and the actor clones it")
     sac.add_argument("--demo-episodes", type=int, default=d.demo_episodes,
-                   help="--imitate: the teacher's flights (default: %(default)s)")
+                     help="--imitate: the teacher's flights (default: %(default)s)")
     t.add_argument("--eval-every", type=int, metavar="STEPS",
                    help="evaluate deterministically every STEPS env steps on fixed seeds; keeps RUN/best/ "
                    f"(default: {hold['eval_every']} for the -hold missions, {DAGGER_EVAL_EVERY} with --algo "
@@ -212,23 +213,23 @@ def _add_train(sub) -> None:
     t.add_argument("--stop-at", type=float, default=d.stop_at, metavar="SHARE", help="stop once an evaluation's "
                    "success reaches SHARE, e.g. 0.95 (needs --eval-every)")
     sac.add_argument("--ent-coef", default=d.ent_coef, help="SAC's entropy coefficient: auto, auto_0.05 (auto from "
-                   "0.05: for --imitate) or a number (default: %(default)s)")
+                     "0.05: for --imitate) or a number (default: %(default)s)")
     t.add_argument("--net-arch", type=int, nargs="+", default=None,
                    help=f"hidden layer widths of actor and critics (default: {' '.join(map(str, d.net_arch))}; "
                    f"--algo ppo: {' '.join(map(str, PPO_NET_ARCH))}, measured the cheapest per env step: "
                    "docs/training.md)")
     sac.add_argument("--train-freq", type=int, default=d.train_freq,
-                   help="env steps between SAC updates (default: %(default)s)")
+                     help="env steps between SAC updates (default: %(default)s)")
     sac.add_argument("--gradient-steps", type=int, default=d.gradient_steps,
-                   help="gradient steps per update (default: %(default)s)")
+                     help="gradient steps per update (default: %(default)s)")
     sac.add_argument("--batch-size", type=int, default=d.batch_size, help="minibatch size (default: %(default)s)")
     t.add_argument("--learning-rate", type=float,
                    help=f"Adam step size of actor and critics (default: {d.learning_rate}; --algo dagger: the "
                    f"network's, {DAGGER_LEARNING_RATE})")
     sac.add_argument("--learning-starts", type=int, default=d.learning_starts,
-                   help="env steps of random actions before learning (default: %(default)s)")
+                     help="env steps of random actions before learning (default: %(default)s)")
     sac.add_argument("--buffer-size", type=int, default=d.buffer_size, help="replay buffer capacity "
-                   "(default: %(default)s)")
+                     "(default: %(default)s)")
     t.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, metavar="STEPS",
                    help="save model, replay buffer and curriculum every STEPS env steps (--algo ppo: at every "
                    "rollout boundary, whatever STEPS); a killed run resumes "
