@@ -126,9 +126,9 @@ class WorkerCpu:
 class RolloutCheckpoint(BaseCallback):
     """The checkpoint of an on-policy run, at rollout boundaries (see the module's docstring)."""
 
-    def __init__(self, folder: Path, log, save_progress):
+    def __init__(self, folder: Path, save_progress):
         super().__init__()
-        self.folder, self.log, self.save_progress = folder, log, save_progress
+        self.folder, self.save_progress = folder, save_progress
         self.last = None  # env steps of the last checkpoint
         self.at_boundary = False  # a rollout was collected and the update after it ran
 

@@ -182,7 +182,7 @@ def _callbacks(cfg: TrainConfig, ckpt: Path, episodes: EpisodeLog, algorithm: Al
     if cfg.algo == PPO:  # at rollout boundaries, where a resume continues exactly (training.ppo)
         from .ppo import RolloutCheckpoint
 
-        checkpoint = RolloutCheckpoint(ckpt, episodes, lambda folder, steps: _save_progress(folder, steps, episodes))
+        checkpoint = RolloutCheckpoint(ckpt, lambda folder, steps: _save_progress(folder, steps, episodes))
     else:
         checkpoint = Checkpoint(ckpt, cfg.checkpoint_every, episodes, algorithm)
     return CallbackList([StopOnSignal(stop), episodes, checkpoint]

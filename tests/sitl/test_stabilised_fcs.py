@@ -33,8 +33,8 @@ STEPS = 300  # 60 s
 
 
 def _saturating(k: int) -> Controls:
-    """Full stick both ways, pedal and throttle steps: every integrator meets its clamp."""
-    return Controls(1.0 if (k // 25) % 2 else -1.0, 0.9 * math.sin(k / 6.0), 1.0 if k % 40 < 10 else -0.3,
+    """Full stick both ways, pedal and throttle steps: aileron and elevator saturate (the integrators' clamp)."""
+    return Controls(1.0 if (k // 25) % 2 else -1.0, 1.0 if (k // 15) % 2 else -1.0, 1.0 if k % 40 < 10 else -0.3,
                     0.2 if k % 60 < 30 else 1.0)
 
 
@@ -51,6 +51,7 @@ def _fly_both(aircraft: str, scenario: str, seed: int, sticks: list[Controls]):
     ref.reset(seed=seed, noise_scale=5.0)
     loops = Stabiliser(load_gains(aircraft), 1.0 / ref.fdm.frame_rate_hz)
     worst = {"surface": 0.0, "attitude_rad": 0.0, "alt_m": 0.0, "tas_mps": 0.0}
+    held = {"aileron": 0.0, "elevator": 0.0, "rudder": 0.0}  # the largest command the JSBSim loops gave
     for stick in sticks:
         a = fcs.step(stick).own
         fly_reference(ref.fdm, loops, stick, ref.frames_per_step)
@@ -58,11 +59,13 @@ def _fly_both(aircraft: str, scenario: str, seed: int, sticks: list[Controls]):
         surfaces = [abs(fcs.fdm[f"fcs/{s}-cmd-norm"] - ref.fdm[f"fcs/{s}-cmd-norm"])
                     for s in ("aileron", "elevator", "rudder")]
         worst["surface"] = max(worst["surface"], *surfaces)
+        for name in held:
+            held[name] = max(held[name], abs(fcs.fdm[f"fcs/{name}-cmd-norm"]))
         worst["attitude_rad"] = max(worst["attitude_rad"], abs(a.phi_rad - b.phi_rad), abs(a.theta_rad - b.theta_rad),
                                     abs(math.remainder(a.psi_rad - b.psi_rad, 2 * math.pi)))
         worst["alt_m"] = max(worst["alt_m"], abs(a.alt_m - b.alt_m))
         worst["tas_mps"] = max(worst["tas_mps"], abs(a.tas_mps - b.tas_mps))
-    return worst, fcs
+    return worst, held
 
 
 @pytest.mark.parametrize("case", [f"{a}/{s}/{seed}" for a, s, seed in RECORDED] + ["saturating"])
@@ -70,11 +73,11 @@ def test_the_jsbsim_loops_fly_the_recorded_sticks_as_the_python_reference(case):
     aircraft, scenario, seed = (case.split("/") if case != "saturating" else ("uav_type1", "track", "5"))
     sticks = _sticks(case)
     assert len(sticks) == STEPS
-    worst, world = _fly_both(aircraft, scenario, int(seed), sticks)
+    worst, held = _fly_both(aircraft, scenario, int(seed), sticks)
     assert worst["surface"] < 1e-9 and worst["attitude_rad"] < 1e-9, worst
     assert worst["alt_m"] < 1e-6 and worst["tas_mps"] < 1e-6, worst
-    if case == "saturating":  # the flight really met the limits: some frames held a full surface
-        assert world.loops.engaged and abs(world.fdm["fcs/aileron-cmd-norm"]) <= 1.0
+    if case == "saturating":  # the flight really met the limits: aileron and elevator held full deflection
+        assert held["aileron"] == 1.0 and held["elevator"] == 1.0, held
 
 
 def test_the_recorded_sticks_move_the_aircraft():
