@@ -14,7 +14,10 @@ share of the ceiling, raw JSBSim measured in the same run:
 * the learning loops: SB3 PPO and SAC with the settings of ``LEARNERS`` (env + rollout + update),
   PPO with its envs in this process (1 worker) and in 2 workers (this process and one more), the two
   timed in alternating rounds; for those, env steps per wall-second too (what two workers buy on two
-  cores).
+  cores);
+* ``raw JSBSim, 2 processes at once``: the same raw steps in two processes together against one alone,
+  in alternating rounds: what a second process buys on this machine with no learner at all (the
+  ceiling of the 2-worker speedup; cores that share a physical core or a memory bus give less than 2).
 
 The world and env rows alternate short timed chunks with raw JSBSim and report medians, so a change
 of load on the machine hits both alike. ``--json`` prints the rows as JSON (for docs/performance.md).
@@ -112,6 +115,28 @@ def interleaved(raw, ours, chunk: int, rounds: int) -> tuple[float, float, float
         ours_s.append(o)
         ratios.append(r / o)
     return 1.0 / statistics.median(raw_s), 1.0 / statistics.median(ours_s), statistics.median(ratios)
+
+
+def _raw_rate(steps: int, _=None) -> float:
+    """Raw JSBSim agent steps per wall-second in this process (a pool worker's task)."""
+    raw = make_raw(AIRCRAFT)
+    raw(50, 24)
+    wall = time.perf_counter()
+    raw(steps, 24)
+    return steps / (time.perf_counter() - wall)
+
+
+def two_process_speedup(steps: int, rounds: int) -> float:
+    """Median over alternating rounds of (two processes' raw steps per wall-second together) / (one's alone)."""
+    import multiprocessing
+
+    ratios = []
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(_raw_rate, [10, 10])  # both started and warm outside the timing
+        for _ in range(rounds):
+            alone = pool.apply(_raw_rate, (steps,))
+            ratios.append(sum(pool.map(_raw_rate, [steps, steps], chunksize=1)) / alone)
+    return statistics.median(ratios)
 
 
 # ------------------------------------------------------------------ learning loops
@@ -215,6 +240,9 @@ def main() -> int:
         rows.append({"what": what, "steps_per_cpu_s": rate, "share_of_raw": ratio})
         print(f"  {what}: {rate:,.0f} steps/CPU-s, {ratio:.2f} of raw", file=sys.stderr, flush=True)
     rows.insert(0, {"what": "raw JSBSim, 24 frames + 4 controls", "steps_per_cpu_s": ceiling, "share_of_raw": 1.0})
+    pair = two_process_speedup(args.chunk * 4, args.rounds // 2 + 1)
+    rows.insert(1, {"what": "raw JSBSim, 2 processes at once", "wall_speedup": pair})
+    print(f"  raw JSBSim, 2 processes at once: {pair:.2f}x one alone in steps/wall-s", file=sys.stderr, flush=True)
     names = list(LEARNERS) if args.learners == "all" else list(QUICK)
     for name in names:
         # SAC's update per env step is the cost: a quarter of the steps measures it as well
@@ -234,7 +262,8 @@ def main() -> int:
     for row in rows:
         wall = f"{row['steps_per_wall_s']:>13,.0f}" if "steps_per_wall_s" in row else f"{'':>13}"
         speedup = f"{row['wall_speedup']:>10.2f}" if "wall_speedup" in row else f"{'':>10}"
-        print(f"{row['what']:<78} {row['steps_per_cpu_s']:>12,.0f} {row['share_of_raw']:>7.2f} {wall} {speedup}")
+        cpu = f"{row['steps_per_cpu_s']:>12,.0f} {row['share_of_raw']:>7.2f}" if "steps_per_cpu_s" in row else " " * 20
+        print(f"{row['what']:<78} {cpu} {wall} {speedup}")
     return 0
 
 

@@ -65,6 +65,13 @@ _TASK_REWARD_KEYS = {
                  "alignment_distance_m"),
     "track": ("range_weight_per_km", "desired_range_m", "altitude_weight", "altitude_sigma_m"),
 }
+# Success reward parameters (training.rewards, variant "success"): optional, kind-specific.
+_SUCCESS_REWARD_KEYS = {
+    "approach": ("band_weight", "failure_penalty", "inner_share", "distance_weight_per_km", "aim_distance_m",
+                 "heading_weight_per_rad", "hca_weight_per_rad", "altitude_weight_per_km", "pitch_weight_per_rad"),
+    "track": ("band_weight", "failure_penalty", "inner_share", "distance_weight_per_km", "near_margin_m",
+              "near_weight_per_km", "heading_weight_per_rad", "aspect_weight_per_rad", "altitude_weight_per_km"),
+}
 
 
 class MissionError(ValueError):
@@ -100,6 +107,7 @@ class Mission:
     separation_min_m: float | None = None
     overtake_within_m: float | None = None
     task_rewards: dict[str, float] = field(default_factory=dict)
+    success_rewards: dict[str, float] = field(default_factory=dict)
     source: str = field(default="", compare=False)
 
     @property
@@ -242,7 +250,7 @@ def _parse(data: dict, source: str) -> Mission:
         raise MissionError(f"{source}: field kind = {kind!r}: expected one of {KINDS}")
     known_top = {"name", "kind", "description", "scenario", "agent_step_s", "timeout_steps",
                  "success", "failure", "episode_rewards", "step_rewards", "curriculum", "variants",
-                 "task_rewards"}
+                 "task_rewards", "success_rewards"}
     unknown = sorted(set(data) - known_top)
     if unknown:
         raise MissionError(f"{source}: unknown field(s) {unknown}; expected among {sorted(known_top)}")
@@ -259,6 +267,15 @@ def _parse(data: dict, source: str) -> Mission:
     episode.setdefault(NEAR_MISS, episode[CRASH])  # a near miss costs what a crash costs
     task = _si(data.get("task_rewards", {}), "task_rewards.", source)
     _require(task, (), "task_rewards.", source, optional=_TASK_REWARD_KEYS[kind])
+    success_rewards = _si(data.get("success_rewards", {}), "success_rewards.", source)
+    _require(success_rewards, (), "success_rewards.", source, optional=_SUCCESS_REWARD_KEYS[kind])
+    negative = sorted(k for k, v in success_rewards.items() if v < 0)
+    if negative:
+        raise MissionError(f"{source}: success_rewards {', '.join(negative)} < 0: expected weights, a penalty's "
+                           "size and distances >= 0")
+    if not 0.0 < success_rewards.get("inner_share", 1.0) <= 1.0:
+        raise MissionError(f"{source}: success_rewards.inner_share = {success_rewards['inner_share']!r}: expected a "
+                           "share of each success bound in (0, 1]")
     step = _si(table("step_rewards"), "step_rewards.", source)
     _require(step, _STEP_REWARD_KEYS[kind], "step_rewards.", source)
     variants = {}
@@ -286,5 +303,5 @@ def _parse(data: dict, source: str) -> Mission:
                               zone_step_m=cur["zone_step_m"], goal_m=success["distance_m"]),
         variant_step_rewards=variants, hold_s=hold_s,
         separation_min_m=failure.get("separation_min_m"), overtake_within_m=failure.get("overtake_within_m"),
-        task_rewards=task, source=source,
+        task_rewards=task, success_rewards=success_rewards, source=source,
     )

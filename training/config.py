@@ -117,9 +117,14 @@ class PpoSettings:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     log_std_init: float = -1.0  # the Gaussian's log-std at the start (SB3's 0 is std 1: most of the box)
+    # fine-tuning a learned student (--init-from a learned module: training.finetune)
+    critic_warmup_steps: int = 0  # env steps at the start in which only the critic learns (the actor held)
+    anchor_weight: float = 0.0  # the weight of the squared drift from the initial student's action ...
+    anchor_half_life_steps: int = 500_000  # ... halved every this many env steps after the warm-up
 
     def validate(self, envs: int) -> None:
-        whole = {"n_steps": self.n_steps, "batch_size": self.batch_size, "n_epochs": self.n_epochs}
+        whole = {"n_steps": self.n_steps, "batch_size": self.batch_size, "n_epochs": self.n_epochs,
+                 "anchor_half_life_steps": self.anchor_half_life_steps}
         for name, value in whole.items():
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"ppo.{name}={value!r}: expected a whole number >= 1")
@@ -128,10 +133,17 @@ class PpoSettings:
         if self.batch_size > self.n_steps * envs:
             raise ValueError(f"ppo.batch_size={self.batch_size}: more than a rollout's {self.n_steps * envs} env steps "
                              f"(n_steps {self.n_steps} x envs {envs})")
-        for name in ("gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm", "log_std_init"):
+        if isinstance(self.critic_warmup_steps, bool) or not isinstance(self.critic_warmup_steps, int) \
+                or self.critic_warmup_steps < 0:
+            raise ValueError(f"ppo.critic_warmup_steps={self.critic_warmup_steps!r}: expected env steps >= 0")
+        for name in ("gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm", "log_std_init",
+                     "anchor_weight"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"ppo.{name}={value!r}: expected a finite number")
+        if self.anchor_weight < 0:
+            raise ValueError(f"ppo.anchor_weight={self.anchor_weight!r}: expected >= 0 (0: no anchor); a negative "
+                             "weight would push the actor away from the student")
         if not 0.0 <= self.gae_lambda <= 1.0 or self.clip_range <= 0 or min(self.ent_coef, self.vf_coef) < 0:
             raise ValueError(f"ppo: gae_lambda={self.gae_lambda!r} in [0, 1], clip_range={self.clip_range!r} > 0, "
                              f"ent_coef={self.ent_coef!r} and vf_coef={self.vf_coef!r} >= 0 expected")
@@ -203,7 +215,20 @@ class TrainConfig:
     def kind(self) -> str:
         """The module kind this run makes (companion.kinds): "learned" (--algo dagger), "residual"
         (a correction over residual_over) or "sac" (a trained actor: SAC's, PPO's, ...)."""
-        return "learned" if self.algo == DAGGER else "residual" if self.residual_over else "sac"
+        if self.algo == DAGGER or self.fine_tunes_student:
+            return "learned"
+        return "residual" if self.residual_over else "sac"
+
+    @property
+    def fine_tunes_student(self) -> bool:
+        """--algo ppo --init-from a learned module: PPO fine-tunes its network over its features
+        (training.finetune)."""
+        if self.algo != PPO or not self.init_from:
+            return False
+        from modpilot.companion.contract import read_contract, resolve_module
+
+        folder = Path(self.init_from).expanduser()
+        return read_contract(folder if folder.exists() else resolve_module(self.init_from)).kind == "learned"
 
     def validate(self) -> None:
         from .algorithms import ALGOS
@@ -275,10 +300,14 @@ class TrainConfig:
         if self.curriculum:
             raise ValueError("--algo ppo trains over the scenario family's own draws, without Algorithm 2's "
                              "curriculum (its counter would live in each worker): give --no-curriculum")
-        for name in ("residual_over", "imitate", "link", "teacher"):
+        for name in ("imitate", "link", "teacher"):
             if getattr(self, name):
-                raise ValueError(f"{name}: not an option of --algo ppo (a plain actor over the observation; "
-                                 "--init-from starts it from a PPO module)")
+                raise ValueError(f"{name}: not an option of --algo ppo (a plain actor over the observation, a "
+                                 "residual over --residual-over, or --init-from a PPO module or a learned student "
+                                 "to fine-tune)")
+        if self.residual_over and self.init_from:
+            raise ValueError("residual_over and init_from: a residual starts at its base (a zero correction); "
+                             "choose one")
         if self.privileged_teacher or self.sac_weight or self.action_repeat != 1 or self.range_curriculum:
             raise ValueError("privileged_teacher / sac_weight / action_repeat / range_curriculum: --algo dagger only")
         if self.scenario is not None:
@@ -286,12 +315,34 @@ class TrainConfig:
 
             load_scenario(self.scenario)  # an unknown name or a bad file: now, before anything is written
         if self.init_from:
-            from modpilot.companion.contract import read_contract
+            from modpilot.companion.contract import read_contract, resolve_module
 
+            if not Path(self.init_from).expanduser().exists():
+                self.init_from = str(resolve_module(self.init_from))  # a shipped module by name
             source = read_contract(Path(self.init_from).expanduser())
-            if source.algo != PPO:
+            if source.kind == "learned":  # a student to fine-tune (training.finetune)
+                self._validate_student(source)
+            elif source.algo != PPO:
                 raise ValueError(f"init_from={self.init_from!r}: a {source.algo!r} module; --algo ppo starts from "
-                                 "a PPO module's weights (RUN/module or RUN/best of a PPO run)")
+                                 "a PPO module's weights (RUN/module or RUN/best of a PPO run) or fine-tunes a "
+                                 "learned module (a DAgger student)")
+        if (self.ppo.critic_warmup_steps or self.ppo.anchor_weight) and not self.fine_tunes_student:
+            raise ValueError("ppo.critic_warmup_steps / ppo.anchor_weight: for fine-tuning a learned student "
+                             "(--init-from a learned module)")
+
+    def _validate_student(self, source) -> None:
+        """A student PPO can fine-tune: one network, this run's aircraft, mission and flight mode."""
+        where = f"init_from={self.init_from!r}"
+        if source.aircraft != self.aircraft:
+            raise ValueError(f"{where}: a module of {source.aircraft}, this run trains {self.aircraft}")
+        if [Path(m).stem for m in source.missions] != [Path(m).stem for m in self.missions]:
+            raise ValueError(f"{where}: a module of mission(s) {source.missions}, this run trains {self.missions}")
+        if source.flight_mode != self.flight_mode:
+            raise ValueError(f"{where}: flies in the {source.flight_mode} mode, this run in {self.flight_mode} "
+                             f"(give --flight-mode {source.flight_mode})")
+        if source.action_repeat != 1:
+            raise ValueError(f"{where}: decides every {source.action_repeat} agent steps; PPO decides every step")
+        self.features = source.features
 
     def _validate_dagger(self) -> None:  # noqa: C901 -- one check per option
         from modpilot.companion.contract import FLIGHT_MODES

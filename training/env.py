@@ -206,6 +206,7 @@ class MissionEnv(gym.Env):
         self._sequence.begin(own.lat_deg, own.lon_deg)
         self._flight_reference = (own.lat_deg, own.lon_deg)
         self._geometry = relative_geometry(state.own, state.target)
+        self._attitude = (state.own.theta_rad, state.own.psi_rad)  # at _geometry (the success reward's potential)
         self._fuel_start_lbs = self.world.fdm[FUEL_PROPERTY]
         self._stats = {"stick_change": 0.0, "fuel_used_kg": math.nan, "time_to_success_s": math.nan}
         self._previous_stick = None
@@ -243,7 +244,8 @@ class MissionEnv(gym.Env):
             return self._after_step(g, state, obs)
         mission = self.mission
         reward = score_step(mission, self.reward_variant, g, previous, state.own.theta_rad, state.own.psi_rad,
-                            self._weights[self.phase])
+                            self._weights[self.phase], previous_attitude=self._attitude)
+        self._attitude = (state.own.theta_rad, state.own.psi_rad)
         self.score += reward
         # judged on the true state (a pilot fooled by its sensors fails for real); the reference
         # moves to where the pilot sees itself, as the companion's does

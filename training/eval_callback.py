@@ -36,6 +36,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from modpilot.companion.actor import ACTOR_FILE, export_actor
 from modpilot.companion.contract import MODEL_FILE, Contract, write_contract
+from modpilot.companion.learned import NETWORK_FILE
 
 from .algorithms import PLAIN_ACTOR
 from .budget import minutes
@@ -154,7 +155,9 @@ class EvalCallback(BaseCallback):
     def _save_best(self, row: dict) -> None:
         self.best_path.mkdir(parents=True, exist_ok=True)
         self.model.save(self.best_path / MODEL_FILE)
-        if PLAIN_ACTOR.get(self.contract.get("algo", "sac"), True):
+        if self.contract.get("kind") == "learned":  # a fine-tuned student (training.finetune): its network
+            self.model.policy.export(self.best_path / NETWORK_FILE, self.contract["features"])
+        elif PLAIN_ACTOR.get(self.contract.get("algo", "sac"), True):
             export_actor(self.model, self.best_path / ACTOR_FILE)
         write_contract(self.best_path, Contract(**{**self.contract, "env_steps": row["env_steps"],
                                                    "wall_time_s": row["wall_s"]}))

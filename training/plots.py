@@ -184,3 +184,38 @@ def blocks_markdown(blocks: list[dict]) -> str:
                      f"{b['score_success']:.0%} | {b['mean_score']:.1f} | {b['crash']} / {b['overtake']} / "
                      f"{b['timeout']} | {b['zone_km']:.2f} | {b['noise_scale']:g} |")
     return "\n".join(lines)
+
+
+def evaluation_curves(runs: dict[str, str | Path], out: str | Path, title: str = "",
+                      baseline: tuple[str, float] | None = None) -> Path:
+    """Deterministic evaluation success (``RUN/evaluations.csv``) against CPU-hours, one line per run: how
+    learners are compared (the CPU of every process a run used; its evaluations' flights counted in).
+    ``baseline``: (label, success) drawn as a level line, e.g. the guidance law on the same seeds."""
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for label, run in runs.items():
+        rows = read_episodes(Path(run) / "evaluations.csv")
+        if not rows:
+            continue
+        hours = [float(r["process_cpu_minutes"]) / 60.0 for r in rows]
+        ax.plot(hours, [float(r["success"]) for r in rows], marker="o", markersize=3, label=label)
+    if baseline is not None:
+        ax.axhline(baseline[1], color="grey", linestyle="--", linewidth=1, label=baseline[0])
+    ax.set_xlabel("CPU-hours (every process of the run)")
+    ax.set_ylabel("success, deterministic evaluation")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, out)
+
+
+def evaluations_markdown(runs: dict[str, str | Path]) -> str:
+    """Each run's evaluations as one Markdown table: run, env steps, CPU-hours, success, failures by kind."""
+    lines = ["| run | evaluation | env steps | CPU-hours | success | crash | overtake | near miss | timeout |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for label, run in runs.items():
+        for r in read_episodes(Path(run) / "evaluations.csv"):
+            lines.append(f"| {label} | {r['evaluation']} | {int(r['env_steps']):,} | "
+                         f"{float(r['process_cpu_minutes']) / 60.0:.2f} | {float(r['success']):.0%} | {r['crash']} | "
+                         f"{r['overtake']} | {r['near_miss']} | {r['timeout']} |")
+    return "\n".join(lines)

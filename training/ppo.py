@@ -43,16 +43,33 @@ STATE_FILE = "ppo_state.pkl"  # generators, envs' flights in progress, SB3's epi
 
 
 def _env(cfg_missions: tuple[str, ...], aircraft: str, scenario: str | None, flight_mode: str, reward: str,
-         gamma: float, index: int):
-    """Env ``index`` of a PPO run (module level: picklable for worker processes)."""
-    return Resumable(Monitor(mission_env(cfg_missions[0], aircraft, scenario=scenario, flight_mode=flight_mode,
-                                         reward=reward, gamma=gamma)))
+         gamma: float, index: int, features: str | None = None, sensor_mix: bool = False,
+         residual: tuple[str, list[float]] | None = None):
+    """Env ``index`` of a PPO run (module level: picklable for worker processes). ``features``: seen
+    through a learned module's feature set (a student being fine-tuned); ``sensor_mix``: telemetry
+    drawn per flight (training.sensing.SensorFamily); ``residual``: (base module, scale), the action a
+    correction to the base's command (training.residual_env)."""
+    from .sensing import SensorFamily
+
+    env = mission_env(cfg_missions[0], aircraft, scenario=scenario, flight_mode=flight_mode, reward=reward,
+                      gamma=gamma, sensor=SensorFamily() if sensor_mix else None)
+    if residual is not None:
+        from .residual_env import ResidualEnv
+
+        env = ResidualEnv(env, *residual)
+    if features is not None:
+        from .finetune import FeatureObservation
+
+        env = FeatureObservation(env, features)
+    return Resumable(Monitor(env))
 
 
 def make_envs(cfg: TrainConfig):
     """The run's VecEnv: ``cfg.envs`` envs in ``cfg.workers`` processes, seeded ``cfg.seed + i``."""
     factory = functools.partial(_env, tuple(cfg.missions), cfg.aircraft, cfg.scenario, cfg.flight_mode, cfg.reward,
-                                cfg.gamma)
+                                cfg.gamma, features=cfg.features if cfg.fine_tunes_student else None,
+                                sensor_mix=cfg.sensor_mix,
+                                residual=(cfg.residual_over, list(cfg.residual_scale)) if cfg.residual_over else None)
     if cfg.worker_backend == "ray":
         from .ray_workers import connect, ray_vec_env
 
@@ -67,16 +84,37 @@ def make_envs(cfg: TrainConfig):
 def new_model(cfg: TrainConfig, envs, run: Path) -> PPO:
     p = cfg.ppo
     arch = list(cfg.net_arch)
-    return PPO("MlpPolicy", envs, learning_rate=cfg.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
-               n_epochs=p.n_epochs, gamma=cfg.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
-               ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm,
-               policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": p.log_std_init},
-               seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)
+    if cfg.fine_tunes_student:  # the student's network as the actor (training.finetune)
+        from .finetune import AnchoredPPO, StudentPolicy, load_student
+
+        return AnchoredPPO(StudentPolicy, envs, learning_rate=cfg.learning_rate, n_steps=p.n_steps,
+                           batch_size=p.batch_size, n_epochs=p.n_epochs, gamma=cfg.gamma, gae_lambda=p.gae_lambda,
+                           clip_range=p.clip_range, ent_coef=p.ent_coef, vf_coef=p.vf_coef,
+                           max_grad_norm=p.max_grad_norm, critic_warmup_steps=p.critic_warmup_steps,
+                           anchor_weight=p.anchor_weight, anchor_half_life_steps=p.anchor_half_life_steps,
+                           policy_kwargs={"student": load_student(cfg.init_from), "vf_arch": arch,
+                                          "log_std_init": p.log_std_init},
+                           seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)
+    model = PPO("MlpPolicy", envs, learning_rate=cfg.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
+                n_epochs=p.n_epochs, gamma=cfg.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
+                ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm,
+                policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": p.log_std_init},
+                seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)
+    if cfg.residual_over:  # a zero correction: the run starts flying exactly its base (ResiP, Ankile et al. 2024)
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+    return model
 
 
-def load_model(ckpt: Path, envs) -> PPO:
-    """The model at the checkpoint, its envs' flights replayed and its generators restored."""
-    model = PPO.load(ckpt / MODEL_FILE, env=envs, device="cpu")  # re-seeds torch and numpy: restored below
+def load_model(ckpt: Path, envs, student: bool = False) -> PPO:
+    """The model at the checkpoint, its envs' flights replayed and its generators restored. ``student``:
+    a fine-tuned student's (training.finetune.AnchoredPPO)."""
+    if student:
+        from .finetune import AnchoredPPO as cls
+    else:
+        cls = PPO
+    model = cls.load(ckpt / MODEL_FILE, env=envs, device="cpu")  # re-seeds torch and numpy: restored below
     with (ckpt / STATE_FILE).open("rb") as f:
         state = pickle.load(f)
     observations = [envs.env_method("restore", flight, indices=[i])[0] for i, flight in enumerate(state["flights"])]

@@ -51,6 +51,26 @@ Variants (``REWARD_VARIANTS``):
   even while the target pulls away and every step's reward is negative. The paper's -10
   is the cost of 200 m of closing at 50/km, so a dive into the ground was a cheap exit.
   Success pays ``5 + r_max / (1 - gamma)`` as in ``finish``.
+* ``success``: a reward whose optimum *is* the mission's success condition (for the sustained
+  missions; weights in the mission file's ``[success_rewards]``, defaults ``SUCCESS_DEFAULTS``):
+
+  - a flat **band**: ``band_weight`` at every step where the success condition holds (every
+    bound of ``[success]`` at once: D, heading error, AA or HCA, |d^z|, pitch), nothing more for
+    being deeper inside it -- no preferred point D* that pulls the learner off the success set;
+  - **potential-based shaping** (Ng et al. 1999) towards the band: ``Phi(s') - Phi(s)``
+    with ``Phi = -sum_i w_i max(0, x_i - inner_share b_i)`` over each bounded quantity x_i and its
+    bound b_i (``inner_share`` < 1 aims inside the band, not at its edge), plus, for tracking, the
+    distance inside ``separation_min + near_margin`` (Eq. (S1)); for the approach the distance is
+    to the aim point ``aim_distance_m`` behind the target (Eq. (T1)), as in ``task``. Its sum over
+    a flight telescopes to ``Phi(end) - Phi(start)``: it cannot be farmed, and a flight's score
+    orders flights as their outcome does. In the discounted objective it differs from Ng's
+    ``gamma Phi(s') - Phi(s)`` by a cost ``(1 - gamma) |Phi(s')|`` a step, >= 0 and zero in the inner
+    band: it can only favour reaching the band sooner (Ng's own form pays ``(1 - gamma) |Phi|`` a
+    step for staying *away*, which a flight's score then sums: a hands-off flight out-scored the law);
+  - a **terminal** bonus on success of ``episode_rewards.success + band_weight / (1 - gamma)``
+    (more than any stay in the band short of success is worth: leaving the band to farm it again
+    never pays), a penalty of ``failure_penalty`` (default the same size) for a crash, near miss or
+    overtake, and nothing for a timeout (a truncation: the learner bootstraps its value there).
 """
 from __future__ import annotations
 
@@ -59,7 +79,7 @@ import math
 from modpilot.companion.geometry import Geometry, wrap_pi
 from modpilot.companion.missions import SUCCESS, TIMEOUT, Mission
 
-REWARD_VARIANTS = ("paper", "finish", "task")
+REWARD_VARIANTS = ("paper", "finish", "task", "success")
 CLOSING_SPEED_BOUND_MPS = 300.0  # bounds |D_{t-1} - D_t| / dt for r_max
 
 
@@ -74,6 +94,59 @@ TASK_DEFAULTS = {
     "track": {"range_weight_per_km": 10.0, "desired_range_m": 1200.0, "altitude_weight": 0.3,
               "altitude_sigma_m": 150.0},
 }
+
+
+# Defaults of the success variant's parameters ([success_rewards] in a mission file overrides them): the band
+# is worth 1 a step; the shaping's weights put a few units of potential between a typical start and the band
+# (tracking from 12 km: 10; an approach from 100 km: 10), so one step's shaping is a few hundredths.
+SUCCESS_DEFAULTS = {
+    "approach": {"band_weight": 1.0, "failure_penalty": 100.0, "inner_share": 0.8,
+                 "distance_weight_per_km": 0.1, "aim_distance_m": 5000.0, "heading_weight_per_rad": 1.0,
+                 "hca_weight_per_rad": 1.0, "altitude_weight_per_km": 1.0, "pitch_weight_per_rad": 2.0},
+    "track": {"band_weight": 1.0, "failure_penalty": 100.0, "inner_share": 0.8,
+              "distance_weight_per_km": 1.0, "near_margin_m": 500.0, "near_weight_per_km": 5.0,
+              "heading_weight_per_rad": 2.0, "aspect_weight_per_rad": 1.0, "altitude_weight_per_km": 2.0},
+}
+
+
+def success_weights(mission: Mission) -> dict[str, float]:
+    return {**SUCCESS_DEFAULTS[mission.kind], **mission.success_rewards}
+
+
+def success_potential(mission: Mission, g: Geometry, own_theta_rad: float, own_psi_rad: float) -> float:
+    """Eq. (S1): Phi(s) <= 0, the weighted excess of each bounded quantity over ``inner_share`` of its
+    success bound (0 anywhere inside the inner band), and for tracking the distance inside the
+    near-miss margin."""
+    w, s = success_weights(mission), mission.success
+    inner = w["inner_share"]
+    heading_error = abs(wrap_pi(g.heading_to_target_rad - own_psi_rad))
+    excess = w["heading_weight_per_rad"] * max(0.0, heading_error - inner * s["heading_error_max_rad"])
+    if mission.kind == "approach":
+        aim = aim_distance_m(g, w["aim_distance_m"])
+        excess += w["distance_weight_per_km"] * max(0.0, aim - inner * (s["distance_m"] - w["aim_distance_m"])) / 1000.0
+        excess += w["altitude_weight_per_km"] * max(0.0, abs(g.dz_m) - inner * s["altitude_diff_max_m"]) / 1000.0
+        excess += w["pitch_weight_per_rad"] * max(0.0, abs(own_theta_rad) - inner * s["pitch_max_rad"])
+        if "hca_max_rad" in s:
+            excess += w["hca_weight_per_rad"] * max(0.0, g.heading_cross_angle_rad - inner * s["hca_max_rad"])
+        return -excess
+    excess += w["distance_weight_per_km"] * max(0.0, g.distance_m - inner * s["distance_m"]) / 1000.0
+    excess += w["aspect_weight_per_rad"] * max(0.0, g.aspect_angle_rad - inner * s["aspect_angle_max_rad"])
+    if "altitude_difference_max_m" in s:
+        excess += (w["altitude_weight_per_km"]
+                   * max(0.0, abs(g.dz_m) - inner * s["altitude_difference_max_m"]) / 1000.0)
+    if mission.separation_min_m is not None:
+        near_m = mission.separation_min_m + w["near_margin_m"]
+        excess += w["near_weight_per_km"] * max(0.0, near_m - g.distance_m) / 1000.0
+    return -excess
+
+
+def _success_step(mission: Mission, g: Geometry, previous: Geometry, own_theta_rad: float, own_psi_rad: float,
+                  previous_theta_rad: float, previous_psi_rad: float) -> float:
+    w = success_weights(mission)
+    band = w["band_weight"] if mission.is_success(g, own_theta_rad, own_psi_rad) else 0.0
+    shaping = (success_potential(mission, g, own_theta_rad, own_psi_rad)
+               - success_potential(mission, previous, previous_theta_rad, previous_psi_rad))
+    return band + shaping
 
 
 def task_weights(mission: Mission) -> dict[str, float]:
@@ -130,8 +203,12 @@ def failure_penalty(mission: Mission, reason: str, steps_left: int, gamma: float
 
 
 def score_step(mission: Mission, variant: str, g: Geometry, previous: Geometry, own_theta_rad: float,
-               own_psi_rad: float, weights: dict[str, float] | None = None) -> float:
-    """One step's score under reward ``variant`` (the env's one entry point)."""
+               own_psi_rad: float, weights: dict[str, float] | None = None, *,
+               previous_attitude: tuple[float, float] = (0.0, 0.0)) -> float:
+    """One step's score under reward ``variant`` (the env's one entry point). ``previous_attitude``: the own
+    pitch and heading at ``previous`` (the success variant's potential reads them)."""
+    if variant == "success":
+        return _success_step(mission, g, previous, own_theta_rad, own_psi_rad, *previous_attitude)
     if variant == "task":
         return _task_step(mission, g, previous, own_theta_rad, own_psi_rad)
     return step_reward(mission, g, previous.distance_m, own_theta_rad, own_psi_rad, weights)
@@ -185,6 +262,11 @@ def episode_reward(mission: Mission, reason: str, variant: str = "paper", gamma:
     if variant not in REWARD_VARIANTS:
         raise ValueError(f"reward variant {variant!r}: expected one of {REWARD_VARIANTS}")
     base = mission.episode_rewards[reason]
+    if variant == "success":
+        w = success_weights(mission)
+        if reason == SUCCESS:
+            return base + w["band_weight"] / (1.0 - gamma)
+        return 0.0 if reason == TIMEOUT else -w["failure_penalty"]
     if variant in ("finish", "task") and reason == SUCCESS:
         return base + max_step_reward(mission, variant) / (1.0 - gamma)
     if variant == "task" and reason != TIMEOUT:

@@ -42,6 +42,7 @@ from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.monitor import Monitor
 
 from modpilot.companion.actor import ACTOR_FILE, export_actor
+from modpilot.companion.learned import NETWORK_FILE
 from modpilot.companion.missions import load_mission
 
 from .algorithms import PLAIN_ACTOR, algorithm_class, constructor_kwargs
@@ -267,10 +268,11 @@ def _minus(total: Spent, before: Spent) -> Spent:
 
 
 def _contract(cfg: TrainConfig, command: str) -> dict:
+    student = {"features": cfg.features} if cfg.fine_tunes_student else {}  # a learned module again
     return dict(kind=cfg.kind, algo=cfg.algo, aircraft=cfg.aircraft,
                 missions=list(cfg.missions), reward=cfg.reward, command=command or shlex.join(sys.argv),
                 seed=cfg.seed, init_from=cfg.init_from or cfg.imitate, hyperparameters=_hyperparameters(cfg),
-                flight_mode=cfg.flight_mode if cfg.algo == PPO else "manual")
+                flight_mode=cfg.flight_mode if cfg.algo == PPO else "manual", **student)
 
 
 def _evaluator(cfg: TrainConfig, run: Path, episodes: EpisodeLog, contract: dict, log, display,
@@ -281,6 +283,10 @@ def _evaluator(cfg: TrainConfig, run: Path, episodes: EpisodeLog, contract: dict
                      finish_module=lambda folder: finish_residual_module(folder, cfg.residual_over, cfg.residual_scale))
     if cfg.algo == PPO:  # over the family it trains on, in its flight mode
         hooks.update(scenario=cfg.scenario, flight_mode=cfg.flight_mode)
+    if cfg.fine_tunes_student:  # flown as it will fly: the exported network over its features
+        from .finetune import student_pilot
+
+        hooks.update(pilot_of=lambda model: student_pilot(model, Contract(**contract)))
     return EvalCallback(run, cfg.aircraft, list(cfg.missions), cfg.reward, every_steps=cfg.eval_every,
                         episodes=cfg.eval_episodes, stop_at=cfg.stop_at, wall_s=episodes.wall_s, cpu_s=episodes.cpu_s,
                         contract=contract, log=log, display=display, should_stop=lambda: stop.requested, **hooks)
@@ -290,7 +296,9 @@ def _write_module(cfg: TrainConfig, run: Path, model, contract: dict, final: Spe
     module = run / "module"
     module.mkdir(exist_ok=True)
     model.save(module / MODEL_FILE)
-    if PLAIN_ACTOR[cfg.algo]:
+    if cfg.fine_tunes_student:  # a learned module: its network over its features (training.finetune)
+        model.policy.export(module / NETWORK_FILE, cfg.features)
+    elif PLAIN_ACTOR[cfg.algo]:
         export_actor(model, module / ACTOR_FILE)
     write_contract(module, Contract(**contract, env_steps=final.env_steps, episodes=final.episodes,
                                     wall_time_s=round(final.wall_s, 1)))
@@ -405,7 +413,7 @@ def _set_up_ppo(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool):
         if resuming:
             try:
                 progress = json.loads((ckpt / "progress.json").read_text())
-                model = load_model(ckpt, envs)
+                model = load_model(ckpt, envs, student=cfg.fine_tunes_student)
             except Exception as exc:  # zip, pickle, json and replay errors of many kinds
                 raise ModuleError(f"corrupt checkpoint in {ckpt}: {type(exc).__name__}: {exc}. Nothing was changed; "
                                   "move the folder aside to start afresh, or restore the checkpoint") from exc
@@ -415,7 +423,9 @@ def _set_up_ppo(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool):
                     f"{minutes(spent.cpu_s / 60.0)} CPU-minutes; each env's flight replayed to where it was")
         else:
             model = new_model(cfg, envs, run)
-            if cfg.init_from:
+            if cfg.fine_tunes_student:
+                _stderr(f"fine-tuning the student {cfg.init_from} (its network is the actor; training.finetune)")
+            elif cfg.init_from:
                 model.set_parameters(str(Path(cfg.init_from).expanduser() / MODEL_FILE), exact_match=True,
                                      device="cpu")
                 _stderr(f"initialised from {cfg.init_from}")
@@ -446,6 +456,7 @@ def _hyperparameters(cfg: TrainConfig) -> dict:
     if cfg.algo == PPO:  # the common ones and its own section
         return {k: v for k, v in asdict(cfg).items()
                 if k in ("net_arch", "learning_rate", "gamma", "envs", "ppo", "scenario", "flight_mode", "eval_every",
+                         "sensor_mix", "residual_over", "residual_scale",
                          "eval_episodes", "stop_at")}
     return {k: v for k, v in asdict(cfg).items()
             if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps", "gamma", "tau",

@@ -86,6 +86,13 @@ def add_parser(sub) -> None:
                        "and print one row per condition with each pilot's success (and the share of the window "
                        "after success in which the condition held).")
     c.add_argument("dirs", nargs="+", metavar="DIR", help="folders written by modpilot suite --out")
+    c.add_argument("--paired", action="store_true",
+                   help="two folders of the same suite and --seed: compare flight by flight (B = the second "
+                   "against A = the first): the difference in success with its 95 %% paired-bootstrap interval "
+                   "and McNemar's exact p per condition and overall, and on the flights both succeeded the "
+                   "medians of time to success, window held, closest approach, stick travel and fuel "
+                   "(training.paired)")
+    c.add_argument("--json", action="store_true", help="--paired: print the comparison as JSON")
     c.add_argument("--png", metavar="FILE", help="also draw the outcomes side by side into FILE")
     c.add_argument("--title", default="", help="the picture's title")
     c.set_defaults(run=run_suite_compare)
@@ -224,6 +231,14 @@ def run_suite_compare(args: argparse.Namespace, console: Console) -> int:
         if not path.is_file():
             raise ValueError(f"{d}: no suite.json (expected a folder written by `modpilot suite --out`)")
         results.append(json.loads(path.read_text()))
+    if args.paired:
+        from modpilot.training.paired import compare_results, paired_markdown
+
+        if len(results) != 2:
+            raise ValueError(f"--paired compares two folders (A then B), got {len(results)}")
+        comparison = compare_results(*results, *args.dirs)
+        print(json.dumps(comparison, indent=1) if args.json else paired_markdown(comparison))
+        return 0
     print(compare_markdown(results))
     if args.png:
         from modpilot.training.suite_plots import suite_chart

@@ -34,6 +34,11 @@ PPO_HELP = {  # --ppo-FIELD: training.config.PpoSettings
     "vf_coef": "the value loss's weight",
     "max_grad_norm": "gradient norm clip",
     "log_std_init": "the Gaussian's log-std at the start (SB3's 0 is std 1)",
+    "critic_warmup_steps": "fine-tuning a student (--init-from a learned module): env steps at the start in which "
+                           "only the critic learns",
+    "anchor_weight": "fine-tuning a student: the weight of the squared drift from its initial action (0: none)",
+    "anchor_half_life_steps": "fine-tuning a student: env steps (after the warm-up) in which the anchor's weight "
+                              "halves",
 }
 
 
@@ -102,7 +107,10 @@ def _add_train(sub) -> None:
                    help="what grows the curriculum's success counter N (default: %(default)s)")
     t.add_argument("--init-from", metavar="MODULE", help="start from this module's weights (training.transfer): "
                    "a run's RUN/module gives actor and critics, a shipped module (modules/paper/module1) its "
-                   "actor.pt with fresh critics; the networks must be as wide as --net-arch")
+                   "actor.pt with fresh critics; the networks must be as wide as --net-arch. With --algo ppo: a "
+                   "PPO module, or a learned module (a DAgger student) to fine-tune -- its network becomes the "
+                   "actor, --net-arch the critic's (training.finetune; see --ppo-critic-warmup-steps, "
+                   "--ppo-anchor-weight)")
     t.add_argument("--algo", choices=LEARNER_NAMES, default=None,
                    help="the learner (training.learners): " + "; ".join(f"{e.name}: {e.summary}" for e in
                                                                          LEARNER_TABLE.values())
@@ -196,8 +204,8 @@ def _add_train(sub) -> None:
     sac.add_argument("--residual-scale", type=float, nargs=4, default=d.residual_scale,
                      metavar=("SX", "SY", "TAU", "RHO"),
                      help="--residual-over: the correction's authority per axis (default: %(default)s)")
-    sac.add_argument("--sensor-mix", action="store_true", default=d.sensor_mix,
-                     help="train on telemetry drawn per episode (training.sensing.SensorFamily): perfect or 1-3 "
+    t.add_argument("--sensor-mix", action="store_true", default=d.sensor_mix,
+                     help="SAC and PPO: train on telemetry drawn per episode (training.sensing.SensorFamily): perfect or 1-3 "
                      "agent steps late, half the episodes with GNSS/ADS-B-grade noise x U(0, 1.5); the "
                      "evaluations during training stay on perfect telemetry")
     sac.add_argument("--imitate", metavar="MODULE", help="learn from this module first (e.g. the guidance baseline "
@@ -376,10 +384,39 @@ def _add_curve(sub) -> None:
                        "of episodes (success rates, scores, terminations, curriculum) as Markdown; "
                        "write the score curve as a PNG.")
     c.add_argument("run_dir", metavar="RUN_DIR", help="a run folder of `modpilot train` (its episodes.csv)")
+    c.add_argument("more_runs", nargs="*", metavar="RUN_DIR", help="--evaluations: more runs, on one plot")
+    c.add_argument("--evaluations", action="store_true",
+                   help="the runs' deterministic evaluations (RUN_DIR/evaluations.csv) instead: success against "
+                   "CPU-hours, one line per run, and their rows as one Markdown table -- how learners compare")
+    c.add_argument("--labels", nargs="+", metavar="LABEL", help="--evaluations: a label per run (default: folder names)")
+    c.add_argument("--baseline", nargs=2, metavar=("LABEL", "SUCCESS"),
+                   help="--evaluations: a level line, e.g. the guidance law's success on the same seeds (0-1)")
     c.add_argument("--block", type=int, default=25, help="episodes per row (default: %(default)s)")
     c.add_argument("--out", help="PNG path (default: RUN_DIR/training_curve.png)")
     c.add_argument("--title", default="", help="plot title")
     c.set_defaults(run=run_curve)
+
+
+def _evaluation_curves(args: argparse.Namespace, runs: list[Path]) -> int:
+    from modpilot.training.plots import evaluation_curves, evaluations_markdown
+
+    labels = args.labels or [r.name for r in runs]
+    if len(labels) != len(runs):
+        raise ValueError(f"--labels: {len(labels)} label(s) for {len(runs)} run(s)")
+    for r in runs:
+        if not (r / "evaluations.csv").is_file():
+            raise ValueError(f"{r} has no evaluations.csv (a run of `modpilot train` with --eval-every)")
+    baseline = None
+    if args.baseline:
+        try:
+            baseline = (args.baseline[0], float(args.baseline[1]))
+        except ValueError:
+            raise ValueError(f"--baseline {args.baseline[1]!r}: expected a success share 0-1") from None
+    named = dict(zip(labels, runs))
+    print(evaluations_markdown(named))
+    out = Path(args.out) if args.out else runs[0] / "evaluation_curves.png"
+    print(f"\nplot: {evaluation_curves(named, out, args.title, baseline)}")
+    return 0
 
 
 def run_curve(args: argparse.Namespace, console: Console) -> int:
@@ -387,6 +424,10 @@ def run_curve(args: argparse.Namespace, console: Console) -> int:
                                          score_curves)
 
     run = Path(args.run_dir).expanduser()
+    if args.evaluations:
+        return _evaluation_curves(args, [run] + [Path(r).expanduser() for r in args.more_runs])
+    if args.more_runs:
+        raise ValueError("several runs: give --evaluations (their evaluation curves on one plot)")
     csv_path = run / "episodes.csv"
     if not csv_path.is_file():
         raise ValueError(f"{run} has no episodes.csv (expected a run folder of `modpilot train`)")
