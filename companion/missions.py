@@ -67,9 +67,9 @@ _TASK_REWARD_KEYS = {
 }
 # Success reward parameters (training.rewards, variant "success"): optional, kind-specific.
 _SUCCESS_REWARD_KEYS = {
-    "approach": ("band_weight", "failure_penalty", "inner_share", "distance_weight_per_km", "aim_distance_m",
+    "approach": ("hold_weight", "success_bonus", "failure_penalty", "inner_share", "distance_weight_per_km", "aim_distance_m",
                  "heading_weight_per_rad", "hca_weight_per_rad", "altitude_weight_per_km", "pitch_weight_per_rad"),
-    "track": ("band_weight", "failure_penalty", "inner_share", "distance_weight_per_km", "near_margin_m",
+    "track": ("hold_weight", "success_bonus", "failure_penalty", "inner_share", "distance_weight_per_km", "near_margin_m",
               "near_weight_per_km", "heading_weight_per_rad", "aspect_weight_per_rad", "altitude_weight_per_km"),
 }
 

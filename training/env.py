@@ -207,6 +207,7 @@ class MissionEnv(gym.Env):
         self._flight_reference = (own.lat_deg, own.lon_deg)
         self._geometry = relative_geometry(state.own, state.target)
         self._attitude = (state.own.theta_rad, state.own.psi_rad)  # at _geometry (the success reward's potential)
+        self._held = 0  # steps the active mission's success condition has held (the success reward's hold)
         self._fuel_start_lbs = self.world.fdm[FUEL_PROPERTY]
         self._stats = {"stick_change": 0.0, "fuel_used_kg": math.nan, "time_to_success_s": math.nan}
         self._previous_stick = None
@@ -243,8 +244,12 @@ class MissionEnv(gym.Env):
         if self._after is not None:
             return self._after_step(g, state, obs)
         mission = self.mission
+        held = self._held
+        if self.reward_variant == "success":  # as the judge counts it (at the final goal: no curriculum zone)
+            self._held = held + 1 if mission.is_success(g, state.own.theta_rad, state.own.psi_rad) else 0
         reward = score_step(mission, self.reward_variant, g, previous, state.own.theta_rad, state.own.psi_rad,
-                            self._weights[self.phase], previous_attitude=self._attitude)
+                            self._weights[self.phase], previous_attitude=self._attitude, held=(held, self._held),
+                            gamma=self.gamma)
         self._attitude = (state.own.theta_rad, state.own.psi_rad)
         self.score += reward
         # judged on the true state (a pilot fooled by its sensors fails for real); the reference
@@ -254,6 +259,7 @@ class MissionEnv(gym.Env):
         reason = verdict.reason
         if verdict.handover:  # the next mission has begun
             self.world.handover()
+            self._held = 0
             if verdict.moved_m is not None:  # the next module's x, y begin here (companion.observation)
                 obs = self._stack.move_reference(*verdict.moved_m)
                 if self._truth_stack is not None:
@@ -286,7 +292,8 @@ class MissionEnv(gym.Env):
     def _finish(self, reason, g, obs, reward: float = 0.0, nonfinite: bool = False, scored: bool = False):
         if not scored:
             steps_left = self.mission.timeout_steps - self.phase_steps
-            end = episode_reward(self.mission, reason, self.reward_variant, self.gamma, steps_left=steps_left)
+            end = episode_reward(self.mission, reason, self.reward_variant, self.gamma, steps_left=steps_left,
+                                 held_steps=self._held)
             reward += end
             self.score += end
         if math.isnan(self._stats["fuel_used_kg"]):

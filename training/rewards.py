@@ -54,23 +54,27 @@ Variants (``REWARD_VARIANTS``):
 * ``success``: a reward whose optimum *is* the mission's success condition (for the sustained
   missions; weights in the mission file's ``[success_rewards]``, defaults ``SUCCESS_DEFAULTS``):
 
-  - a flat **band**: ``band_weight`` at every step where the success condition holds (every
-    bound of ``[success]`` at once: D, heading error, AA or HCA, |d^z|, pitch), nothing more for
-    being deeper inside it -- no preferred point D* that pulls the learner off the success set;
-  - **potential-based shaping** (Ng et al. 1999) towards the band: ``Phi(s') - Phi(s)``
-    with ``Phi = -sum_i w_i max(0, x_i - inner_share b_i)`` over each bounded quantity x_i and its
-    bound b_i (``inner_share`` < 1 aims inside the band, not at its edge), plus, for tracking, the
-    distance inside ``separation_min + near_margin`` (Eq. (S1)); for the approach the distance is
-    to the aim point ``aim_distance_m`` behind the target (Eq. (T1)), as in ``task``. Its sum over
-    a flight telescopes to ``Phi(end) - Phi(start)``: it cannot be farmed, and a flight's score
-    orders flights as their outcome does. In the discounted objective it differs from Ng's
-    ``gamma Phi(s') - Phi(s)`` by a cost ``(1 - gamma) |Phi(s')|`` a step, >= 0 and zero in the inner
-    band: it can only favour reaching the band sooner (Ng's own form pays ``(1 - gamma) |Phi|`` a
-    step for staying *away*, which a flight's score then sums: a hands-off flight out-scored the law);
-  - a **terminal** bonus on success of ``episode_rewards.success + band_weight / (1 - gamma)``
-    (more than any stay in the band short of success is worth: leaving the band to farm it again
-    never pays), a penalty of ``failure_penalty`` (default the same size) for a crash, near miss or
-    overtake, and nothing for a timeout (a truncation: the learner bootstraps its value there).
+  - **the hold's progress** as a potential: ``Psi(h) = hold_weight x min(h, H) / H``, h the steps the
+    success condition has held without a break and H the mission's hold (151 steps for track-hold),
+    paid as ``gamma Psi(h') - Psi(h)`` (Ng et al. 1999): a flat band -- the condition holds or not,
+    nothing more for being deeper inside it (the ``task`` reward's D* = 1.2 km pulled a learner
+    towards the near miss) -- whose gains a break takes back, so entering the band and leaving it
+    again earns exactly nothing in the discounted objective (a per-step band reward was farmed: a
+    learner in and out of the band scored more by timing out than by succeeding);
+  - **shaping towards the band**: ``Phi(s') - Phi(s)`` with ``Phi = -sum_i w_i max(0, x_i -
+    inner_share b_i)`` over each bounded quantity x_i and its bound b_i (``inner_share`` < 1 aims
+    inside the band, not at its edge), plus, for tracking, the distance inside ``separation_min +
+    near_margin`` (Eq. (S1)); for the approach the distance is to the aim point ``aim_distance_m``
+    behind the target (Eq. (T1)), as in ``task``. Its sum over a flight telescopes to ``Phi(end) -
+    Phi(start)``: it cannot be farmed. In the discounted objective it differs from Ng's form by a
+    cost ``(1 - gamma) |Phi(s')|`` a step, >= 0 and zero in the inner band: it can only favour
+    reaching the band sooner (Ng's form would pay ``(1 - gamma) |Phi|`` a step for staying *away*,
+    which a flight's score then sums: a hands-off flight out-scored the law);
+  - **the end**: success ``episode_rewards.success + success_bonus`` and the hold's potential kept;
+    a crash, near miss or overtake ``-failure_penalty`` and a timeout 0, each also giving back the
+    hold's potential (``Psi`` = 0 at an end that is not a success). A flight's score is then
+    ``Phi(end) - Phi(start)`` plus ``hold_weight + bonus`` on success, ``-penalty`` on failure,
+    nothing on a timeout (less a small cost for the time held, the ``(1 - gamma)`` of Ng's form).
 """
 from __future__ import annotations
 
@@ -96,14 +100,14 @@ TASK_DEFAULTS = {
 }
 
 
-# Defaults of the success variant's parameters ([success_rewards] in a mission file overrides them): the band
-# is worth 1 a step; the shaping's weights put a few units of potential between a typical start and the band
-# (tracking from 12 km: 10; an approach from 100 km: 10), so one step's shaping is a few hundredths.
+# Defaults of the success variant's parameters ([success_rewards] in a mission file overrides them): a whole hold
+# is worth 10 and a success 100 more; the shaping's weights put a few units of potential between a typical start
+# and the band (tracking from 12 km: 10; an approach from 100 km: 10), so one step's shaping is a few hundredths.
 SUCCESS_DEFAULTS = {
-    "approach": {"band_weight": 1.0, "failure_penalty": 100.0, "inner_share": 0.8,
+    "approach": {"hold_weight": 10.0, "success_bonus": 100.0, "failure_penalty": 100.0, "inner_share": 0.8,
                  "distance_weight_per_km": 0.1, "aim_distance_m": 5000.0, "heading_weight_per_rad": 1.0,
                  "hca_weight_per_rad": 1.0, "altitude_weight_per_km": 1.0, "pitch_weight_per_rad": 2.0},
-    "track": {"band_weight": 1.0, "failure_penalty": 100.0, "inner_share": 0.8,
+    "track": {"hold_weight": 10.0, "success_bonus": 100.0, "failure_penalty": 100.0, "inner_share": 0.8,
               "distance_weight_per_km": 1.0, "near_margin_m": 500.0, "near_weight_per_km": 5.0,
               "heading_weight_per_rad": 2.0, "aspect_weight_per_rad": 1.0, "altitude_weight_per_km": 2.0},
 }
@@ -140,13 +144,19 @@ def success_potential(mission: Mission, g: Geometry, own_theta_rad: float, own_p
     return -excess
 
 
+def hold_potential(mission: Mission, held_steps: int) -> float:
+    """Psi(h): the hold's progress, ``hold_weight x min(h, H) / H``."""
+    return success_weights(mission)["hold_weight"] * min(held_steps, mission.hold_steps) / mission.hold_steps
+
+
 def _success_step(mission: Mission, g: Geometry, previous: Geometry, own_theta_rad: float, own_psi_rad: float,
-                  previous_theta_rad: float, previous_psi_rad: float) -> float:
-    w = success_weights(mission)
-    band = w["band_weight"] if mission.is_success(g, own_theta_rad, own_psi_rad) else 0.0
+                  previous_theta_rad: float, previous_psi_rad: float, held: tuple[int, int], gamma: float) -> float:
+    """One step's success-variant score: the hold's progress (Ng's form) and the shaping to the band.
+    ``held``: the steps the condition had held before this step and after it."""
+    hold = gamma * hold_potential(mission, held[1]) - hold_potential(mission, held[0])
     shaping = (success_potential(mission, g, own_theta_rad, own_psi_rad)
                - success_potential(mission, previous, previous_theta_rad, previous_psi_rad))
-    return band + shaping
+    return hold + shaping
 
 
 def task_weights(mission: Mission) -> dict[str, float]:
@@ -204,11 +214,13 @@ def failure_penalty(mission: Mission, reason: str, steps_left: int, gamma: float
 
 def score_step(mission: Mission, variant: str, g: Geometry, previous: Geometry, own_theta_rad: float,
                own_psi_rad: float, weights: dict[str, float] | None = None, *,
-               previous_attitude: tuple[float, float] = (0.0, 0.0)) -> float:
-    """One step's score under reward ``variant`` (the env's one entry point). ``previous_attitude``: the own
-    pitch and heading at ``previous`` (the success variant's potential reads them)."""
+               previous_attitude: tuple[float, float] = (0.0, 0.0), held: tuple[int, int] = (0, 0),
+               gamma: float = 0.99) -> float:
+    """One step's score under reward ``variant`` (the env's one entry point). The success variant also reads
+    ``previous_attitude`` (the own pitch and heading at ``previous``) and ``held`` (the steps the success
+    condition had held before the step and after it)."""
     if variant == "success":
-        return _success_step(mission, g, previous, own_theta_rad, own_psi_rad, *previous_attitude)
+        return _success_step(mission, g, previous, own_theta_rad, own_psi_rad, *previous_attitude, held, gamma)
     if variant == "task":
         return _task_step(mission, g, previous, own_theta_rad, own_psi_rad)
     return step_reward(mission, g, previous.distance_m, own_theta_rad, own_psi_rad, weights)
@@ -254,10 +266,12 @@ def max_step_reward(mission: Mission, variant: str = "paper") -> float:
 
 
 def episode_reward(mission: Mission, reason: str, variant: str = "paper", gamma: float = 0.99,
-                   steps_left: int = 0) -> float:
+                   steps_left: int = 0, held_steps: int = 0) -> float:
     """The one-off reward when an episode ends for ``reason`` (Eq. 5-8, 11-14).
 
-    ``steps_left``: agent steps to the mission's timeout (the task variant's Eq. T2).
+    ``steps_left``: agent steps to the mission's timeout (the task variant's Eq. T2); ``held_steps``: the
+    steps the success condition held at the end (the success variant gives their potential back when the
+    end is not a success).
     """
     if variant not in REWARD_VARIANTS:
         raise ValueError(f"reward variant {variant!r}: expected one of {REWARD_VARIANTS}")
@@ -265,8 +279,9 @@ def episode_reward(mission: Mission, reason: str, variant: str = "paper", gamma:
     if variant == "success":
         w = success_weights(mission)
         if reason == SUCCESS:
-            return base + w["band_weight"] / (1.0 - gamma)
-        return 0.0 if reason == TIMEOUT else -w["failure_penalty"]
+            return base + w["success_bonus"]
+        given_back = -gamma * hold_potential(mission, held_steps)  # Psi = 0 at an end that is no success
+        return given_back + (0.0 if reason == TIMEOUT else -w["failure_penalty"])
     if variant in ("finish", "task") and reason == SUCCESS:
         return base + max_step_reward(mission, variant) / (1.0 - gamma)
     if variant == "task" and reason != TIMEOUT:

@@ -121,3 +121,48 @@ def test_the_feature_view_records_the_clipped_action_it_flew():
     env.step(np.array([5.0, -5.0, 2.0, 0.0], np.float32))  # outside the box: flown and remembered clipped
     assert np.all(np.abs(env.features._actions[-1][:2]) <= 1.0)
     env.close()
+
+
+def test_a_residual_ppo_starts_flying_exactly_its_base(tmp_path):
+    from modpilot.companion.policy import load_pilot
+    from modpilot.training.residual_env import residual_pilot
+
+    base = "baseline/pursuit-track-stabilised"
+    cfg = TrainConfig(algo="ppo", missions=["track-hold"], scenario="track-any", flight_mode="stabilised",
+                      curriculum=False, reward="success", residual_over=base, net_arch=[16, 16], envs=2,
+                      env_steps=128, eval_every=0, ppo=PpoSettings(n_steps=64, batch_size=64), run_dir=str(tmp_path))
+    cfg.validate()
+    assert cfg.kind == "residual"
+    envs = make_envs(cfg)
+    try:
+        model = new_model(cfg, envs, tmp_path)
+        obs = envs.reset()
+        assert np.all(model.predict(obs, deterministic=True)[0] == 0.0)  # a zero correction
+        ours, law = residual_pilot(model, cfg.residual_over, cfg.residual_scale), load_pilot(cfg.residual_over)
+        ours.reset(trim_throttle=0.7)
+        law.reset(trim_throttle=0.7)
+        assert np.array_equal(ours.act(obs[0]), law.act(obs[0]))
+    finally:
+        envs.close()
+    with pytest.raises(ValueError, match="residual_over and init_from"):
+        TrainConfig(**{**cfg.__dict__, "init_from": STUDENT}).validate()
+
+
+def test_training_curve_compares_runs_by_their_evaluations(tmp_path):
+    import subprocess
+    import sys
+
+    header = "evaluation,env_steps,wall_s,cpu_minutes,process_cpu_minutes,episodes,success,crash,overtake," \
+             "near_miss,timeout,time_to_success_s,best\n"
+    for name, second in (("a", "0.5"), ("b", "0.9")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "evaluations.csv").write_text(
+            header + "1,0,10,1,1,50,0.78,0,1,1,1,200,True\n" + f"2,200000,900,30,30,50,{second},0,1,1,1,190,False\n")
+    out = subprocess.run([sys.executable, "-m", "modpilot", "training-curve", "--evaluations", str(tmp_path / "a"),
+                          str(tmp_path / "b"), "--labels", "kick", "naive", "--baseline", "law", "0.84",
+                          "--out", str(tmp_path / "c.png")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "| naive | 2 | 200,000 | 0.50 | 90% |" in out.stdout and (tmp_path / "c.png").stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, "-m", "modpilot", "training-curve", "--evaluations", str(tmp_path / "a"),
+                          "--labels", "x", "y"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "2 label(s) for 1 run(s)" in bad.stderr

@@ -34,36 +34,56 @@ def test_the_potential_is_flat_inside_the_band_and_falls_with_each_excess():
     assert success_potential(m, _geometry(bearing_rad=0.3), 0.0, 0.0) < 0.0  # nose 17 deg off the target
 
 
-def test_a_step_pays_the_band_and_the_potentials_difference():
+def test_a_step_pays_the_holds_progress_and_the_potentials_difference():
     m = load_mission("track-hold")
     inside, outside = _geometry(1500.0), _geometry(3000.0)
-    assert score_step(m, "success", inside, inside, 0.0, 0.0) == success_weights(m)["band_weight"]
+    w, hold = success_weights(m)["hold_weight"], m.hold_steps
+    assert score_step(m, "success", inside, inside, 0.0, 0.0, held=(0, 1), gamma=0.99) == pytest.approx(
+        0.99 * w / hold)
+    # in the band, deeper inside or not, the same: no preferred point
+    assert score_step(m, "success", _geometry(1100.0), inside, 0.0, 0.0, held=(5, 6)) == score_step(
+        m, "success", inside, inside, 0.0, 0.0, held=(5, 6))
+    # a break gives the hold's progress back
+    assert score_step(m, "success", outside, inside, 0.0, 0.0, held=(100, 0)) < -w * 100 / hold + 1.0
     closing = score_step(m, "success", _geometry(2900.0), outside, 0.0, 0.0)
     assert closing == pytest.approx(0.1, abs=1e-9)  # 100 m closed at 1 per km, not yet in the band
     assert score_step(m, "success", outside, _geometry(2900.0), 0.0, 0.0) == pytest.approx(-0.1, abs=1e-9)
 
 
+def test_in_and_out_of_the_band_earns_nothing_in_the_discounted_objective():
+    m, gamma = load_mission("track-hold"), 0.99
+    inside = _geometry(1500.0)
+    held, ret, discount = 0, 0.0, 1.0
+    for t in range(3000):  # 140 steps in the band, one out, again and again: never the 151 of a success
+        after = 0 if t % 141 == 140 else held + 1
+        ret += discount * score_step(m, "success", inside, inside, 0.0, 0.0, held=(held, after), gamma=gamma)
+        held, discount = after, discount * gamma
+    ret += discount * episode_reward(m, "timeout", "success", gamma=gamma, held_steps=held)
+    assert abs(ret) < 1e-9
+
+
 def test_the_terminal_rewards_make_success_the_optimum():
     m = load_mission("track-hold")
     w = success_weights(m)
-    success = episode_reward(m, "success", "success", gamma=0.99)
-    assert success == pytest.approx(m.episode_rewards["success"] + w["band_weight"] / 0.01)  # beats any stay
+    success = episode_reward(m, "success", "success", gamma=0.99, held_steps=m.hold_steps)
+    assert success == pytest.approx(m.episode_rewards["success"] + w["success_bonus"])
     for reason in ("crash", "near_miss", "overtake"):
         assert episode_reward(m, reason, "success", gamma=0.99) == -w["failure_penalty"]
+        assert episode_reward(m, reason, "success", gamma=0.99, held_steps=50) < -w["failure_penalty"]
     assert episode_reward(m, "timeout", "success", gamma=0.99) == 0.0  # a truncation, bootstrapped
 
 
 def test_a_mission_file_refuses_negative_weights_and_a_share_outside_0_1(tmp_path):
     source = load_mission("track-hold").source
     text = open(source).read()
-    for bad, match in (("band_weight = -1.0", "band_weight < 0"), ("inner_share = 1.5", "inner_share")):
+    for bad, match in (("hold_weight = -1.0", "hold_weight < 0"), ("inner_share = 1.5", "inner_share")):
         path = tmp_path / "m.toml"
         path.write_text(text + f"\n[success_rewards]\n{bad}\n")
         with pytest.raises(MissionError, match=match):
             load_mission(path)
     path = tmp_path / "m.toml"
-    path.write_text(text + "\n[success_rewards]\nband_weight = 2.0\n")
-    assert success_weights(load_mission(path))["band_weight"] == 2.0
+    path.write_text(text + "\n[success_rewards]\nhold_weight = 2.0\n")
+    assert success_weights(load_mission(path))["hold_weight"] == 2.0
     assert replace(load_mission(path), success_rewards={}).success_rewards == {}
 
 
@@ -115,7 +135,7 @@ def test_the_law_scores_at_the_top_and_hands_off_and_failures_below_every_succes
     assert all(r["reason"] == "timeout" for r in hands)
     assert all(r["reason"] in ("overtake", "near_miss") for r in rush)
     lowest_success = min(r["score"] for r in law)
-    assert lowest_success > 150.0  # the terminal bonus (105) and the 151 steps of the hold in the band
+    assert lowest_success > 100.0  # the terminal bonus (105) and the hold's potential
     assert max(r["score"] for r in hands + rush) < 0.0 < lowest_success
     # a failure scores below flying on to the timeout hands-off, on average
     assert np.mean([r["score"] for r in rush]) < np.mean([r["score"] for r in hands])
