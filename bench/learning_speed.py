@@ -12,7 +12,7 @@ learning from the guidance baseline first, learned modules taught by DAgger, ...
 ``--mission approach-hold``: the approach family, ``approach-any``; reward ``task``) with a
 deterministic evaluation on 50 fixed seeds every ``--eval-every`` env steps
 (``training.eval_callback``), stops at 90 % success or at the CPU-minute cap, and is run as its own
-process, ``--parallel`` at a time (one torch thread each: the two cores of this machine).
+process, ``--parallel`` at a time (one torch thread each: two cores).
 
 Printed per candidate, from the runs' ``evaluations.csv``: **CPU-minutes until the
 evaluation first reaches 90 %** -- the run process's own CPU time (user + system), which other
@@ -63,7 +63,7 @@ CANDIDATES = {
     "dagger-128": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--net-arch", "128", "128"],
     "dagger-512": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--net-arch", "512", "512"],
     "dagger-beta0": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--dagger-beta", "0"],
-    # the approach's levers (issue 22): 40 flights an iteration (coverage of the 360 deg family), the target's frame
+    # the approach's levers: 40 flights an iteration (coverage of the 360 deg family), the target's frame
     "dagger-e40": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
                    "--dagger-episodes", "40"],
     "dagger-e40-ego3": ["--algo", "dagger", "--features", "ego-v3", "--sensor-mix", "--flight-mode", "stabilised",
@@ -90,7 +90,7 @@ CANDIDATES = {
     "dagger-curriculum": ["--algo", "dagger", "--features", "ego-v2", "--sensor-mix", "--flight-mode", "stabilised",
                           "--dagger-mirror", "--range-curriculum", "0.25"],
 }
-# Named in issue 14 and not run here (docs/training.md says why): 2 env processes (SubprocVecEnv).
+# Named in the learners' comparison and not run here (docs/training.md says why): 2 env processes (SubprocVecEnv).
 # One thread per run, for torch and for XLA (JAX) alike.
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
 

@@ -16,7 +16,7 @@ share of the ceiling, raw JSBSim measured in the same run:
   timed in alternating rounds; for those, env steps per wall-second too (what two workers buy on two
   cores);
 * ``raw JSBSim, 2 processes at once``: the same raw steps in two processes together against one alone,
-  in alternating rounds: what a second process buys on this machine with no learner at all (the
+  in alternating rounds: what a second process buys on the machine with no learner at all (the
   ceiling of the 2-worker speedup; cores that share a physical core or a memory bus give less than 2).
 
 The world and env rows alternate short timed chunks with raw JSBSim and report medians, so a change

@@ -1,5 +1,5 @@
 """Sweep throughput (runs per hour, smoke profile) with 1 and 2 workers, local and Ray backends,
-measured in one run on this machine (docs/performance.md).
+measured in one run (docs/performance.md).
 
     python bench/sweep_speed.py --runs 6
 

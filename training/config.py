@@ -12,7 +12,7 @@ from .rewards import REWARD_VARIANTS
 
 
 # What `modpilot train` does for the task's sustained missions unless told otherwise: the
-# learner that won issue 14's measurement (docs/training.md, "Learning per CPU-minute") -- a
+# learner that won the SAC-family measurement (docs/training.md, "Learning per CPU-minute") -- a
 # residual module over the classical guidance law, with the task reward and a deterministic
 # evaluation every 20k env steps (the best evaluated policy kept in RUN/best/). The paper's
 # missions (approach, track) keep the paper's method: plain SAC, reward `finish`.

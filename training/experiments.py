@@ -21,7 +21,7 @@ beside the paper's; with several seeds, each figure as mean ± standard deviatio
 A profile may take an experiment's module instead of training it: ``shipped`` names a
 shipped module (``modules/paper/module1``: a fresh clone has it; a ``train`` experiment
 tabulates its training record, ``episodes.csv`` and ``module.json``, and the connected and
-test experiments fly it), ``runs`` a finished ``modpilot train`` run of this machine.
+test experiments fly it), ``runs`` a finished ``modpilot train`` run on the local machine.
 :func:`check_plan` checks that they are there, and trained with the seed asked for, before
 anything runs.
 """
@@ -157,9 +157,9 @@ def _check_source(i: str, seed: int, profile: str, prof: dict, kind: str) -> Non
     run = Path(adopted).expanduser()
     where = f"experiment {i}: profile {profile!r} adopts the training run {adopted}"
     if not run.is_dir():
-        raise ExperimentError(f"{where}, which is not on this machine (it is a run of the machine that trained "
+        raise ExperimentError(f"{where}, which is not on the local machine (it is a run of the machine that trained "
                               "it, and its module is not shipped); run the experiment with another profile "
-                              "(e.g. --profile session), or leave it out")
+                              "(e.g. --profile short), or leave it out")
     try:
         trained_seed = json.loads((run / "config.json").read_text())["seed"]
     except (OSError, ValueError, KeyError) as exc:

@@ -3,7 +3,7 @@
 With ``training.ray_workers`` (rollout workers as Ray actors), the only modules of modpilot that
 import Ray (``pip install 'modpilot[cluster]'``).
 
-* Without an address Ray starts a private local cluster on this machine: 127.0.0.1 only,
+* Without an address Ray starts a private cluster on the local machine: 127.0.0.1 only,
   no dashboard, usage statistics off, ``workers`` CPUs. With ``address`` (``ray start
   --head`` printed it, e.g. ``10.0.0.5:6379``) the sweep joins that cluster.
 * Each task asks for ``cpus_per_run`` CPUs (one torch thread per run by default) and is

@@ -86,7 +86,7 @@ class RunFailed(RuntimeError):
 
 
 class LocalBackend:
-    """Runs as child processes on this machine, ``workers`` at a time."""
+    """Runs as child processes on the local machine, ``workers`` at a time."""
 
     name = "local"
 

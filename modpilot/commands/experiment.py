@@ -25,7 +25,7 @@ def add_parser(sub) -> None:
                    help="run every experiment with K seeds (SEED .. SEED+K-1); tables show mean ± std (default: "
                    "%(default)s)")
     x.add_argument("--backend", choices=["local", "ray"], default="local",
-                   help="local: worker processes on this machine; ray: Ray tasks (pip install "
+                   help="local: worker processes on the local machine; ray: Ray tasks (pip install "
                    "'modpilot[cluster]') (default: %(default)s)")
     x.add_argument("--workers", type=int, default=2,
                    help="runs at a time: local worker processes, or the CPUs of Ray's private local cluster "

@@ -60,7 +60,7 @@ def test_a_run_that_is_not_on_this_machine_is_reported_once_plainly(tmp_path):
             "--plan", str(_plan_without_the_runs(tmp_path)))
     assert r.returncode == 2
     assert f"experiment 1-2: profile 'modules' adopts the training run {tmp_path / 'gone'}/module2, which is not " \
-           "on this machine" in " ".join(r.stderr.split())
+           "on the local machine" in " ".join(r.stderr.split())
     assert "Traceback" not in r.stderr + r.stdout and "retry" not in r.stderr + r.stdout
     assert not out.exists()  # nothing started
 
