@@ -200,22 +200,39 @@ def _decision_lines(contract) -> list[str]:
             "action held in between (`action_repeat` in module.json)"]
 
 
+def _fine_tuning_line(contract) -> str:
+    """A PPO fine-tuning of a student (training.finetune), as the card says it."""
+    h, p = contract.hyperparameters, contract.hyperparameters.get("ppo", {})
+    family = f"flights drawn from the family `{h['scenario']}`; " if h.get("scenario") else ""
+    return (f"- learner: PPO fine-tuning of the student `{_shown(Path(contract.init_from))}` (training.finetune): "
+            f"its network is the actor, a critic {h.get('net_arch')} beside it; reward `{contract.reward}`; "
+            f"{h.get('envs')} envs, rollouts of {p.get('n_steps')} steps per env, batch {p.get('batch_size')}, "
+            f"{p.get('n_epochs')} epochs, lr {h.get('learning_rate')}, log-std from {p.get('log_std_init')}; "
+            f"critic warm-up {p.get('critic_warmup_steps', 0):,} env steps, anchor to the initial student "
+            f"{p.get('anchor_weight', 0.0)} halved every {p.get('anchor_half_life_steps', 0):,} env steps; "
+            f"{family}telemetry in training: {_telemetry_text(h)}")
+
+
 def _learned_lines(contract) -> list[str]:
     h = contract.hyperparameters
     family = f"flights drawn from the family `{h['scenario']}` (not the mission's own); " if h.get("scenario") else ""
-    return [
+    learner = _fine_tuning_line(contract) if contract.algo == "ppo" else (
         f"- learner: DAgger (training.dagger) taught by `{h.get('teacher')}`: {h.get('dagger_episodes')} flights per "
         f"iteration, the teacher flying a flight with probability {h.get('dagger_beta')} ** iteration, "
         f"{h.get('dagger_gradient_steps')} Adam steps{_epochs_text(h.get('dagger_epochs'))} "
         f"(lr {h.get('learning_rate')}, batch {h.get('batch_size')}) per iteration over the aggregated data"
         f"{' and its left-right mirror image' if h.get('dagger_mirror') else ''}; "
         f"{family}telemetry in training: {_telemetry_text(h)}; "
-        f"{h.get('process_cpu_minutes')} CPU-minutes of the training process up to this network",
+        f"{h.get('process_cpu_minutes')} CPU-minutes of the training process up to this network")
+    teacher = ("the student it started from is not on board either" if contract.algo == "ppo"
+               else "the teacher is a training-time label and is not on board")
+    return [
+        learner,
         "",
         "## What flies at run time",
         "",
-        f"- **the network decides every action**: an MLP {h.get('net_arch')} (ReLU, tanh-squashed into the action box; "
-        "`network.pt`, torch only); the teacher is a training-time label and is not on board",
+        f"- **the network decides every action**: an MLP {h.get('actor_net_arch', h.get('net_arch'))} (ReLU, tanh-squashed into the action box; "
+        f"`network.pt`, torch only); {teacher}",
         f"- its input: the feature set `{contract.features}` of `companion.features` -- state estimation only (the "
         "geometry in the own-ship's heading frame, the target's velocity, turn and climb rate from a 6 s "
         "least-squares track fit, closure and line-of-sight rate, the module's own last actions"

@@ -453,15 +453,23 @@ def _save_progress(folder: Path, env_steps: int | None, episodes: EpisodeLog) ->
 
 
 def _hyperparameters(cfg: TrainConfig) -> dict:
-    if cfg.algo == PPO:  # the common ones and its own section
-        return {k: v for k, v in asdict(cfg).items()
-                if k in ("net_arch", "learning_rate", "gamma", "envs", "ppo", "scenario", "flight_mode", "eval_every",
-                         "sensor_mix", "residual_over", "residual_scale",
-                         "eval_episodes", "stop_at")}
+    if cfg.fine_tunes_student:  # and the actor's widths: the student's (net_arch is the critic's)
+        from .finetune import load_student
+
+        return {**_hyperparameters_ppo(cfg), "actor_net_arch": list(load_student(cfg.init_from)["hidden"])}
+    if cfg.algo == PPO:
+        return _hyperparameters_ppo(cfg)
     return {k: v for k, v in asdict(cfg).items()
             if k in ("net_arch", "learning_rate", "batch_size", "train_freq", "gradient_steps", "gamma", "tau",
                      "learning_starts", "curriculum", "curriculum_counts", "ent_coef", "imitate", "demo_episodes", "critic_warmup_steps", "residual_over", "residual_scale", "sensor_mix", "eval_every",
                      "eval_episodes", "stop_at")}
+
+
+def _hyperparameters_ppo(cfg: TrainConfig) -> dict:
+    """The common ones and PPO's own section."""
+    return {k: v for k, v in asdict(cfg).items()
+            if k in ("net_arch", "learning_rate", "gamma", "envs", "ppo", "scenario", "flight_mode", "eval_every",
+                     "sensor_mix", "residual_over", "residual_scale", "eval_episodes", "stop_at")}
 
 
 __all__ = ["TrainConfig", "TrainOutcome", "train", "run_training", "summary", "ModuleError", "EPISODE_FIELDS"]
