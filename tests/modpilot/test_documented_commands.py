@@ -37,9 +37,11 @@ def documented_commands() -> list[tuple[str, str]]:
         fenced, lines = False, doc.read_text().splitlines()
         for number, line in enumerate(lines, 1):
             where = f"{doc.relative_to(ROOT)}:{number}"
-            while line.endswith("\\") and number < len(lines):  # a shell line continued
-                line = line[:-1] + " " + lines[number].strip()
-                lines[number] = ""
+            following = number  # the index of the next line
+            while line.endswith("\\") and following < len(lines):  # a shell line continued, over any number of lines
+                line = line[:-1] + " " + lines[following].strip()
+                lines[following] = ""
+                following += 1
             if line.lstrip().startswith("```"):
                 fenced = not fenced
                 continue
