@@ -121,6 +121,7 @@ class PpoSettings:
     critic_warmup_steps: int = 0  # env steps at the start in which only the critic learns (the actor held)
     anchor_weight: float = 0.0  # the weight of the squared drift from the initial student's action ...
     anchor_half_life_steps: int = 500_000  # ... halved every this many env steps after the warm-up
+    critic_learning_rate: float = 0.0  # the critic's own Adam step (0: --learning-rate, the actor's)
 
     def validate(self, envs: int) -> None:
         whole = {"n_steps": self.n_steps, "batch_size": self.batch_size, "n_epochs": self.n_epochs,
@@ -137,13 +138,15 @@ class PpoSettings:
                 or self.critic_warmup_steps < 0:
             raise ValueError(f"ppo.critic_warmup_steps={self.critic_warmup_steps!r}: expected env steps >= 0")
         for name in ("gae_lambda", "clip_range", "ent_coef", "vf_coef", "max_grad_norm", "log_std_init",
-                     "anchor_weight"):
+                     "anchor_weight", "critic_learning_rate"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"ppo.{name}={value!r}: expected a finite number")
         if self.anchor_weight < 0:
             raise ValueError(f"ppo.anchor_weight={self.anchor_weight!r}: expected >= 0 (0: no anchor); a negative "
                              "weight would push the actor away from the student")
+        if self.critic_learning_rate < 0:
+            raise ValueError(f"ppo.critic_learning_rate={self.critic_learning_rate!r}: expected >= 0 (0: the actor's)")
         if not 0.0 <= self.gae_lambda <= 1.0 or self.clip_range <= 0 or min(self.ent_coef, self.vf_coef) < 0:
             raise ValueError(f"ppo: gae_lambda={self.gae_lambda!r} in [0, 1], clip_range={self.clip_range!r} > 0, "
                              f"ent_coef={self.ent_coef!r} and vf_coef={self.vf_coef!r} >= 0 expected")
@@ -326,9 +329,10 @@ class TrainConfig:
                 raise ValueError(f"init_from={self.init_from!r}: a {source.algo!r} module; --algo ppo starts from "
                                  "a PPO module's weights (RUN/module or RUN/best of a PPO run) or fine-tunes a "
                                  "learned module (a DAgger student)")
-        if (self.ppo.critic_warmup_steps or self.ppo.anchor_weight) and not self.fine_tunes_student:
-            raise ValueError("ppo.critic_warmup_steps / ppo.anchor_weight: for fine-tuning a learned student "
-                             "(--init-from a learned module)")
+        if (self.ppo.critic_warmup_steps or self.ppo.anchor_weight or self.ppo.critic_learning_rate) \
+                and not self.fine_tunes_student:
+            raise ValueError("ppo.critic_warmup_steps / ppo.anchor_weight / ppo.critic_learning_rate: for "
+                             "fine-tuning a learned student (--init-from a learned module)")
 
     def _validate_student(self, source) -> None:
         """A student PPO can fine-tune: one network, this run's aircraft, mission and flight mode."""

@@ -11,7 +11,9 @@ found for a failure of naive fine-tuning (``shared/LEARNING.md``):
   not SB3's 0, which turns a deterministic student into a random one (SAC's collapse from 76 to 44 %);
 * **a critic warm-up** (PIRLNav, Ramrakhya et al. 2023): for the first ``ppo.critic_warmup_steps``
   env steps only the value network learns, on the student's own rollouts; the actor and its
-  log-std are held, so the first policy gradients come from a critic that knows the task;
+  log-std are held, so the first policy gradients come from a critic that knows the task. The
+  critic has its own learning rate (``ppo.critic_learning_rate``): a fresh critic needs Adam's usual
+  step while a good actor wants a small one;
 * **an anchor to the initial student** (kickstarting, Schmitt et al. 2018; DAPG): the loss adds
   ``w(t) x mean(((mu(s) - mu_0(s)) / half-box)^2)`` over each minibatch, ``mu_0`` the student as it
   began (frozen, saved in the model), ``w(t) = ppo.anchor_weight x 0.5 ^ (t / ppo.anchor_half_life_steps)``
@@ -103,7 +105,12 @@ class StudentPolicy(ActorCriticPolicy):
                 self.mlp_extractor.policy_net[2 * i].bias.copy_(state[f"{layer}.bias"])
             self.action_net.weight.copy_(state[f"{layers[-1]}.weight"])
             self.action_net.bias.copy_(state[f"{layers[-1]}.bias"])
-        # the initial student, frozen (made after the optimiser: not among its parameters)
+        # two parameter groups, the actor's and the critic's, so that the critic may learn at its own rate
+        # (AnchoredPPO.critic_learning_rate); the initial student, frozen, is made after: in neither
+        actor = {id(p) for p in self.actor_parameters()}
+        self.optimizer = self.optimizer_class(
+            [{"params": self.actor_parameters()}, {"params": [p for p in self.parameters() if id(p) not in actor]}],
+            lr=lr_schedule(1), **self.optimizer_kwargs)
         self.anchor = build_network(len(student["input_mean"]), hidden)
         self.anchor.load_state_dict(state)
         self.anchor.requires_grad_(False)
@@ -154,11 +161,20 @@ class AnchoredPPO(PPO):
     the two changes marked."""
 
     def __init__(self, *args, critic_warmup_steps: int = 0, anchor_weight: float = 0.0,
-                 anchor_half_life_steps: int = 500_000, **kwargs):
+                 anchor_half_life_steps: int = 500_000, critic_learning_rate: float = 0.0, **kwargs):
         self.critic_warmup_steps = critic_warmup_steps
         self.anchor_weight = anchor_weight
         self.anchor_half_life_steps = anchor_half_life_steps
+        self.critic_learning_rate = critic_learning_rate  # 0: the actor's
         super().__init__(*args, **kwargs)
+
+    def _update_learning_rate(self, optimizers) -> None:
+        """The actor's group at the schedule's rate, the critic's at ``critic_learning_rate`` (0: the same)."""
+        lr = self.lr_schedule(self._current_progress_remaining)
+        actor, critic = self.policy.optimizer.param_groups
+        actor["lr"], critic["lr"] = lr, self.critic_learning_rate or lr
+        self.logger.record("train/learning_rate", lr)
+        self.logger.record("train/critic_learning_rate", critic["lr"])
 
     def anchor_weight_at(self, env_steps: int) -> float:
         """w(t): 0 during the warm-up, then ``anchor_weight`` halved every ``anchor_half_life_steps``."""

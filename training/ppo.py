@@ -92,6 +92,7 @@ def new_model(cfg: TrainConfig, envs, run: Path) -> PPO:
                            clip_range=p.clip_range, ent_coef=p.ent_coef, vf_coef=p.vf_coef,
                            max_grad_norm=p.max_grad_norm, critic_warmup_steps=p.critic_warmup_steps,
                            anchor_weight=p.anchor_weight, anchor_half_life_steps=p.anchor_half_life_steps,
+                           critic_learning_rate=p.critic_learning_rate,
                            policy_kwargs={"student": load_student(cfg.init_from), "vf_arch": arch,
                                           "log_std_init": p.log_std_init},
                            seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"), verbose=0)

@@ -39,6 +39,7 @@ PPO_HELP = {  # --ppo-FIELD: training.config.PpoSettings
     "anchor_weight": "fine-tuning a student: the weight of the squared drift from its initial action (0: none)",
     "anchor_half_life_steps": "fine-tuning a student: env steps (after the warm-up) in which the anchor's weight "
                               "halves",
+    "critic_learning_rate": "fine-tuning a student: the critic's own Adam step (0: --learning-rate, the actor's)",
 }
 
 

@@ -166,3 +166,20 @@ def test_training_curve_compares_runs_by_their_evaluations(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "modpilot", "training-curve", "--evaluations", str(tmp_path / "a"),
                           "--labels", "x", "y"], capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "2 label(s) for 1 run(s)" in bad.stderr
+
+
+def test_the_critic_learns_at_its_own_rate(tmp_path):
+    cfg = _config(tmp_path / "r", critic_learning_rate=1e-3)
+    cfg.learning_rate = 1e-5
+    cfg.validate()
+    envs = make_envs(cfg)
+    try:
+        model = new_model(cfg, envs, tmp_path)
+        model.learn(64)
+        actor, critic = model.policy.optimizer.param_groups
+        assert actor["lr"] == 1e-5 and critic["lr"] == 1e-3
+        ids = {id(p) for p in critic["params"]}
+        assert all(id(p) in ids for p in model.policy.mlp_extractor.value_net.parameters())
+        assert not any(id(p) in ids for p in model.policy.anchor.parameters())
+    finally:
+        envs.close()
