@@ -50,7 +50,12 @@ class ModuleSpec:
 
 
 def load_graph(path: str | Path) -> list[ModuleSpec]:
+    """The graph file's modules in order. A module's ``path`` is relative to the graph file; where no
+    folder is there, a shipped module of that name (``baseline/pursuit-track``, as ``modpilot eval``
+    resolves names), so a copied graph flies the shipped modules it names."""
     path = _graph_file(Path(path).expanduser())
+    if not path.is_file():
+        raise ModuleError(f"no module graph {path}{_graph_hint(path)}")
     try:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -63,7 +68,7 @@ def load_graph(path: str | Path) -> list[ModuleSpec]:
         missing = {"name", "path", "mission"} - set(entry)
         if missing:
             raise ModuleError(f"{path}: modules[{i}] lacks {sorted(missing)}")
-        folder = (path.parent / entry["path"]).resolve()
+        folder = _module_folder(path, entry["path"], f"{path}: modules[{i}] ({entry['name']!r})")
         mission = load_mission(entry["mission"])
         _check_fits(folder, mission, f"{path}: modules[{i}] ({entry['name']!r})")
         specs.append(ModuleSpec(entry["name"], folder, mission))
@@ -80,6 +85,31 @@ def _graph_file(path: Path) -> Path:
         if candidate.is_file():
             return candidate
     return path  # not there: load_graph says so
+
+
+def _module_folder(graph: Path, given: str, where: str) -> Path:
+    """A graph entry's module folder: relative to the graph file, else a shipped module of that name."""
+    folder = (graph.parent / given).resolve()
+    if (folder / "module.json").is_file():
+        return folder
+    try:
+        return resolve_module(given)
+    except ModuleError:
+        raise ModuleError(f"{where}: no module at {folder} (a module's path is relative to the graph file) and no "
+                          f"shipped module {given!r} (`modpilot eval --help` lists how shipped names resolve)") from None
+
+
+def _graph_hint(path: Path) -> str:
+    """ " -- did you mean ...?" with the shipped graphs' closest name, and where they are."""
+    import difflib
+
+    from modpilot.modules import MODULES_DIR
+
+    shipped = sorted(str(p.relative_to(MODULES_DIR.parent)) for p in MODULES_DIR.rglob("*.toml")
+                     if p.is_file() and "[[modules]]" in p.read_text())
+    close = difflib.get_close_matches(str(path), shipped, n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]}?" if close else ""
+    return f"{hint} (shipped graphs: {', '.join(shipped[:6])}{', ...' if len(shipped) > 6 else ''})"
 
 
 def _check_fits(folder: Path, mission: Mission, where: str) -> None:

@@ -18,6 +18,7 @@ exit 2; Ctrl-C in a long command is one line and exit 130 (``modpilot.progress``
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from rich.console import Console
@@ -60,6 +61,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         return args.run(args, console)
+    except BrokenPipeError:  # the reader went away (`modpilot tlog FILE | head`): stop quietly, as cat does
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # Python's own flush at exit must not fail again
+        return 141  # 128 + SIGPIPE, what a shell reports for a command cut off by its pipe
     except (SitlError, ValueError, OSError, TimeoutError, RuntimeError) as exc:  # DemoError, RunFailed, ...
         make_console(stderr=True).print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         return 2

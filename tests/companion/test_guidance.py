@@ -467,3 +467,16 @@ def test_the_weave_turns_wider_while_the_closure_flown_runs_above_the_braking_cu
     (folder_bad / "guidance.toml").write_text(text.replace("weave_closure_offset_deg = 90.0", "weave_closure_offset_deg = 200.0"))
     with pytest.raises(ModuleError, match="weave_closure_offset_deg = 200.0: expected 0 to 180"):
         load_guidance(folder_bad)
+
+
+def test_a_copied_graph_flies_the_shipped_modules_it_names(tmp_path):
+    from modpilot.companion.modules import load_graph
+    from modpilot.modules import MODULES_DIR
+
+    copy = tmp_path / "mine.toml"
+    copy.write_text((MODULES_DIR / "type1.toml").read_text())  # its paths are relative to modules/
+    shipped = load_graph(MODULES_DIR / "type1.toml")
+    assert [s.path for s in load_graph(copy)] == [s.path for s in shipped]
+    copy.write_text('[[modules]]\nname = "x"\npath = "nowhere/at-all"\nmission = "track-hold"\n')
+    with pytest.raises(ModuleError, match="relative to the graph file"):
+        load_graph(copy)

@@ -36,7 +36,7 @@ def _bad_inputs(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         "malformed scenario": (["--scenario", str(malformed)], f"cannot read scenario file {malformed}: "),
         "misspelt scenario key": (["--scenario", str(misspelt)], "missing field target.speed_fps; unknown field "
                                   "target.sped_fps (did you mean target.speed_fps, which is missing?)"),
-        "no graph file": (["--graph", str(tmp_path / "nope.toml")], "cannot read module graph"),
+        "no graph file": (["--graph", str(tmp_path / "nope.toml")], "no module graph"),
         "missing module": (["--graph", str(missing_module)], "no-such-module"),
         "misspelt mission": (["--graph", str(bad_mission)], "unknown mission 'aproach-hold'"),
     }

@@ -175,7 +175,7 @@ def test_a_documented_command_parses_and_names_what_exists(where, command, monke
     ("modpilot eval modules/type1-approach --episodes 10", "no module 'modules/type1-approach'"),
     ("modpilot eval modules/residual/type1-approach --episode 10", "has no option --episode"),
     ("modpilot demo --scenario aproach+track", "unknown scenario 'aproach+track'"),
-    ("modpilot companion --graph modules/type3.toml", "cannot read module graph"),
+    ("modpilot companion --graph modules/type3.toml", "no module graph modules/type3.toml; did you mean"),
     ("modpilot train --mission trak-hold --run-dir ~/r", "unknown mission 'trak-hold'"),
     ("modpilot sitl --speed fast", "does not parse"),
 ])

@@ -70,6 +70,16 @@ def test_the_readme_command_decodes_our_status_message_that_plain_mavlogdump_can
     assert status[0]["timestamp"] == pytest.approx(START_UNIX_S) and status[0]["compid"] == 191
 
 
+def test_tlog_into_a_pipe_closed_early_stops_quietly(tmp_path):
+    tlog = _tlog(tmp_path / "flight.tlog", samples=3000)  # more than a pipe's buffer holds
+    reader = subprocess.Popen([sys.executable, "-m", "modpilot", "tlog", str(tlog)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE)
+    assert reader.stdout.readline()  # `| head -1`
+    reader.stdout.close()
+    _, err = reader.communicate(timeout=60)
+    assert reader.returncode == 141 and b"Broken pipe" not in err and b"Traceback" not in err, err
+
+
 # -- 3: plot and export-acmi --------------------------------------------------------------------------------------
 
 def test_acmi_reference_time_is_the_flights_start_from_the_tlog(tmp_path):
