@@ -6,7 +6,8 @@
 * ``commands.train``: ``train`` (one module, ``training.train`` / ``training.dagger``),
   ``ship-module`` (a run made ready to ship), ``ensemble`` (learned modules joined, their actions
   averaged), ``training-curve`` (a run's progress)
-* ``commands.evaluate``: ``eval``, ``suite``, ``suite-compare`` (a pilot judged on seeded flights)
+* ``commands.evaluate``: ``eval``, ``suite``, ``suite-compare`` (a pilot judged on seeded flights), ``modules``
+  (the shipped modules and graphs: ``modpilot.catalogue``)
 * ``commands.experiment``: ``experiment`` (the paper's Experiments 1-4, tabulated)
 * ``commands.vehicle``: ``sitl`` (the simulated vehicle over MAVLink), ``companion`` (the pilot on board)
 * ``commands.ground``: ``monitor``, ``plot``, ``demo``, ``export-acmi``, ``tlog`` (what a person runs,

@@ -97,6 +97,16 @@ def add_parser(sub) -> None:
     c.add_argument("--title", default="", help="the picture's title")
     c.set_defaults(run=run_suite_compare)
 
+    m = sub.add_parser("modules", help="the shipped modules and graphs: kind, mission, aircraft, mode, cost, suite",
+                       description="List every shipped module (its folder under modules/: `modpilot eval NAME` flies "
+                       "it) with its kind, missions, aircraft, flight mode, the learner that made it and its CPU "
+                       "cost, and its suite figure from its card (suite.md); then every graph (`modpilot demo "
+                       "--graph NAME`) with its aircraft and modules. Read from the modules' own files "
+                       "(modpilot.catalogue).")
+    m.add_argument("--json", action="store_true", help="print the catalogue as JSON")
+    m.add_argument("--kind", help="only modules of this kind (guidance, learned, residual, sac)")
+    m.set_defaults(run=run_modules)
+
 
 def _check_episodes(args) -> None:
     if args.episodes is not None and args.episodes <= 0:
@@ -246,3 +256,35 @@ def run_suite_compare(args: argparse.Namespace, console: Console) -> int:
         suite_chart(results, args.png, title=args.title)
     return 0
 
+
+
+def run_modules(args: argparse.Namespace, console: Console) -> int:
+    from rich.table import Table
+
+    from modpilot.catalogue import catalogue
+
+    data = catalogue()
+    if args.kind:
+        kinds = sorted({m["kind"] for m in data["modules"]})
+        if args.kind not in kinds:
+            raise ValueError(f"--kind {args.kind!r}: the shipped modules' kinds are {kinds}")
+        data["modules"] = [m for m in data["modules"] if m["kind"] == args.kind]
+    if args.json:
+        print(json.dumps(data, indent=1))
+        return 0
+    table = Table(title="shipped modules (modpilot eval NAME)")
+    for column in ("module", "kind", "missions", "aircraft", "mode", "learner", "CPU-min", "suite"):
+        table.add_column(column)
+    for m in data["modules"]:
+        suite = m["suite"]
+        table.add_row(m["name"], m["kind"], ", ".join(m["missions"]), m["aircraft"], m["flight_mode"], m["learner"],
+                      "" if m["cpu_minutes"] is None else f"{m['cpu_minutes']:.1f}",
+                      "" if suite is None else f"{suite['suite']}: {suite['success']:.1%} of {suite['flights']}")
+    console.print(table)
+    graphs = Table(title="graphs (modpilot demo --graph NAME)")
+    for column in ("graph", "aircraft", "modules"):
+        graphs.add_column(column)
+    for g in data["graphs"]:
+        graphs.add_row(g["name"], g["aircraft"] or "any", " -> ".join(g["modules"]))
+    console.print(graphs)
+    return 0

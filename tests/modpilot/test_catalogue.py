@@ -1,0 +1,36 @@
+"""`modpilot modules`: every shipped module and graph, read from their own files."""
+import json
+import subprocess
+import sys
+
+from modpilot.catalogue import catalogue
+from modpilot.modules import MODULES_DIR
+
+
+def test_every_shipped_module_and_graph_is_listed_with_its_contract_and_suite():
+    data = catalogue()
+    names = {m["name"] for m in data["modules"]}
+    folders = {str(p.parent.relative_to(MODULES_DIR)) for p in MODULES_DIR.rglob("module.json")
+               if "base" not in p.parent.relative_to(MODULES_DIR).parts}
+    assert names == folders and "baseline/pursuit-track-stabilised" in names
+    learned = {m["name"]: m for m in data["modules"] if m["kind"] == "learned"}
+    track = learned["learned/type1-track"]
+    assert track["missions"] == ["track-hold"] and track["flight_mode"] == "stabilised" and track["learner"] == "dagger"
+    assert track["cpu_minutes"] == json.loads((MODULES_DIR / "learned/type1-track/selection.json").read_text())[
+        "process_cpu_minutes"]
+    line = (MODULES_DIR / "learned/type1-track/suite.md").read_text().splitlines()[2]
+    assert f"{track['suite']['flights']} flights, overall success {100 * track['suite']['success']:.1f}%" in line
+    graphs = {g["name"]: g for g in data["graphs"]}
+    assert graphs["type1.toml"]["modules"] == ["baseline/pursuit-approach-stabilised",
+                                               "baseline/pursuit-track-stabilised"]
+
+
+def test_the_command_prints_tables_json_and_refuses_an_unknown_kind():
+    run = [sys.executable, "-m", "modpilot", "modules"]
+    table = subprocess.run(run, capture_output=True, text=True, timeout=120)
+    assert table.returncode == 0 and "learned/type2-track" in table.stdout and "type1.toml" in table.stdout
+    only = json.loads(subprocess.run(run + ["--json", "--kind", "guidance"], capture_output=True, text=True,
+                                     timeout=120).stdout)
+    assert only["modules"] and all(m["kind"] == "guidance" for m in only["modules"])
+    bad = subprocess.run(run + ["--kind", "nope"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "the shipped modules' kinds are" in bad.stderr
