@@ -87,6 +87,29 @@ def _graph_file(path: Path) -> Path:
     return path  # not there: load_graph says so
 
 
+def graph_aircraft(path: str | Path) -> str | None:
+    """The aircraft a graph file names (``aircraft = "uav_type1"`` at its top: the graph was made for it),
+    or None for a graph any aircraft may fly (the guidance law's)."""
+    path = _graph_file(Path(path).expanduser())
+    try:
+        aircraft = tomllib.loads(path.read_text()).get("aircraft")
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ModuleError(f"cannot read module graph {path}: {exc}") from exc
+    if aircraft is not None and not isinstance(aircraft, str):
+        raise ModuleError(f"{path}: aircraft = {aircraft!r}: expected an aircraft's name (uav_type1)")
+    return aircraft
+
+
+def check_graph_aircraft(path: str | Path, aircraft: str | None) -> str | None:
+    """The aircraft to fly graph ``path`` on: ``aircraft`` if given, else the graph's own; one that is not
+    the graph's is refused in one line (a type 2 graph flown on type 1 would be type 1's table)."""
+    own = graph_aircraft(path)
+    if aircraft and own and aircraft != own:
+        raise ModuleError(f"graph {path} is made for {own}, not {aircraft}: give --aircraft {own}, or a graph "
+                          f"of {aircraft}")
+    return aircraft or own
+
+
 def _module_folder(graph: Path, given: str, where: str) -> Path:
     """A graph entry's module folder: relative to the graph file, else a shipped module of that name."""
     folder = (graph.parent / given).resolve()

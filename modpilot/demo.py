@@ -155,8 +155,11 @@ class Demo:
         from modpilot.sitl.scenario import load_scenario
 
         load_scenario(self.cfg.scenario)
+        from modpilot.companion.modules import check_graph_aircraft
+
         graph = self.cfg.graph_path()
         load_graph(graph)
+        check_graph_aircraft(graph, self.cfg.aircraft)  # a graph made for another aircraft: one line
         if self.cfg.link:
             from modpilot.sitl.link_spec import load_link
 

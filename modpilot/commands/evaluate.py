@@ -74,7 +74,8 @@ def add_parser(sub) -> None:
     s.add_argument("--seed", type=int, default=50_000,
                    help="condition c, episode i uses seed SEED + 1000 c + i (default: %(default)s, disjoint "
                    "from the training seeds)")
-    s.add_argument("--aircraft", help="fly on this UAV (default: the modules' own; baselines: uav_type1)")
+    s.add_argument("--aircraft", help="fly on this UAV (default: the graph's or the modules' own; baselines: "
+                   "uav_type1); a graph made for another aircraft is refused")
     s.add_argument("--only", nargs="+", metavar="NAME", help="fly only these conditions (by name)")
     s.add_argument("--workers", type=int, default=2, help="worker processes (default: %(default)s)")
     s.add_argument("--json", action="store_true", help="print the table as JSON on stdout")
@@ -185,11 +186,15 @@ def run_suite(args: argparse.Namespace, console: Console) -> int:
         missing = [n for n in args.only if n not in known]
         if missing:
             raise ValueError(f"--only {missing}: no such condition in suite {suite.name!r}; expected among {known}")
+    aircraft = args.aircraft
     if args.graph:
+        from modpilot.companion.modules import check_graph_aircraft
+
         modules = tuple(str(spec.path) for spec in load_graph(args.graph))
+        aircraft = check_graph_aircraft(args.graph, aircraft)  # the graph's own, unless told
     else:
         modules = tuple(args.modules)
-    pilot_set = PilotSet(modules=modules, baseline=args.baseline, aircraft=args.aircraft)
+    pilot_set = PilotSet(modules=modules, baseline=args.baseline, aircraft=aircraft)
     total = sum(c.episodes for c in suite.conditions if not args.only or c.name in args.only)
     with episode_progress(total, f"suite {suite.name}: {pilot_set.label}") as on_episode:
         result = run_suite(suite, pilot_set, seed=args.seed, workers=args.workers,

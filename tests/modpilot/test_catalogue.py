@@ -34,3 +34,21 @@ def test_the_command_prints_tables_json_and_refuses_an_unknown_kind():
     assert only["modules"] and all(m["kind"] == "guidance" for m in only["modules"])
     bad = subprocess.run(run + ["--kind", "nope"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "the shipped modules' kinds are" in bad.stderr
+
+
+def test_a_graph_made_for_one_aircraft_is_flown_on_it_and_refused_on_another(tmp_path):
+    from modpilot.companion.modules import check_graph_aircraft, graph_aircraft
+
+    assert graph_aircraft("modules/type2.toml") == "uav_type2"
+    assert graph_aircraft("modules/baseline/pursuit-stabilised.toml") is None  # the law flies any aircraft
+    assert check_graph_aircraft("modules/type2.toml", None) == "uav_type2"  # the suite's default: the graph's own
+    run = [sys.executable, "-m", "modpilot", "suite", "--graph", "modules/type2.toml", "--suite", "paper",
+           "--aircraft", "uav_type1", "--episodes", "1"]
+    refused = subprocess.run(run, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2
+    assert "graph modules/type2.toml is made for uav_type2, not uav_type1" in " ".join(refused.stderr.split())
+    out = tmp_path / "t2"
+    flown = subprocess.run(run[:-4] + ["--only", "paper track", "--episodes", "1", "--out", str(out)],
+                           capture_output=True, text=True, timeout=300)
+    assert flown.returncode == 0, flown.stderr
+    assert json.loads((out / "suite.json").read_text())["aircraft"] == "uav_type2"
