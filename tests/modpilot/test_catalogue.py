@@ -52,3 +52,19 @@ def test_a_graph_made_for_one_aircraft_is_flown_on_it_and_refused_on_another(tmp
                            capture_output=True, text=True, timeout=300)
     assert flown.returncode == 0, flown.stderr
     assert json.loads((out / "suite.json").read_text())["aircraft"] == "uav_type2"
+
+
+def test_the_modules_readmes_name_every_shipped_module_and_quote_the_learned_ones_suite_from_their_cards():
+    readme = (MODULES_DIR / "README.md").read_text()
+    for m in catalogue()["modules"]:
+        group, name = m["name"].split("/", 1)
+        own = MODULES_DIR / group / "README.md"
+        text = readme + (own.read_text() if own.is_file() else "")
+        assert name in text, f"{m['name']} is shipped but neither modules/README.md nor {group}/README.md names it"
+    learned = (MODULES_DIR / "learned" / "README.md").read_text()
+    for m in catalogue()["modules"]:
+        if m["kind"] != "learned" or m["suite"] is None or m["suite"]["suite"] != "generalist":
+            continue
+        row = next(line for line in learned.splitlines() if line.startswith(f"| {m['name'].split('/', 1)[1]} |"))
+        assert f"**{100 * m['suite']['success']:.1f} %**" in row or f"**{100 * m['suite']['success']:.0f} %**" in row, \
+            f"modules/learned/README.md's row of {m['name']} does not quote its card's generalist figure"
