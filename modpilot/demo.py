@@ -169,7 +169,7 @@ class Demo:
     def run(self) -> dict:
         cfg = self.cfg
         graph = self.check()  # before a process starts or the folder is made: a bad input leaves nothing
-        self._check_ports_free()
+        self.check_ports_free()
         self.out.mkdir(parents=True, exist_ok=True)
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         started = time.monotonic()
@@ -198,7 +198,7 @@ class Demo:
                 signal.signal(s, handler)
         return self._finish(code, time.monotonic() - started)
 
-    def _check_ports_free(self) -> None:
+    def check_ports_free(self) -> None:
         """The companion's ports must be free: a stray companion there would be watched instead of ours."""
         p = ports(self.cfg.instance)
         for proto, port in (("udp", p.companion), ("tcp", p.zenoh)):

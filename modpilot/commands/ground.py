@@ -213,6 +213,7 @@ def run_demo(args: argparse.Namespace, console: Console) -> int:
         cfg.timeout_s = max(cfg.timeout_s, cfg.max_sim_s / args.speed + REAL_TIME_MARGIN_S)
     demo = Demo(cfg, console=console, live=not args.quiet)
     graph = demo.check()  # a bad scenario, graph, mission or link: now, before any process or folder
+    demo.check_ports_free()  # a busy port too: the output folder named below is then made
     console.print(f"modpilot demo: {cfg.aircraft}, {cfg.scenario}, seed {cfg.seed}, noise N={cfg.noise:g}, "
                   f"altitude offset {cfg.alt_offset_ft:g} ft, "
                   f"{'lockstep' if cfg.speed is None else f'{cfg.speed:g}x real time'}; modules "

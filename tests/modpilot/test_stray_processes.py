@@ -120,6 +120,7 @@ def test_the_demo_with_a_stray_companion_says_who_holds_the_port_and_exits_2(tmp
     assert demo.returncode == 2 and elapsed < 60, out + err
     assert f"is in use by pid {stray.pid} (" in err and "modpilot companion --instance 37" in err, err
     assert "mission FAILURE" not in out
+    assert "output" not in out and not (tmp_path / "out").exists()  # no folder named that is never made
 
 
 def test_the_demo_with_a_stray_sitl_refuses_it_and_exits_2_with_the_reason(tmp_path):
