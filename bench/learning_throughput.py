@@ -117,7 +117,7 @@ def interleaved(raw, ours, chunk: int, rounds: int) -> tuple[float, float, float
     return 1.0 / statistics.median(raw_s), 1.0 / statistics.median(ours_s), statistics.median(ratios)
 
 
-def _raw_rate(steps: int, _=None) -> float:
+def _raw_rate(steps: int) -> float:
     """Raw JSBSim agent steps per wall-second in this process (a pool worker's task)."""
     raw = make_raw(AIRCRAFT)
     raw(50, 24)

@@ -97,12 +97,17 @@ def _ties(pairs: list[tuple[dict, dict]]) -> dict:
     return out
 
 
-def compare(pairs: list[tuple[dict, dict]]) -> dict:
-    """One condition's (or the whole suite's) paired figures."""
-    d = np.array([float(y["success"]) - float(x["success"]) for x, y in pairs])
+def _differences(pairs: list[tuple[dict, dict]]) -> np.ndarray:
+    return np.array([float(y["success"]) - float(x["success"]) for x, y in pairs])
+
+
+def compare(pairs: list[tuple[dict, dict]], strata: list[list[tuple[dict, dict]]] | None = None) -> dict:
+    """One condition's (or the whole suite's) paired figures; ``strata``: the pairs split by condition, for a
+    bootstrap that resamples within each (default: one stratum)."""
+    d = _differences(pairs)
     b = sum(1 for x, y in pairs if x["success"] and not y["success"])
     c = sum(1 for x, y in pairs if y["success"] and not x["success"])
-    low, high = bootstrap_interval([d])
+    low, high = bootstrap_interval([_differences(p) for p in strata] if strata else [d])
     return {"flights": len(pairs), "a": sum(x["success"] for x, _ in pairs) / len(pairs),
             "b": sum(y["success"] for _, y in pairs) / len(pairs), "difference": float(d.mean()),
             "interval": (low, high), "a_only": b, "b_only": c, "mcnemar_p": mcnemar_p(b, c), **_ties(pairs)}
@@ -112,10 +117,7 @@ def compare_results(a: dict, b: dict, where_a: str = "A", where_b: str = "B") ->
     """Every condition both flew, and the whole suite (bootstrap stratified by condition)."""
     pairs = pair(a, b, where_a, where_b)
     rows = {name: compare(p) for name, p in pairs.items()}
-    everything = [x for p in pairs.values() for x in p]
-    whole = compare(everything)
-    whole["interval"] = bootstrap_interval(
-        [np.array([float(y["success"]) - float(x["success"]) for x, y in p]) for p in pairs.values()])
+    whole = compare([x for p in pairs.values() for x in p], strata=list(pairs.values()))
     return {"suite": a["suite"], "seed": a["seed"], "a": a["pilot"], "b": b["pilot"],
             "aircraft": (a.get("aircraft"), b.get("aircraft")), "conditions": rows, "overall": whole}
 
