@@ -56,8 +56,12 @@ LEARNERS = {
                                                                           train_freq=4)),
     "SAC 256x256, batch 256, 1 update / step": ("sac", dict(net_arch=[256, 256], batch_size=256, train_freq=1)),
     "SAC 64x64, batch 128, 1 update / 8 steps": ("sac", dict(net_arch=[64, 64], batch_size=128, train_freq=8)),
+    # the same updates per transition as the row above, the env's steps batched: 4 envs, one update per 2 vector steps
+    "SAC 64x64, batch 128, 4 envs, 1 update / 8 transitions": ("sac", dict(net_arch=[64, 64], batch_size=128,
+                                                                             train_freq=2, envs=4)),
 }
-QUICK = ("PPO 64x64, 16 envs, n_steps 256, batch 1024, 5 epochs (default)", "SAC 64x64, batch 128, 1 update / 8 steps")
+QUICK = ("PPO 64x64, 16 envs, n_steps 256, batch 1024, 5 epochs (default)", "SAC 64x64, batch 128, 1 update / 8 steps",
+         "SAC 64x64, batch 128, 4 envs, 1 update / 8 transitions")
 
 
 def _cpu() -> float:
@@ -159,7 +163,12 @@ def _sac_model(settings: dict):
 
     from modpilot.training.registration import mission_env
 
-    env = Monitor(mission_env(MISSION, AIRCRAFT, scenario=SCENARIO, flight_mode="stabilised", reward="task"))
+    from modpilot.training.vector import make_vec_env
+
+    def one(index: int = 0):
+        return Monitor(mission_env(MISSION, AIRCRAFT, scenario=SCENARIO, flight_mode="stabilised", reward="task"))
+
+    env = make_vec_env(one, settings["envs"]) if settings.get("envs", 1) > 1 else one()
     model = SAC("MlpPolicy", env, batch_size=settings["batch_size"], train_freq=settings["train_freq"],
                 gradient_steps=1, learning_starts=0, buffer_size=100_000,
                 policy_kwargs={"net_arch": settings["net_arch"]}, seed=0, device="cpu")

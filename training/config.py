@@ -208,8 +208,8 @@ class TrainConfig:
     action_repeat: int = 1  # the student decides every N agent steps and holds its action (the decision period)
     range_curriculum: float = 0.0  # > 0: training flights draw this share of the family's difficulty ranges at first
     override: bool = False  # a resume may change the config (resume_changes); not part of the run's identity
-    workers: int = 1  # processes: DAgger's flights and evaluations; PPO's envs (the same flights in any number)
-    envs: int = 1  # --algo ppo: envs stepped together (training.vector), in `workers` processes
+    workers: int = 1  # processes: DAgger's flights and evaluations; PPO's and SAC's envs (the same flights in any number)
+    envs: int = 1  # PPO and SAC: envs stepped together (training.vector), in `workers` processes
     worker_backend: str = "local"  # --algo ppo: the workers are processes here ("local") or Ray actors ("ray")
     ray_address: str | None = None  # worker_backend "ray": the cluster to join (None: a private one here)
     ppo: PpoSettings = field(default_factory=PpoSettings)  # --algo ppo's own section
@@ -244,14 +244,8 @@ class TrainConfig:
             self._validate_dagger()
         elif self.algo == PPO:
             self._validate_ppo()
-        elif self.envs != 1:
-            raise ValueError(f"envs={self.envs!r}: --envs is --algo ppo's (SAC and DAgger fly one env per process; "
-                             "DAgger's --workers fly its flights in parallel)")
-        elif (self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight
-              or self.action_repeat != 1 or self.range_curriculum or self.workers != 1):
-            raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat / workers / "
-                             "range_curriculum: --algo dagger only "
-                             "(SAC trains on --sensor-mix, over the mission's own family, deciding every step)")
+        else:
+            self._validate_off_policy()
         if self.reward not in REWARD_VARIANTS:
             raise ValueError(f"reward={self.reward!r}: expected one of {REWARD_VARIANTS}")
         if self.curriculum_counts not in CURRICULUM_COUNTS:
@@ -283,6 +277,23 @@ class TrainConfig:
             raise ValueError("residual_over and imitate: a residual starts from its base already; choose one")
         if self.imitate and self.init_from:
             raise ValueError("imitate and init_from both set the first weights: choose one")
+
+    def _validate_off_policy(self) -> None:
+        """SB3's off-policy learners (sac, tqc, ...): one env, or ``envs`` of them in ``workers`` processes."""
+        from .vector import check_envs
+
+        if (self.link is not None or self.privileged_teacher or self.scenario is not None or self.sac_weight
+                or self.action_repeat != 1 or self.range_curriculum):
+            raise ValueError("link / privileged_teacher / scenario / sac_weight / action_repeat / "
+                             "range_curriculum: --algo dagger only "
+                             "(SAC trains on --sensor-mix, over the mission's own family, deciding every step)")
+        check_envs(self.envs, self.workers)
+        if self.envs > 1 and self.curriculum:
+            raise ValueError(f"envs={self.envs}: N envs at once train without Algorithm 2's curriculum (its "
+                             "counter would live in each env): give --no-curriculum, or --envs 1")
+        if self.envs > 1 and self.imitate:
+            raise ValueError(f"envs={self.envs}: --imitate fills a one-env replay buffer with the teacher's "
+                             "flights: give --envs 1")
 
     def _validate_ppo(self) -> None:
         from modpilot.companion.contract import FLIGHT_MODES

@@ -28,6 +28,7 @@ The callbacks (episode log, checkpoint, signals, progress) are in ``training.tra
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import shlex
@@ -56,7 +57,7 @@ from .residual_env import ResidualEnv, finish_residual_module, residual_pilot
 from .sensing import SensorFamily
 from .train_callbacks import EPISODE_FIELDS, BudgetProgress, Checkpoint, EpisodeLog, SignalStop, StopOnSignal
 from .transfer import check_source, transfer_weights
-from .vector import RolloutWorkerDied
+from .vector import RolloutWorkerDied, make_vec_env
 
 
 def _missions_digest(missions: list[str]) -> str:
@@ -140,7 +141,7 @@ def run_training(cfg: TrainConfig, command: str = "", *, log=None, display=None)
         raise
     start = Spent.of(progress)
     worker_cpu = None
-    if cfg.algo == PPO:
+    if cfg.algo == PPO or cfg.envs > 1:
         from .ppo import WorkerCpu
 
         worker_cpu = WorkerCpu(env)  # the run's CPU counts its rollout workers' too
@@ -360,12 +361,15 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
     if cfg.curriculum:
         state = Algorithm2.load_state(ckpt / "curriculum.json") if resuming else None
         algorithm = Algorithm2(mission_last.curriculum, state, counts=cfg.curriculum_counts)
-    env = MissionEnv(cfg.aircraft, cfg.missions, reward=cfg.reward, gamma=cfg.gamma, curriculum=algorithm,
-                     sensor=SensorFamily() if cfg.sensor_mix else None)
-    if cfg.residual_over:  # SAC chooses a correction to the base module's command (companion.residual)
-        env = ResidualEnv(env, cfg.residual_over, cfg.residual_scale)
-    env = Monitor(env)
-    env.reset(seed=cfg.seed)
+    if cfg.envs > 1:  # N envs at once (training.vector), env i's first flight seeded seed + i
+        env = make_vec_env(functools.partial(off_policy_env, cfg.aircraft, tuple(cfg.missions), cfg.reward, cfg.gamma,
+                                             cfg.sensor_mix, cfg.residual_over, tuple(cfg.residual_scale)),
+                           cfg.envs, cfg.workers)
+        env.seed(cfg.seed)
+    else:
+        env = off_policy_env(cfg.aircraft, tuple(cfg.missions), cfg.reward, cfg.gamma, cfg.sensor_mix,
+                             cfg.residual_over, tuple(cfg.residual_scale), curriculum=algorithm)
+        env.reset(seed=cfg.seed)
     if resuming:
         try:
             progress = json.loads((ckpt / "progress.json").read_text())
@@ -400,6 +404,19 @@ def _set_up(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool, source, sav
             progress["cpu_s"] += done.get("cpu_seconds", done["seconds"])
             model.learning_starts = 0  # the buffer holds the teacher's flights: learn from the first step
     return env, model, algorithm, progress
+
+
+def off_policy_env(aircraft: str, missions: tuple[str, ...], reward: str, gamma: float, sensor_mix: bool,
+                   residual_over: str | None, residual_scale: tuple[float, ...], index: int = 0,
+                   curriculum: Algorithm2 | None = None):
+    """An env of an off-policy run: the mission(s), SAC's correction to ``residual_over``'s command when
+    given (companion.residual), in SB3's Monitor. Module level: picklable for --workers processes
+    (``index``, env i of --envs, is the vector env's to seed)."""
+    env = MissionEnv(aircraft, list(missions), reward=reward, gamma=gamma, curriculum=curriculum,
+                     sensor=SensorFamily() if sensor_mix else None)
+    if residual_over:
+        env = ResidualEnv(env, residual_over, list(residual_scale))
+    return Monitor(env)
 
 
 def _set_up_ppo(cfg: TrainConfig, run: Path, ckpt: Path, resuming: bool):

@@ -176,8 +176,14 @@ def _add_train(sub) -> None:
                         "and its action is held in between, in training and in the shipped module (its contract's "
                         "action_repeat); the estimation still sees every step and the teacher labels every state "
                         "(default: %(default)s)")
+    t.add_argument("--envs", type=int, default=None, metavar="N",
+                   help=f"--algo ppo and the off-policy learners (sac, ...): envs stepped together, in --workers "
+                   f"processes (1 to {MAX_ENVS_PER_CORE} per core; training.vector); SAC stores N transitions per "
+                   f"vector step, so one update per --train-freq steps is one per train_freq x N transitions "
+                   f"(default: {PPO_ENVS} for ppo, 1 otherwise)")
     t.add_argument("--workers", type=int, default=d.workers, metavar="N",
-                   help="--algo ppo: processes that step the --envs envs (each its share, batched); --algo "
+                   help="--algo ppo and SAC with --envs: processes that step the --envs envs (each its share, "
+                   "batched); --algo "
                    "dagger: processes that fly each iteration's flights and each evaluation's: the same flights "
                    "and numbers as one process, in less wall time; the run's CPU-minutes (--cpu-minutes, the "
                    "card) count the workers' CPU too; not with --sac-weight (default: %(default)s)")
@@ -185,9 +191,6 @@ def _add_train(sub) -> None:
                         help="--sac-weight (and --imitate): critic updates with the actor held still, after the "
                         "first cloning fit (default: %(default)s)")
     ppo = t.add_argument_group(PPO_GROUP)
-    ppo.add_argument("--envs", type=int, default=None, metavar="N",
-                     help=f"envs stepped together, in --workers processes (1 to {MAX_ENVS_PER_CORE} per core; "
-                     f"default: {PPO_ENVS})")
     ppo.add_argument("--worker-backend", choices=("local", "ray"), default=d.worker_backend,
                      help="where the --workers run: local processes, or Ray actors (one CPU each) on a "
                      "cluster (--ray-address; docs/cluster.md) (default: %(default)s)")

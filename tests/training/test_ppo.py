@@ -106,6 +106,6 @@ def test_bad_options_are_one_line_and_leave_no_folder(tmp_path, args, says):
     assert not run.exists()
 
 
-def test_envs_belong_to_ppo():
-    with pytest.raises(ValueError, match="--envs is --algo ppo's"):
+def test_envs_of_sac_need_the_curriculum_off():
+    with pytest.raises(ValueError, match="envs=2: N envs at once train without Algorithm 2's curriculum"):
         TrainConfig(algo="sac", envs=2, run_dir="/nonexistent").validate()

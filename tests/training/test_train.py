@@ -1,8 +1,10 @@
 """A real (tiny) SAC training run: budget, CSV, checkpoints, resume, transfer, contracts."""
 import csv
 import json
+import re
 
 import pytest
+from stable_baselines3 import SAC
 
 from modpilot.companion.missions import load_mission
 from modpilot.training.modules import ModuleError, check_contract, load_model, read_contract
@@ -155,3 +157,35 @@ def test_sigterm_stops_cleanly_with_a_checkpoint_and_a_module(tmp_path):
     progress = json.loads((run / "checkpoint" / "progress.json").read_text())
     assert 0 < progress["env_steps"] < 1_000_000
     assert read_contract(run / "module").env_steps == progress["env_steps"]
+
+
+def test_sac_over_n_envs_in_worker_processes_stores_every_envs_transitions_and_resumes(tmp_path):
+    """--envs 3 --workers 2: SB3's SAC over training.vector; the replay buffer holds one column per env,
+    each env's flights are logged, a worker's CPU counts, a resume continues the run."""
+    run = tmp_path / "run"
+    tiny = {**TINY, "curriculum": False, "envs": 3, "workers": 2, "missions": ["track-hold"], "reward": "task"}
+    train(TrainConfig(run_dir=str(run), env_steps=1_500, **tiny), command="test", progress_bar=False)
+    model = SAC.load(run / "checkpoint" / "model.zip", device="cpu")
+    model.load_replay_buffer(run / "checkpoint" / "replay_buffer.pkl")
+    buffer = model.replay_buffer
+    assert buffer.n_envs == 3 and buffer.pos == 500  # 1,500 transitions: 500 vector steps of 3 envs
+    firsts = buffer.observations[0, :, :]
+    assert len({tuple(row) for row in firsts.round(6)}) == 3  # three flights, not one flown three times
+    progress = json.loads((run / "checkpoint" / "progress.json").read_text())
+    assert progress["env_steps"] == 1_500
+    module = train(TrainConfig(run_dir=str(run), env_steps=2_100, **tiny), command="test", progress_bar=False)
+    assert read_contract(module).env_steps == 2_100
+    assert json.loads((run / "checkpoint" / "progress.json").read_text())["cpu_s"] > progress["cpu_s"]
+
+
+@pytest.mark.parametrize("change, says", [
+    (dict(curriculum=True), "give --no-curriculum"),
+    (dict(curriculum=False, imitate="baseline/pursuit"), "--imitate fills a one-env replay buffer"),
+    (dict(curriculum=False, envs=0), "expected a whole number of envs"),
+    (dict(curriculum=False, workers=4), "workers=4: expected 1 to envs (3)"),
+])
+def test_sac_over_n_envs_refuses_what_cannot_work(tmp_path, change, says):
+    cfg = TrainConfig(run_dir=str(tmp_path / "run"), env_steps=100, **{**TINY, "envs": 3, **change})
+    with pytest.raises(ValueError, match=re.escape(says)):
+        cfg.validate()
+    assert not (tmp_path / "run").exists()
