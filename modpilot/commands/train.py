@@ -179,7 +179,7 @@ def _add_train(sub) -> None:
     t.add_argument("--envs", type=int, default=None, metavar="N",
                    help=f"--algo ppo and the off-policy learners (sac, ...): envs stepped together, in --workers "
                    f"processes (1 to {MAX_ENVS_PER_CORE} per core; training.vector); SAC stores N transitions per "
-                   f"vector step, so one update per --train-freq steps is one per train_freq x N transitions "
+                   f"vector step, so its update frequency counts vector steps of N transitions each "
                    f"(default: {PPO_ENVS} for ppo, 1 otherwise)")
     t.add_argument("--workers", type=int, default=d.workers, metavar="N",
                    help="--algo ppo and SAC with --envs: processes that step the --envs envs (each its share, "
