@@ -14,6 +14,9 @@ import difflib
 FLIGHT_MODE_NAMES: tuple[str, ...] = ("manual", "stabilised")
 MANUAL, STABILISED = FLIGHT_MODE_NAMES
 DEFAULT_FLIGHT_MODE = MANUAL
+# "auto": the vehicle flies its uploaded plan (sitl.plan), its items flown by the companion through the
+# stabilised mode's loops -- a mode of the vehicle, not of the world or of a module's contract
+AUTO = "auto"
 
 
 class UnknownFlightMode(ValueError):

@@ -5,12 +5,13 @@ enums here are built from the generated dialect's tables, so no side restates a 
 
 * :class:`CustomMode` -- HEARTBEAT.custom_mode: MANUAL (the companion's MANUAL_CONTROL moves the
   surfaces), STABILISED (it gives roll / pitch targets to the vehicle's inner loops), FAILSAFE
-  (the SITL's failsafe flies it), TARGET (the target's HEARTBEAT: it flies its script). The
+  (the SITL's failsafe flies it), AUTO (an onboard plan: the own-ship's uploaded mission, flown by
+  the companion item by item; the target's script). The
   numbers are ArduPlane's nearest modes (0 MANUAL, 5 FBWA, 2 STABILIZE, 10 AUTO), so MAVProxy
   shows true names. ``NO_CUSTOM_MODE`` is the custom_mode of a HEARTBEAT from something that
   is no autopilot (MAV_AUTOPILOT_INVALID: the companion, a ground station), which MAVLink ignores.
 * :data:`FLIGHT_MODES` -- the modes a pilot can select (``mavlink_defs.flight_modes``: "manual",
-  "stabilised") -> their CustomMode, and the one encoding of a mode request,
+  "stabilised") -> their CustomMode; :data:`VEHICLE_MODES` adds "auto"; the one encoding of a mode request,
   :func:`set_mode_params` (MAV_CMD_DO_SET_MODE param1 / param2, SET_MODE base_mode /
   custom_mode), beside its decoder :func:`requested_mode`.
 * :class:`Phase` -- MODPILOT_MODULE_STATUS.mission_phase: WAITING, FLYING, SUCCEEDED, FAILED, LINK_LOST.
@@ -27,7 +28,7 @@ import math
 from enum import IntEnum
 
 from . import modpilot as _dialect
-from .flight_modes import FLIGHT_MODE_NAMES, check_flight_mode
+from .flight_modes import AUTO, FLIGHT_MODE_NAMES, check_flight_mode
 
 NO_CUSTOM_MODE = 0  # HEARTBEAT.custom_mode of a component with MAV_AUTOPILOT_INVALID: unused
 
@@ -61,21 +62,30 @@ def flight_mode(name: str) -> CustomMode:
     return FLIGHT_MODES[check_flight_mode(name)]
 
 
+VEHICLE_MODES: dict[str, CustomMode] = {**FLIGHT_MODES, AUTO: CustomMode.AUTO}
+
+
+def vehicle_mode(name: str) -> CustomMode:
+    """The HEARTBEAT custom_mode of a vehicle mode: a flight mode (``flight_mode``) or "auto"."""
+    return CustomMode.AUTO if name == AUTO else flight_mode(name)
+
+
 def set_mode_params(name: str) -> tuple[int, int]:
-    """(base_mode, custom_mode) asking for flight mode ``name``: MAV_CMD_DO_SET_MODE's param1 / param2
-    and SET_MODE's base_mode / custom_mode. Our modes are custom modes: MAV_MODE_FLAG_CUSTOM_MODE_ENABLED."""
-    return _dialect.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(flight_mode(name))
+    """(base_mode, custom_mode) asking for vehicle mode ``name`` ("manual", "stabilised", "auto"):
+    MAV_CMD_DO_SET_MODE's param1 / param2 and SET_MODE's base_mode / custom_mode. Our modes are custom
+    modes: MAV_MODE_FLAG_CUSTOM_MODE_ENABLED."""
+    return _dialect.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(vehicle_mode(name))
 
 
 def requested_mode(base_mode: float, custom_mode: float) -> str | None:
     """The flight mode a mode request asks for (DO_SET_MODE param1 / param2 arrive as floats), or
     None when it asks for none of ours: no MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in ``base_mode`` (a
-    standard MAV_MODE we do not fly), or a custom_mode that is not a selectable mode."""
+    standard MAV_MODE we do not fly), or a custom_mode that is not a selectable mode (``VEHICLE_MODES``)."""
     if not (math.isfinite(base_mode) and math.isfinite(custom_mode)):
         return None
     if not int(base_mode) & _dialect.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or custom_mode != int(custom_mode):
         return None
-    return next((name for name, mode in FLIGHT_MODES.items() if mode == int(custom_mode)), None)
+    return next((name for name, mode in VEHICLE_MODES.items() if mode == int(custom_mode)), None)
 
 
 def termination_code(reason: str | None) -> Termination:

@@ -367,8 +367,8 @@ MODPILOT_CUSTOM_MODE_FAILSAFE = 2
 enums["MODPILOT_CUSTOM_MODE"][2] = EnumEntry("MODPILOT_CUSTOM_MODE_FAILSAFE", """No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level, pitch at trim, trim throttle; not selectable (shown as ArduPlane STABILIZE, which levels the wings hands off).""")
 MODPILOT_CUSTOM_MODE_STABILISED = 5
 enums["MODPILOT_CUSTOM_MODE"][5] = EnumEntry("MODPILOT_CUSTOM_MODE_STABILISED", """Stabilised (ArduPlane FBWA, PX4 Stabilized): MANUAL_CONTROL y / x are roll / pitch angle targets within the aircraft's limits, z the throttle, r rudder added to the turn coordination; the vehicle's inner loops fly the surfaces.""")
-MODPILOT_CUSTOM_MODE_TARGET = 10
-enums["MODPILOT_CUSTOM_MODE"][10] = EnumEntry("MODPILOT_CUSTOM_MODE_TARGET", """The simulated target (sysid 2): it flies its scenario's script; nobody commands it (shown as ArduPlane AUTO).""")
+MODPILOT_CUSTOM_MODE_AUTO = 10
+enums["MODPILOT_CUSTOM_MODE"][10] = EnumEntry("MODPILOT_CUSTOM_MODE_AUTO", """An onboard plan flies the system (ArduPlane AUTO): the own-ship its uploaded mission (MAV_CMD_MISSION_START, or MAV_CMD_DO_SET_MODE / SET_MODE to AUTO with a plan stored; the companion flies each item with its modules through the stabilised inner loops, MANUAL_CONTROL as in STABILISED), the simulated target (sysid 2) its scenario's script, which nobody commands.""")
 MODPILOT_CUSTOM_MODE_ENUM_END = 11
 enums["MODPILOT_CUSTOM_MODE"][11] = EnumEntry("MODPILOT_CUSTOM_MODE_ENUM_END", """""")
 

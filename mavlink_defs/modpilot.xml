@@ -10,11 +10,11 @@
   <dialect>45</dialect>
   <enums>
     <enum name="MODPILOT_CUSTOM_MODE">
-      <description>The HEARTBEAT custom_mode of the vehicle's aircraft: the flight mode in force (MANUAL, STABILISED: set with MAV_CMD_DO_SET_MODE or SET_MODE, base_mode MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), the failsafe, or the target's script. The numbers are ArduPlane's for the nearest mode, because ground stations show a MAV_TYPE_FIXED_WING's custom_mode by ArduPlane's table (MAVProxy, and QGroundControl's ArduPilot support): 0 MANUAL, 2 STABILIZE, 5 FBWA, 10 AUTO.</description>
+      <description>The HEARTBEAT custom_mode of the vehicle's aircraft: the flight mode in force (MANUAL, STABILISED: set with MAV_CMD_DO_SET_MODE or SET_MODE, base_mode MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), the failsafe, or an onboard plan (the own-ship's mission, the target's script). The numbers are ArduPlane's for the nearest mode, because ground stations show a MAV_TYPE_FIXED_WING's custom_mode by ArduPlane's table (MAVProxy, and QGroundControl's ArduPilot support): 0 MANUAL, 2 STABILIZE, 5 FBWA, 10 AUTO.</description>
       <entry value="0" name="MODPILOT_CUSTOM_MODE_MANUAL"><description>Direct stick (the default): MANUAL_CONTROL x / y / r move the elevator, aileron and rudder, z the throttle (ArduPlane MANUAL).</description></entry>
       <entry value="2" name="MODPILOT_CUSTOM_MODE_FAILSAFE"><description>No MANUAL_CONTROL for FS_TIMEOUT: the failsafe holds wings level, pitch at trim, trim throttle; not selectable (shown as ArduPlane STABILIZE, which levels the wings hands off).</description></entry>
       <entry value="5" name="MODPILOT_CUSTOM_MODE_STABILISED"><description>Stabilised (ArduPlane FBWA, PX4 Stabilized): MANUAL_CONTROL y / x are roll / pitch angle targets within the aircraft's limits, z the throttle, r rudder added to the turn coordination; the vehicle's inner loops fly the surfaces.</description></entry>
-      <entry value="10" name="MODPILOT_CUSTOM_MODE_TARGET"><description>The simulated target (sysid 2): it flies its scenario's script; nobody commands it (shown as ArduPlane AUTO).</description></entry>
+      <entry value="10" name="MODPILOT_CUSTOM_MODE_AUTO"><description>An onboard plan flies the system (ArduPlane AUTO): the own-ship its uploaded mission (MAV_CMD_MISSION_START, or MAV_CMD_DO_SET_MODE / SET_MODE to AUTO with a plan stored; the companion flies each item with its modules through the stabilised inner loops, MANUAL_CONTROL as in STABILISED), the simulated target (sysid 2) its scenario's script, which nobody commands.</description></entry>
     </enum>
     <enum name="MODPILOT_PHASE">
       <description>Where the companion's mission stands.</description>

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE, MANUAL
+from modpilot.mavlink_defs.flight_modes import AUTO, DEFAULT_FLIGHT_MODE, MANUAL, STABILISED
 from modpilot.mavlink_defs.identity import OWN_SYSID
 from modpilot.mavlink_defs.manual_control import StickCommand, manual_control_to_stick
 
@@ -46,7 +46,9 @@ class ControlInput:
     @property
     def world_mode(self) -> str:
         """The mode the world flies the next tick in: the failsafe's surfaces are flown as they are."""
-        return MANUAL if self.failsafe else self.flight_mode
+        if self.failsafe:
+            return MANUAL
+        return STABILISED if self.flight_mode == AUTO else self.flight_mode  # a plan's items fly through its loops
 
     def from_sender(self, msg) -> bool:
         return (msg.get_srcSystem(), msg.get_srcComponent()) == self.sender

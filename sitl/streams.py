@@ -17,6 +17,7 @@ DEFAULT_RATES_HZ: dict[str, float] = {
     "HEARTBEAT": 1.0, "SYS_STATUS": 1.0, "SYSTEM_TIME": 1.0, "HOME_POSITION": 0.2,
     "GPS_RAW_INT": 5.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 10.0,
     "ATTITUDE": 20.0, "VFR_HUD": 5.0, "ADSB_VEHICLE": 2.0,
+    "MISSION_CURRENT": 1.0,  # the plan's progress (sitl.services.missions), as ArduPilot and PX4 stream it
     "TARGET_HEARTBEAT": 1.0, "TARGET_GLOBAL_POSITION_INT": 10.0, "TARGET_ATTITUDE": 10.0,
 }
 TARGET_PREFIX = "TARGET_"

@@ -44,6 +44,8 @@ class TelemetryBuilder:
                 | d.MAV_MODE_FLAG_SAFETY_ARMED)
         if custom_mode == CustomMode.STABILISED:  # base_mode says it too, for a ground station without our table
             base |= d.MAV_MODE_FLAG_STABILIZE_ENABLED
+        elif custom_mode == CustomMode.AUTO:  # an onboard plan: the own-ship's mission, the target's script
+            base |= d.MAV_MODE_FLAG_STABILIZE_ENABLED | d.MAV_MODE_FLAG_GUIDED_ENABLED | d.MAV_MODE_FLAG_AUTO_ENABLED
         return d.MAVLink_heartbeat_message(d.MAV_TYPE_FIXED_WING, d.MAV_AUTOPILOT_GENERIC, base,
                                            custom_mode, system_status, 3)
 
@@ -102,7 +104,7 @@ class TelemetryBuilder:
     def autopilot_version(self, version: tuple[int, int, int]) -> object:
         d = self.d
         caps = (d.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | d.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                | d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+                | d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | d.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
         sw = (version[0] << 24) | (version[1] << 16) | (version[2] << 8) | 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
         return d.MAVLink_autopilot_version_message(caps, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 1)
 

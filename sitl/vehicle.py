@@ -66,7 +66,8 @@ import numpy as np
 from modpilot.mavlink_defs import modpilot as default_dialect
 from modpilot.mavlink_defs.identity import (AUTOPILOT_COMPID, BROADCAST, COMPANION_COMPID, OWN_SYSID, TARGET_SYSID,
                                             check_run_id, ports, sitl_lock_port)
-from modpilot.mavlink_defs.modes import CustomMode, flight_mode
+from modpilot.mavlink_defs.flight_modes import AUTO
+from modpilot.mavlink_defs.modes import CustomMode, set_mode_params, vehicle_mode
 from modpilot.mavlink_defs.port_holder import PortInUse, describe_holder
 from modpilot.mavlink_defs.signing import read_signing_key
 from modpilot.mavlink_defs.tlog import TlogWriter
@@ -206,11 +207,17 @@ class Vehicle:
                     PROTOCOL_VERSION_ID: lambda: protocol_version(d)}
         self.commands = {
             OWN_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if not tgt},
-                                      self._build_for, own_once, set_mode=self._set_mode),
+                                      self._build_for, own_once, set_mode=self._set_mode,
+                                      more={d.MAV_CMD_MISSION_START: self._mission_start,
+                                            d.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current}),
             TARGET_SYSID: CommandService(d, self.schedule, {i: s for (i, tgt), s in ids.items() if tgt},
                                          self._build_for),
         }
-        self.missions = MissionService(d)
+        own = self.state.own  # home: where the flight began (HOME_POSITION)
+        self.missions = MissionService(d, (own.lat_deg, own.lon_deg, own.alt_m), broadcast=self._broadcast_all,
+                                       in_auto=lambda: self.control.flight_mode == AUTO,
+                                       is_control_sender=self.control.from_sender)
+        self.target_missions = MissionService(d, (own.lat_deg, own.lon_deg, own.alt_m), stores=False)
         self._handlers = {
             "HEARTBEAT": self._on_heartbeat, "MANUAL_CONTROL": self._on_manual_control,
             "MODPILOT_MODULE_STATUS": self._on_modpilot_module_status, "STATUSTEXT": self._forward,
@@ -285,6 +292,8 @@ class Vehicle:
         for link in self.links:
             for msg in link.poll(self.sim_s):
                 self._handle(link, msg)
+        for link, messages in self.missions.poll():  # an upload's request again, or its end
+            self._reply(link, messages)
 
     def _lockstep_once(self) -> None:
         control = self.control
@@ -311,6 +320,9 @@ class Vehicle:
             self._say_failsafe()
         self.world.set_flight_mode(self.control.world_mode)  # a change (failsafe, DO_SET_MODE) restarts the loops
         self.state = self.world.step(self.control.controls(self.state.own))
+        if self.missions.progress.active:  # the plan's items, reached where the vehicle flies
+            self.missions.reached(self.missions.progress.step(self.sim_s, self.state.own.lat_deg,
+                                                              self.state.own.lon_deg))
         if self.link is not None:
             self.seen = self.link.observe(self.sim_s, self.state.own, self.state.target)
         self.ticks += 1
@@ -333,7 +345,7 @@ class Vehicle:
     def _heartbeat(self):
         failsafe = self.control.failsafe  # system_status and custom_mode say who flies, and how
         status = self.d.MAV_STATE_CRITICAL if failsafe else self.d.MAV_STATE_ACTIVE
-        mode = CustomMode.FAILSAFE if failsafe else flight_mode(self.control.flight_mode)
+        mode = CustomMode.FAILSAFE if failsafe else vehicle_mode(self.control.flight_mode)
         return self.telemetry.heartbeat(status, mode)
 
     def _emit_due(self, force: bool = False) -> None:
@@ -341,6 +353,10 @@ class Vehicle:
 
     def _reply(self, link: UdpLink, messages: list, sysid: int = OWN_SYSID) -> None:
         self.outbox.reply(link, messages, sysid, self.sim_s)
+
+    def _broadcast_all(self, messages: list) -> None:
+        for msg in messages:
+            self.outbox.broadcast(msg, OWN_SYSID, self.sim_s)
 
     def _broadcast_text(self, severity: int, text: str) -> None:
         self.outbox.broadcast(self.telemetry.statustext(severity, text), OWN_SYSID, self.sim_s)
@@ -381,7 +397,7 @@ class Vehicle:
         if kind.startswith("COMMAND_"):
             self._reply(link, self.commands[TARGET_SYSID].handle(link.name, msg, self.ticks), TARGET_SYSID)
         else:
-            self._reply(link, self.missions.handle(msg), TARGET_SYSID)
+            self._reply(link, self.target_missions.handle(msg, link), TARGET_SYSID)
 
     def _on_heartbeat(self, link, msg) -> None:
         link.counters["heartbeats_in"] += 1
@@ -436,17 +452,40 @@ class Vehicle:
         if name is None:
             self._broadcast_text(self.d.MAV_SEVERITY_WARNING, f"Mode {custom_mode:g} refused: flies "
                                  f"{', '.join(self.modes.modes)}")
+        elif name == AUTO and not self.missions.items:
+            self._broadcast_text(self.d.MAV_SEVERITY_WARNING, "Mode auto refused: no plan stored (upload one)")
+            return self.d.MAV_RESULT_DENIED
         elif name != self.control.flight_mode:
             self.control.flight_mode = name
+            self.missions.progress.set_active(name == AUTO)
             self._broadcast_text(self.d.MAV_SEVERITY_NOTICE, f"Mode {name}")
+            self._broadcast_all([self.missions.current_message()])
         return result
+
+    def _mission_start(self, link, msg, now) -> tuple[list, int]:
+        """MAV_CMD_MISSION_START (param1: the first item, 0 or out of range: the first of the plan): the plan
+        from that item, in AUTO (as ArduPilot switches to AUTO for it)."""
+        d = self.d
+        if not self.missions.items or AUTO not in self.modes.modes:
+            return [], d.MAV_RESULT_DENIED
+        first = int(msg.param1) if 0 <= msg.param1 < len(self.missions.items) else 0
+        self.missions.set_current(first)
+        return [], self._set_mode(*set_mode_params(AUTO))
+
+    def _set_mission_current(self, link, msg, now) -> tuple[list, int]:
+        """MAV_CMD_DO_SET_MISSION_CURRENT (param1: seq): as MISSION_SET_CURRENT; DENIED for no item."""
+        seq = int(msg.param1) if msg.param1 == msg.param1 else -1
+        if not 0 <= seq < len(self.missions.items):
+            return [], self.d.MAV_RESULT_DENIED
+        self.missions.on_set_current(_SetCurrent(seq, msg), link)
+        return [], self.d.MAV_RESULT_ACCEPTED
 
     def _on_set_mode(self, link, msg) -> None:
         # SET_MODE (deprecated for MAV_CMD_DO_SET_MODE, still sent by older ground stations)
         self._reply(link, [self.modes.set_mode_ack(msg, self._set_mode(msg.base_mode, msg.custom_mode))])
 
     def _on_mission(self, link, msg) -> None:
-        self._reply(link, self.missions.handle(msg))
+        self._reply(link, self.missions.handle(msg, link))
 
     def _on_request_data_stream(self, link, msg) -> None:
         self.schedule.request_data_stream(link.name, msg.req_stream_id, msg.req_message_rate, bool(msg.start_stop),
@@ -517,7 +556,7 @@ class Vehicle:
 # Vehicle._build sends for each stream of DEFAULT_RATES_HZ (a request's answer, or its rate's turn)
 _BUILDERS = {
     "HEARTBEAT": lambda v, tb, t, own, tgt, seen: (v._heartbeat(), OWN_SYSID),
-    "TARGET_HEARTBEAT": lambda v, tb, t, own, tgt, seen: (tb.heartbeat(v.d.MAV_STATE_ACTIVE, CustomMode.TARGET),
+    "TARGET_HEARTBEAT": lambda v, tb, t, own, tgt, seen: (tb.heartbeat(v.d.MAV_STATE_ACTIVE, CustomMode.AUTO),
                                                            TARGET_SYSID),
     "TARGET_GLOBAL_POSITION_INT": lambda v, tb, t, own, tgt, seen: (tb.global_position_int(t, tgt), TARGET_SYSID),
     "TARGET_ATTITUDE": lambda v, tb, t, own, tgt, seen: (tb.attitude(t, tgt), TARGET_SYSID),
@@ -533,4 +572,18 @@ _BUILDERS = {
                                                      OWN_SYSID),
     "SYSTEM_TIME": lambda v, tb, t, own, tgt, seen: (tb.system_time(t), OWN_SYSID),
     "HOME_POSITION": lambda v, tb, t, own, tgt, seen: (tb.home_position(t), OWN_SYSID),
+    "MISSION_CURRENT": lambda v, tb, t, own, tgt, seen: (v.missions.current_message(), OWN_SYSID),
 }
+
+
+class _SetCurrent:
+    """MAV_CMD_DO_SET_MISSION_CURRENT seen as the MISSION_SET_CURRENT it stands for (its sender's ids kept)."""
+
+    def __init__(self, seq: int, command):
+        self.seq, self._command = seq, command
+
+    def get_srcSystem(self) -> int:  # noqa: N802 -- pymavlink's names
+        return self._command.get_srcSystem()
+
+    def get_srcComponent(self) -> int:  # noqa: N802
+        return self._command.get_srcComponent()

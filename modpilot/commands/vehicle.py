@@ -11,7 +11,7 @@ from rich.console import Console
 
 from modpilot.companion.runner import CompanionConfig
 from modpilot.companion.status import default_endpoint
-from modpilot.mavlink_defs.flight_modes import FLIGHT_MODE_NAMES
+from modpilot.mavlink_defs.flight_modes import AUTO, FLIGHT_MODE_NAMES
 from modpilot.mavlink_defs.identity import COMPANION_COMPID, OWN_SYSID, RUN_ID_MAX, TARGET_SYSID, ports
 from modpilot.mavlink_defs.udp import LOOPBACK
 from modpilot.sitl import available_scenarios
@@ -72,10 +72,11 @@ def _add_sitl(sub) -> None:
     v.add_argument("--run-id", type=int, default=d.run_id, metavar="N",
                    help=f"report run id N (1..{RUN_ID_MAX}) as the read-only parameter MP_RUN_ID, so a launcher's "
                    "companion can tell its own vehicle from a stray one")
-    v.add_argument("--modes", nargs="+", choices=FLIGHT_MODE_NAMES, metavar="MODE",
-                   help=f"the flight modes it flies, of {', '.join(FLIGHT_MODE_NAMES)} (manual among them: it starts "
-                   "in it); others are DENIED to MAV_CMD_DO_SET_MODE (default: every mode the aircraft has: "
-                   "stabilised where it has an aircraft/<name>/stabilised.toml)")
+    v.add_argument("--modes", nargs="+", choices=FLIGHT_MODE_NAMES + (AUTO,), metavar="MODE",
+                   help=f"the modes it flies, of {', '.join(FLIGHT_MODE_NAMES + (AUTO,))} (manual among them: it "
+                   "starts in it; auto: its uploaded plan, flown through the stabilised loops); others are DENIED "
+                   "to MAV_CMD_DO_SET_MODE (default: every mode the aircraft has: stabilised and auto where it has "
+                   "an aircraft/<name>/stabilised.toml)")
     v.add_argument("--link", metavar="NAME|FILE|JSON", default=d.link,
                    help="degrade the companion stream (only: the ground-station stream stays true) as a real link "
                    "would: a shipped family by name (gentle, degraded: training/links/), a TOML file with a [link] "

@@ -14,6 +14,8 @@ first, then the ACK (as PX4 does; QGroundControl and MAVSDK take either order).
 * MAV_CMD_DO_SET_MODE (param1 base_mode with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 custom_mode):
   what the system's ``set_mode`` answers (the own-ship: ACCEPTED, or DENIED for a mode it does not
   fly); a system without modes (the target): UNSUPPORTED.
+* MAV_CMD_MISSION_START (param1 the first item), MAV_CMD_DO_SET_MISSION_CURRENT (param1 seq): the own-ship's
+  plan (``sitl.vehicle``, ``sitl.services.missions``): ACCEPTED, or DENIED with no plan / no such item.
 * anything else: UNSUPPORTED.
 """
 from __future__ import annotations
@@ -28,11 +30,13 @@ class CommandService:
     """Commands for one system. ``streams``: message id -> this system's stream name;
     ``build(stream, link)`` builds a stream's current message for ``link`` (a degraded link's own picture); ``once``: message id -> builder of
     a message sent only on request (AUTOPILOT_VERSION, PROTOCOL_VERSION); ``set_mode(base_mode,
-    custom_mode)`` selects a flight mode and returns the MAV_RESULT (None: no modes)."""
+    custom_mode)`` selects a flight mode and returns the MAV_RESULT (None: no modes); ``more``: command ->
+    handler ``(link, msg, now) -> (replies, MAV_RESULT)`` of the system's own commands."""
 
     def __init__(self, dialect, schedule: StreamSchedule, streams: dict[int, str], build: Callable[[str, str], object],
                  once: dict[int, Callable[[], object]] | None = None,
-                 set_mode: Callable[[float, float], int] | None = None):
+                 set_mode: Callable[[float, float], int] | None = None,
+                 more: dict[int, Callable] | None = None):
         d = self.d = dialect
         self.schedule, self.streams, self.build = schedule, streams, build
         self.once = dict(once or {})
@@ -48,6 +52,7 @@ class CommandService:
         }
         if set_mode is not None:  # param1: base_mode (MAV_MODE_FLAG), param2: custom_mode
             self._handlers[d.MAV_CMD_DO_SET_MODE] = lambda link, msg, now: ([], set_mode(msg.param1, msg.param2))
+        self._handlers.update(more or {})  # the system's own: (link, msg, now) -> (replies, MAV_RESULT)
 
     def handle(self, link: str, msg, now: int) -> list:
         """The replies to COMMAND_LONG / COMMAND_INT ``msg`` that came on ``link`` at tick ``now``,

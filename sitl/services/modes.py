@@ -1,4 +1,7 @@
-"""The own-ship's flight modes as a service: which it flies, and the answer to a mode request.
+"""The own-ship's modes as a service: which it flies, and the answer to a mode request.
+
+The modes: the flight modes (``mavlink_defs.flight_modes``: manual, stabilised) and AUTO (its plan,
+``sitl.plan``: accepted only with a plan stored, DENIED otherwise).
 
 A request (MAV_CMD_DO_SET_MODE param1 / param2, or the SET_MODE message's base_mode /
 custom_mode) is decoded by ``mavlink_defs.modes.requested_mode``: ACCEPTED for a mode this
@@ -9,7 +12,7 @@ are not). The vehicle keeps the mode in force (``sitl.control``).
 """
 from __future__ import annotations
 
-from modpilot.mavlink_defs.flight_modes import DEFAULT_FLIGHT_MODE, STABILISED, check_flight_mode
+from modpilot.mavlink_defs.flight_modes import AUTO, DEFAULT_FLIGHT_MODE, STABILISED, check_flight_mode
 from modpilot.mavlink_defs.modes import requested_mode
 
 from ..stabilised import StabilisedModeUnavailable, config_path, has_stabilised_mode
@@ -17,14 +20,16 @@ from ..stabilised import StabilisedModeUnavailable, config_path, has_stabilised_
 
 def vehicle_modes(aircraft: str, asked: tuple[str, ...] | None) -> tuple[str, ...]:
     """The modes a vehicle of ``aircraft`` flies: ``asked`` (``--modes``; checked), or with None
-    every mode the aircraft has (stabilised only with a stabilised.toml). MANUAL is always one."""
+    every mode the aircraft has (stabilised and auto only with a stabilised.toml: a plan's items are
+    flown through the stabilised mode's loops). MANUAL is always one."""
     if asked is None:
-        return tuple(m for m in (DEFAULT_FLIGHT_MODE, STABILISED) if m != STABILISED or has_stabilised_mode(aircraft))
-    modes = tuple(dict.fromkeys(check_flight_mode(m) for m in asked))
+        stabilised = has_stabilised_mode(aircraft)
+        return (DEFAULT_FLIGHT_MODE,) + ((STABILISED, AUTO) if stabilised else ())
+    modes = tuple(dict.fromkeys(m if m == AUTO else check_flight_mode(m) for m in asked))
     if DEFAULT_FLIGHT_MODE not in modes:
         raise ValueError(f"modes {list(asked)}: expected {DEFAULT_FLIGHT_MODE!r} among them (the mode the "
                          "vehicle starts in)")
-    if STABILISED in modes and not has_stabilised_mode(aircraft):
+    if (STABILISED in modes or AUTO in modes) and not has_stabilised_mode(aircraft):
         raise StabilisedModeUnavailable(f"aircraft {aircraft!r} has no stabilised mode: expected its limits and "
                                         f"gains in {config_path(aircraft)}; fly it with --modes manual")
     return modes

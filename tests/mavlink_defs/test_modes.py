@@ -42,19 +42,19 @@ def test_ground_stations_name_our_modes_by_arduplanes_table():
 
     shown = {mode: mavutil.mode_mapping_apm[mode] for mode in CustomMode}
     assert shown == {CustomMode.MANUAL: "MANUAL", CustomMode.STABILISED: "FBWA", CustomMode.FAILSAFE: "STABILIZE",
-                     CustomMode.TARGET: "AUTO"}
+                     CustomMode.AUTO: "AUTO"}
 
 
 def test_a_mode_request_round_trips_and_anything_else_asks_for_none():
     from modpilot.mavlink_defs.flight_modes import UnknownFlightMode
     from modpilot.mavlink_defs.modes import requested_mode, set_mode_params
 
-    for name in ("manual", "stabilised"):
+    for name in ("manual", "stabilised", "auto"):
         base_mode, custom_mode = set_mode_params(name)
         assert base_mode & dialect.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         assert requested_mode(float(base_mode), float(custom_mode)) == name  # DO_SET_MODE params are floats
     flag = float(dialect.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-    for base_mode, custom_mode in [(flag, CustomMode.FAILSAFE), (flag, CustomMode.TARGET), (flag, 7.0), (flag, 5.5),
+    for base_mode, custom_mode in [(flag, CustomMode.FAILSAFE), (flag, 7.0), (flag, 5.5),
                                    (flag, -1.0), (flag, float("nan")), (0.0, CustomMode.STABILISED),
                                    (float(dialect.MAV_MODE_STABILIZE_ARMED), 0.0)]:
         assert requested_mode(base_mode, custom_mode) is None, (base_mode, custom_mode)

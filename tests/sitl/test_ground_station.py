@@ -112,17 +112,13 @@ def test_qgroundcontrol_connect_sequence_is_answered(tmp_path):
     assert sitl.stop() == 0
 
 
-def test_uploads_are_refused_clearing_accepted_and_the_target_answers_for_itself(tmp_path):
+def test_an_empty_store_is_answered_and_the_target_answers_for_itself(tmp_path):
+    # the plan's own protocol (uploads, downloads, AUTO): tests/sitl/test_mission_protocol.py
     with SitlProcess(tmp_path, "--scenario", "track", "--speed", "2") as sitl, MavPeer(sitl.gcs_port, 255, 190) as gcs:
         gcs.wait_for_vehicle()
         is_ack = lambda m: m.get_type() == "MISSION_ACK"  # noqa: E731
-        got = ask(gcs, mav.MAVLink_mission_count_message(1, 1, 3, mav.MAV_MISSION_TYPE_MISSION), is_ack)
-        assert not [m for m in got if m.get_type().startswith("MISSION_REQUEST")]  # the upload is over
-        assert (got[-1].type, got[-1].mission_type) == (mav.MAV_MISSION_DENIED, mav.MAV_MISSION_TYPE_MISSION)
-        got = ask(gcs, mav.MAVLink_mission_count_message(1, 1, 2, mav.MAV_MISSION_TYPE_FENCE), is_ack)
-        assert (got[-1].type, got[-1].mission_type) == (mav.MAV_MISSION_DENIED, mav.MAV_MISSION_TYPE_FENCE)
         got = ask(gcs, mav.MAVLink_mission_count_message(1, 1, 0, mav.MAV_MISSION_TYPE_MISSION), is_ack)
-        assert got[-1].type == mav.MAV_MISSION_ACCEPTED  # an empty plan is what we hold
+        assert got[-1].type == mav.MAV_MISSION_ACCEPTED  # an empty plan: the store cleared
         got = ask(gcs, mav.MAVLink_mission_clear_all_message(1, 1, mav.MAV_MISSION_TYPE_ALL), is_ack)
         assert (got[-1].type, got[-1].mission_type) == (mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_ALL)
         got = ask(gcs, mav.MAVLink_mission_set_current_message(1, 1, 2), lambda m: m.get_type() == "MISSION_CURRENT")
