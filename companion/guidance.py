@@ -325,6 +325,26 @@ def _contract(mode: str) -> Contract:
                     command=f"companion.guidance ({mode})", machine="", code_version="")
 
 
+POINT_MODE = "point"  # flies to a plan item's point (companion.plan_flight.PointPilot)
+
+
+def _point_pilot(folder: Path, path: Path, contract: Contract, data: dict, limits):
+    from .plan_flight import PointGains, PointPilot
+
+    if limits is None:
+        raise ModuleError(f"{path}: mode 'point' flies in the stabilised flight mode: expected flight_mode "
+                          "\"stabilised\" in module.json and a [stabilised] table")
+    gains = data.get("gains", {})
+    unknown = sorted(set(gains) - set(PointGains._fields))
+    if unknown:
+        raise ModuleError(f"{path}: unknown gain(s) {unknown} of mode 'point'; expected some of "
+                          f"{list(PointGains._fields)}")
+    pilot = PointPilot(module_name(folder), PointGains(**{k: float(v) for k, v in gains.items()}),
+                       limits_deg=limits)
+    pilot.contract = contract
+    return pilot
+
+
 def load_guidance(folder: str | Path, aircraft: str | None = None, mission: str | None = None,
                   agent_step_s: float | None = None, contract: Contract | None = None):
     """The pilot of a guidance module folder (``module.json`` + ``guidance.toml``)."""
@@ -351,8 +371,10 @@ def load_guidance(folder: str | Path, aircraft: str | None = None, mission: str 
             raise ModuleError(f"{path}: the stabilised flight mode needs [stabilised] roll_limit_deg and "
                               f"pitch_limit_deg (the vehicle's limits, aircraft/*/stabilised.toml): {exc}") from exc
     mode = data.get("mode")
+    if mode == POINT_MODE:  # a plan's position items (companion.plan_flight): stabilised only
+        return _point_pilot(folder, path, contract, data, limits)
     if mode not in MODES:
-        raise ModuleError(f"{path}: mode = {mode!r}: expected one of {MODES}")
+        raise ModuleError(f"{path}: mode = {mode!r}: expected one of {MODES + (POINT_MODE,)}")
     if mission is not None and mode != "hands-off" and mission not in contract.missions:  # a variant of its kind flies too
         try:
             kind = load_mission(mission).kind

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 
 from modpilot.mavlink_defs.framing import pack
@@ -34,6 +35,11 @@ from modpilot.mavlink_defs.udp import LOOPBACK, UdpEndpoint
 
 PARAM_RETRY_S = 0.5  # PARAM_REQUEST_READ is sent again this often until PARAM_VALUE comes
 COMMAND_RETRY_S = 0.5  # a COMMAND_LONG is sent again this often (confirmation + 1) until its COMMAND_ACK comes
+
+
+# what the vehicle answers a plan's upload or download with (companion.plan_client reads them)
+MISSION_ANSWERS = frozenset({"MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_COUNT",
+                             "MISSION_ITEM_INT"})
 
 
 class NoVehicle(TimeoutError):
@@ -99,6 +105,11 @@ class VehicleLink:
         self.params: dict[str, float] = {}  # PARAM_VALUEs heard from the own-ship autopilot
         self.acks: dict[int, int] = {}  # COMMAND_ACK to us: command -> MAV_RESULT (the latest)
         self.vehicle_mode: int | None = None  # the own-ship HEARTBEAT's custom_mode (mavlink_defs.modes.CustomMode)
+        # the plan (companion.plan_client): MISSION_CURRENT's (seq, total, mission_state, mission_mode), the seqs
+        # MISSION_ITEM_REACHED said, and the mission protocol's answers to us, oldest first
+        self.mission_current: tuple[int, int, int, int] | None = None
+        self.reached: list[int] = []
+        self.mission_inbox: deque = deque(maxlen=256)
         self.counters = LinkCounters()
         self.last_receive_wall = -math.inf  # the last valid message from the vehicle (time.monotonic)
 
@@ -163,6 +174,13 @@ class VehicleLink:
         elif kind == "COMMAND_ACK" and track is self.own and (msg.target_system, msg.target_component) in (
                 (OWN_SYSID, COMPANION_COMPID), (BROADCAST, BROADCAST)):  # ours, or from a sender that addresses none
             self.acks[msg.command] = msg.result
+        elif kind == "MISSION_CURRENT" and track is self.own:
+            self.mission_current = (msg.seq, msg.total, msg.mission_state, msg.mission_mode)
+        elif kind == "MISSION_ITEM_REACHED" and track is self.own:
+            self.reached.append(msg.seq)
+        elif kind in MISSION_ANSWERS and track is self.own and (msg.target_system, msg.target_component) == (
+                OWN_SYSID, COMPANION_COMPID):
+            self.mission_inbox.append(msg)
         elif kind == "PARAM_VALUE" and track is self.own:  # param_id: char[16], NUL-padded
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
             self.params[name.rstrip("\x00")] = float(msg.param_value)
@@ -251,6 +269,12 @@ class VehicleLink:
         for name in off:
             self._send(d.MAVLink_command_long_message(OWN_SYSID, AUTOPILOT_COMPID, d.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                                                       getattr(d, f"MAVLINK_MSG_ID_{name}"), -1, 0, 0, 0, 0, 0))
+
+    def request_message(self, msg_id: int) -> None:
+        """MAV_CMD_REQUEST_MESSAGE ``msg_id``: the vehicle sends it once (e.g. HOME_POSITION)."""
+        d = self.d
+        self._send(d.MAVLink_command_long_message(OWN_SYSID, AUTOPILOT_COMPID, d.MAV_CMD_REQUEST_MESSAGE, 0, msg_id,
+                                                  0, 0, 0, 0, 0, 0))
 
     def send_heartbeat(self, system_status: int) -> None:
         d = self.d

@@ -56,6 +56,8 @@ from modpilot.mavlink_defs.signing import read_signing_key
 from .link import NoVehicle, VehicleLink
 from .missions import SUCCESS
 from .modules import ModularPilot, ModuleSpec
+from .plan_client import PlanTransferError, download, move_on, read_waypoints, start, upload
+from .plan_pilot import MISSION_STATE_COMPLETE, PlanPilot, load_plan_graph
 from .policy import load_pilot
 from .status import StatusPublisher
 
@@ -87,6 +89,10 @@ class NoGraph(CompanionError):
     """No modules were given and none can be chosen for the aircraft the vehicle reports."""
 
 
+class PlanRefused(CompanionError):
+    """The vehicle refused (or did not answer) the plan's upload, download or start."""
+
+
 class _StopWaiting(Exception):
     """Raised by the signal handler while the companion still waits: leave the wait at once."""
 
@@ -111,6 +117,9 @@ class CompanionConfig:
     param_timeout_s: float = 5.0  # wait this long for a PARAM_VALUE (MP_RUN_ID, MP_AIRCRAFT)
     stall_s: float = 5.0  # lockstep: no new picture for this long (wall time) ends the flight
     mode_timeout_s: float = 3.0  # wait this long for the COMMAND_ACK of a MAV_CMD_DO_SET_MODE
+    plan: str | None = None  # a QGC WPL 110 file: uploaded to the vehicle, started, flown (companion.plan_pilot)
+    plan_graph: str | None = None  # the plan graph (None: the vehicle's aircraft's, modules/typeN-plan.toml)
+    plan_wait_s: float = 1.5  # no modules given: wait this long for MISSION_CURRENT to tell a started plan
 
     def validate(self) -> None:
         if self.command_hz < 20:
@@ -127,14 +136,18 @@ class Companion:
     aircraft the vehicle reports (MP_AIRCRAFT), chosen once the vehicle is heard."""
 
     def __init__(self, cfg: CompanionConfig, specs: list[ModuleSpec] | None, dialect=None, graph_for=None,
-                 report: Callable[[str], None] | None = None):
+                 report: Callable[[str], None] | None = None, plan_graph_for=None):
         if dialect is None:
             from modpilot.mavlink_defs import modpilot as dialect
         cfg.validate()
         if specs is None and graph_for is None:
             raise ValueError("no modules: give specs, or graph_for(aircraft) to choose them by the vehicle's aircraft")
         self.cfg, self.d = cfg, dialect
-        self.graph_for = graph_for
+        self.graph_for, self.plan_graph_for = graph_for, plan_graph_for
+        # a plan file is read before anything waits: a bad file is said at once (PlanFileError)
+        self.plan_entries = read_waypoints(cfg.plan) if cfg.plan else None
+        if cfg.plan_graph:
+            load_plan_graph(cfg.plan_graph)  # a bad plan graph, likewise
         self.report = report  # one line for a person, as it happens (None: say nothing)
         key = read_signing_key(cfg.signing_key_file) if cfg.signing_key_file else None
         # the ports first: a stray process holding them is reported before seconds of loading
@@ -200,6 +213,8 @@ class Companion:
             "handovers": pilot.handovers if pilot else 0, "mission": pilot.spec.mission.name if pilot else None,
             "steps": pilot.phase_steps if pilot else 0, "decisions": pilot.decisions if pilot else 0,
             "termination": pilot.termination if pilot else None, "flight_mode": self.flight_mode,
+            **({"item": pilot.item[0], "item_kind": pilot.item[1], "items": len(pilot.entries)}
+               if isinstance(pilot, PlanPilot) else {}),
             "t_ms": own.attitude_ms, "alt_m": own.alt_m if math.isfinite(own.alt_m) else None,
             "D_m": g.distance_m if g else None,
             "AA_deg": math.degrees(g.aspect_angle_rad) if g else None,
@@ -238,19 +253,24 @@ class Companion:
             self._say(f"waiting for the vehicle on udp {self.link.host}:{self.link.port}…")
             host, port = self.link.wait_vehicle(self.cfg.connect_timeout_s)
             self._check_run_id()
-            if self.pilot is None:
+            flies_plan = self.plan_entries is not None or (self.pilot is None and self._plan_started())
+            if self.pilot is None and not flies_plan:
                 self._choose_graph()
             else:
                 self._read_aircraft()
             self.link.wait_ready(max(1.0, connect_deadline - time.monotonic()))
+            if flies_plan:
+                self._load_plan()
             self._waiting = False
             self.link.request_streams()  # what we do not read, the vehicle need not send us
             self._fly_in_module_mode(report=False)  # before the first module flies: "started" says it
             self.mission_phase = Phase.FLYING
-            self._event("started", modules=[s.name for s in self.pilot.specs], flight_mode=self.flight_mode)
+            self._event("started", modules=[s.name for s in self.pilot.specs], flight_mode=self.flight_mode,
+                        **({"items": [e.kind for e in self.pilot.entries]} if self._plan else {}))
             aircraft = f" ({self.aircraft})" if self.aircraft else ""
-            self._say(f"vehicle at udp {host}:{port}{aircraft}, {self._sim_time()}: flying "
-                      f"{' -> '.join(f'{s.name} ({s.mission.name})' for s in self.pilot.specs)} in the "
+            flown = (f"its plan of {len(self.pilot.entries)} items ({', '.join(e.kind for e in self.pilot.entries)})"
+                     if self._plan else " -> ".join(f"{s.name} ({s.mission.name})" for s in self.pilot.specs))
+            self._say(f"vehicle at udp {host}:{port}{aircraft}, {self._sim_time()}: flying {flown} in the "
                       f"{self.flight_mode} mode")
             return self._loop()
         except _StopWaiting:
@@ -297,6 +317,52 @@ class Companion:
                                                                                         AIRCRAFT_READ_S)))
         except NoVehicle:
             self.aircraft = None
+
+    @property
+    def _plan(self) -> bool:
+        return isinstance(self.pilot, PlanPilot)
+
+    def _plan_started(self) -> bool:
+        """No modules given: does the vehicle fly a started plan (MISSION_CURRENT: mission_mode 1, AUTO)?"""
+        deadline = time.monotonic() + self.cfg.plan_wait_s
+        while self.link.mission_current is None and time.monotonic() < deadline:
+            self.link.poll(0.05)
+        current = self.link.mission_current
+        return current is not None and current[3] == 1 and current[2] != MISSION_STATE_COMPLETE
+
+    def _load_plan(self) -> None:
+        """The plan to fly: ``--plan``'s file uploaded and started, then the vehicle's own copy downloaded (what
+        it judges is what is flown), with the plan graph of its aircraft."""
+        try:
+            if self.plan_entries is not None:
+                upload(self.link, self.plan_entries)
+                result = start(self.link, self.cfg.mode_timeout_s)
+                if result != self.d.MAV_RESULT_ACCEPTED:
+                    answer = "no answer" if result is None else enum_label(self.d, "MAV_RESULT", result).upper()
+                    raise PlanRefused(f"the vehicle answered MAV_CMD_MISSION_START with {answer} (expected ACCEPTED)")
+                self._say(f"plan {self.cfg.plan} uploaded ({len(self.plan_entries)} items) and started")
+            entries = download(self.link)
+        except PlanTransferError as exc:
+            raise PlanRefused(str(exc)) from None
+        path = self.cfg.plan_graph
+        if path is None:
+            if self.plan_graph_for is None or self.aircraft is None:
+                raise NoGraph("the vehicle flies a plan and no plan graph is given (--plan-graph) or known for "
+                              f"its aircraft ({self.aircraft or 'not reported'})")
+            path = self.plan_graph_for(self.aircraft)
+        home = self._home()
+        self.pilot = PlanPilot(load_plan_graph(path), entries, home, aircraft=self.aircraft)
+        self.policies = self.pilot.policies
+
+    def _home(self) -> tuple[float, float, float]:
+        """HOME_POSITION (asked for once if not heard yet), else where the own-ship is."""
+        if self.link.home is None:
+            self.link.request_message(self.d.MAVLINK_MSG_ID_HOME_POSITION)
+            deadline = time.monotonic() + self.cfg.param_timeout_s
+            while self.link.home is None and time.monotonic() < deadline:
+                self.link.poll(0.05)
+        own = self.link.own
+        return tuple(self.link.home) if self.link.home is not None else (own.lat_deg, own.lon_deg, own.alt_m)
 
     def _choose_graph(self) -> None:
         """No modules given: fly the graph of the aircraft the vehicle says it flies (MP_AIRCRAFT)."""
@@ -404,7 +470,9 @@ class Companion:
 
     def _decide(self, home) -> None:
         module = self.pilot.active
+        early = self.pilot.update(self.link.mission_current, self.link.reached) if self._plan else []
         stick, events = self.pilot.decide(self.link.own, self.link.target, home[0], home[1])
+        events = early + events
         if self._record is not None:
             own, tgt = self.link.own, self.link.target
             self._record.write(json.dumps({
@@ -422,6 +490,16 @@ class Companion:
                 self.link.send_statustext(self.d.MAV_SEVERITY_INFO, f"handover {e['from']} -> {e['to']}")
                 after = f" (after {e['steps']} steps)" if "steps" in e else ""
                 self._say(f"handover {e['from']} -> {e['to']} at {self._sim_time()}{after}")
+            elif kind in ("follow_done", "item_failed"):  # the plan moves on: the follow held, or failed
+                move_on(self.link, e["move_to"])
+                self._say(f"item {e['seq']} (follow) {'held' if kind == 'follow_done' else 'failed'} "
+                          f"({e['termination']}) at {self._sim_time()}: the plan moves on to item {e['move_to']}")
+            elif kind == "item":
+                self._module_status()
+                self.link.send_statustext(self.d.MAV_SEVERITY_INFO, f"item {e['seq']} {e['item_kind']}: {e['module']}")
+                self._say(f"item {e['seq']} ({e['item_kind']}) at {self._sim_time()}: {e['module']} flies")
+            elif kind == "reached":
+                self._say(f"item {e['seq']} ({e['item_kind']}) reached at {self._sim_time()}")
             self._event(kind, **e)
         if stick is not None:
             self._fly_in_module_mode()  # a handover to a module of another mode: before its first command

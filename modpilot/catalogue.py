@@ -84,6 +84,11 @@ def graph_entries(root: Path = MODULES_DIR) -> list[GraphEntry]:
             data = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError:
             continue
+        if isinstance(data.get("items"), dict):  # a plan graph (companion.plan_pilot): a module per item kind
+            entries.append(GraphEntry(name=str(path.relative_to(root)), aircraft=data.get("aircraft"),
+                                      modules=[f"{kind}: {item.get('path', '')}" for kind, item in data["items"].items()]
+                                      + [f"follow: {data.get('follow', '')}"]))
+            continue
         if not isinstance(data.get("modules"), list):
             continue  # a module's own TOML (guidance gains, a residual's base)
         entries.append(GraphEntry(name=str(path.relative_to(root)), aircraft=data.get("aircraft"),

@@ -56,6 +56,16 @@ class ChildFailed(DemoError):
     """The SITL or the companion stopped with an error (exit 2); the message is its reason."""
 
 
+def shipped_plan_graph(aircraft: str | None) -> Path:
+    """The plan graph that ships for ``aircraft`` (``modules/type1-plan.toml`` for uav_type1, ...): what flies a
+    mission plan's items (``modpilot companion`` with a plan started, ``modpilot demo --plan``)."""
+    graph = shipped_graph(aircraft)
+    path = graph.with_name(graph.stem + "-plan.toml")
+    if not path.is_file():
+        raise NoShippedGraph(f"plan graph {path} not found (expected a TOML of [items.*] name/path and follow)")
+    return path
+
+
 class NoShippedGraph(ValueError):
     """No shipped module graph for an aircraft (or the aircraft is not known)."""
 
@@ -90,6 +100,8 @@ class DemoConfig:
     stall_s: float = 20.0  # the flight's sim time not advancing this long (wall time) ends the demo
     run_id: int | None = None  # given to the SITL and the companion; None: a random one
     link: str | None = None  # the SITL's --link: the companion stream degraded (sitl.link_spec); None: true
+    plan: str | None = None  # a mission plan (QGC WPL 110): the companion uploads and flies it (--plan)
+    plan_graph: str | None = None  # its plan graph; None: the aircraft's shipped one (modules/type1-plan.toml)
 
     def graph_path(self) -> Path:
         if not self.graph:
@@ -157,6 +169,9 @@ class Demo:
         load_scenario(self.cfg.scenario)
         from modpilot.companion.modules import check_graph_aircraft
 
+        if self.cfg.plan:  # the plan's file and graph, read as the companion will
+            return self._check_plan()
+
         graph = self.cfg.graph_path()
         load_graph(graph)
         check_graph_aircraft(graph, self.cfg.aircraft)  # a graph made for another aircraft: one line
@@ -164,6 +179,21 @@ class Demo:
             from modpilot.sitl.link_spec import load_link
 
             load_link(self.cfg.link)
+        return graph
+
+    def _check_plan(self) -> Path:
+        from modpilot.companion.modules import check_graph_aircraft
+        from modpilot.companion.plan_client import read_waypoints
+        from modpilot.companion.plan_pilot import load_plan_graph
+
+        if self.cfg.graph:
+            raise DemoError("--plan flies the plan graph's modules: give --plan-graph, not --graph")
+        read_waypoints(self.cfg.plan)
+        try:
+            graph = Path(self.cfg.plan_graph) if self.cfg.plan_graph else shipped_plan_graph(self.cfg.aircraft)
+        except NoShippedGraph as exc:
+            raise DemoError(str(exc)) from None
+        check_graph_aircraft(load_plan_graph(graph).path, self.cfg.aircraft)
         return graph
 
     def run(self) -> dict:
@@ -176,8 +206,10 @@ class Demo:
         try:
             self.watcher = ZenohWatcher([default_endpoint(cfg.instance)], on_event=self._event)
             inst = str(cfg.instance)
+            flies = ["--plan", str(Path(cfg.plan).expanduser()), "--plan-graph", str(graph)] if cfg.plan \
+                else ["--graph", str(graph)]
             companion = self._spawn(
-                "companion", "companion", "--graph", str(graph), "--instance", inst, "--zenoh-wait", "15",
+                "companion", "companion", *flies, "--instance", inst, "--zenoh-wait", "15",
                 "--connect-timeout", str(cfg.startup_timeout_s), "--summary-json", str(self.out / "companion.json"),
                 "--record", str(self.out / "companion.jsonl"), "--expect-run-id", str(self.run_id),
                 *(["--lockstep"] if cfg.speed is None else []))
@@ -282,6 +314,20 @@ class Demo:
         return sim_s
 
     # ------------------------------------------------------------------ the record
+    def _plan_summary(self, companion: dict) -> dict:
+        """A plan's flight: its items, the modules each flew (the order they flew in) and when each was reached."""
+        events = companion.get("events", [])
+        items = next((e.get("items") for e in events if e.get("event") == "started"), None)
+        flown = []
+        for e in events:
+            if e.get("event") == "item":
+                flown += e["module"].split(" -> ")
+            elif e.get("event") == "handover":
+                pass  # the follow's chain is named whole by its item event
+        return {"file": str(self.cfg.plan), "items": items, "modules_flown": flown,
+                "reached": [{"seq": e["seq"], "kind": e.get("item_kind"), "t_s": e["t_ms"] / 1000.0}
+                            for e in events if e.get("event") == "reached"]}
+
     def _finish(self, code: int, wall_s: float) -> dict:
         from .acmi import write_acmi
         from .flightplot import plot_flight
@@ -309,6 +355,7 @@ class Demo:
             "sim_s": (companion.get("t_ms") or 0) / 1000.0, "wall_s": round(wall_s, 1),
             "decisions": companion.get("decisions"),
             "modules": companion.get("events", [{}])[0].get("modules") if companion.get("events") else None,
+            "plan": self._plan_summary(companion) if self.cfg.plan else None,
             "handovers": [{"t_s": h["t_ms"] / 1000.0, "from": h.get("from"), "to": h.get("to"),
                            "steps": h.get("steps")} for h in handovers],
             "final": {"D_m": companion.get("D_m"), "AA_deg": companion.get("AA_deg"),

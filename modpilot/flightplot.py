@@ -1,6 +1,6 @@
 """``modpilot plot``: one picture of one flight -- the 3-D trajectories (own-ship coloured by
-the active module, as the paper's Figures 16 and 18; target in red) beside time series of
-altitude, airspeed, D, AA, HCA and the four controls."""
+the active module, as the paper's Figures 16 and 18; target in red; a plan's items reached marked
+``#seq``) beside time series of altitude, airspeed, D, AA, HCA and the four controls."""
 from __future__ import annotations
 
 import math
@@ -33,8 +33,11 @@ def flight_figure(flight: Flight, title: str | None = None):
     fig = plt.figure(figsize=FIGSIZE_IN)
     grid = fig.add_gridspec(3, 4)
     ax3d = fig.add_subplot(grid[:, :2], projection="3d")
-    draw_trajectory_3d(ax3d, flight.samples, flight.names)
     t = flight.series("t_s")
+    # a plan's items reached, on the own-ship's path at the first sample at or after each
+    marks = [(min(range(len(t)), key=lambda i: abs(t[i] - r["t_s"])), f"#{r['seq']}") for r in flight.reached] \
+        if t else []
+    draw_trajectory_3d(ax3d, flight.samples, flight.names, marks)
     t0 = t[0] if t else 0.0
     t = [x - t0 for x in t]
     phases = flight.series("phase")

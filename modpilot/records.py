@@ -45,6 +45,7 @@ class Flight:
     samples: list[dict]
     names: list[str] = field(default_factory=lambda: ["Module #1", "Module #2"])
     events: list[dict] = field(default_factory=list)  # {"t_s": ..., "text": ...}
+    reached: list[dict] = field(default_factory=list)  # a plan's items reached: {"t_s": ..., "seq": ...}
     label: str = ""
     source: str = ""
     start_unix_s: float | None = None  # UTC wall-clock time of the first sample (a tlog's stamp); None: unknown
@@ -154,7 +155,7 @@ def _from_tlog(path: Path) -> Flight:
     latest: dict = {}  # airspeed and controls, carried into every sample until they change
     stick = None
     phase, names = 0, {}
-    samples, events = [], []
+    samples, events, reached = [], [], []
     start_unix_s = None  # the tlog's stamp of the first sample
     try:
         records = list(read_tlog(path))
@@ -203,6 +204,8 @@ def _from_tlog(path: Path) -> Flight:
         elif kind == "MODPILOT_MODULE_STATUS":
             phase = msg.active_module
             names[phase] = msg.module_name.rstrip("\x00") if isinstance(msg.module_name, str) else str(phase)
+        elif kind == "MISSION_ITEM_REACHED" and src == OWN_SYSID:  # the vehicle judged a plan's item reached
+            reached.append({"t_s": samples[-1]["t_s"] if samples else 0.0, "seq": msg.seq})
         elif kind == "STATUSTEXT":
             text = msg.text.rstrip("\x00") if isinstance(msg.text, str) else str(msg.text)
             event = {"t_s": samples[-1]["t_s"] if samples else 0.0, "text": f"sysid {src}: {text}"}
@@ -213,4 +216,4 @@ def _from_tlog(path: Path) -> Flight:
                               f"{TARGET_SYSID}) positions: nothing to draw")
     module_names = [names.get(i, f"Module #{i + 1}") for i in range(max(names, default=1) + 1)]
     return Flight(samples=samples, names=module_names, events=events, label=path.stem, source=str(path),
-                  start_unix_s=start_unix_s)
+                  start_unix_s=start_unix_s, reached=reached)

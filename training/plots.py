@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 
 from modpilot.companion.geometry import ned_offset_m  # noqa: E402
 
-PHASE_COLOURS = ("#7fc8f8", "#1f4e9c", "#2a9d8f", "#e9c46a")  # light blue = Module #1, blue = #2
+# light blue = Module #1, blue = #2, then a plan's further modules
+PHASE_COLOURS = ("#7fc8f8", "#1f4e9c", "#2a9d8f", "#e9c46a", "#f4a261", "#8e44ad")
 
 
 def _save(fig, out: str | Path) -> Path:
@@ -121,8 +122,9 @@ def trajectory_3d(trajectories: dict[str, list[dict]], out: str | Path, title: s
     return _save(fig, out)
 
 
-def draw_trajectory_3d(ax, traj: list[dict], names: Sequence[str]) -> None:
-    """Own-ship by phase (module colours) and target on one 3-D axes, in km from the start."""
+def draw_trajectory_3d(ax, traj: list[dict], names: Sequence[str], marks: Sequence[tuple[int, str]] = ()) -> None:
+    """Own-ship by phase (module colours) and target on one 3-D axes, in km from the start; ``marks``:
+    (sample index, label) drawn on the own-ship's path (a plan's items reached)."""
     if traj:
         lat0, lon0, alt0 = traj[0]["own_lat_deg"], traj[0]["own_lon_deg"], 0.0
         own = np.array([ned_offset_m(lat0, lon0, alt0, s["own_lat_deg"], s["own_lon_deg"], s["own_alt_m"])
@@ -137,6 +139,10 @@ def draw_trajectory_3d(ax, traj: list[dict], names: Sequence[str]) -> None:
             ax.plot(own[sel, 1], own[sel, 0], -own[sel, 2], color=PHASE_COLOURS[p % len(PHASE_COLOURS)],
                     linewidth=1.6, label=f"UAV, {name}")
         ax.scatter([own[0, 1]], [own[0, 0]], [-own[0, 2]], color="black", s=12, label="start")
+        for k, (i, label) in enumerate(marks):
+            ax.scatter([own[i, 1]], [own[i, 0]], [-own[i, 2]], color="black", marker="x", s=30,
+                       label="item reached" if k == 0 else None)
+            ax.text(own[i, 1], own[i, 0], -own[i, 2], f" {label}", fontsize=7)
     ax.set_xlabel("east (km)")
     ax.set_ylabel("north (km)")
     ax.set_zlabel("altitude (km)")

@@ -122,6 +122,14 @@ def _add_demo(sub) -> None:
                       help="degrade the companion's telemetry as a real link would (modpilot sitl --link: a shipped "
                       "family by name -- gentle, degraded -- a [link] TOML file or its fields as JSON; "
                       "docs/scenarios.md); the ground station and tlog stay true")
+    demo.add_argument("--plan", metavar="FILE", default=d.plan,
+                      help="fly a mission plan instead (QGC WPL 110, as QGroundControl and MAVProxy's `wp save` "
+                      "write it; modules/plans/demo.waypoints: two waypoints, follow the target, return): the "
+                      "companion uploads it, starts it and flies each item with the plan graph's module (goto -> "
+                      "goto -> pursuit-approach -> pursuit-track -> return); the plot marks each item reached")
+    demo.add_argument("--plan-graph", metavar="FILE", default=d.plan_graph,
+                      help="--plan: the module of each item kind (default: modules/type1-plan.toml or "
+                      "type2-plan.toml, by --aircraft)")
     demo.add_argument("--quiet", action="store_true", help="no live progress, only the summary")
     demo.set_defaults(run=run_demo)
 
@@ -216,8 +224,8 @@ def run_demo(args: argparse.Namespace, console: Console) -> int:
     demo.check_ports_free()  # a busy port too: the output folder named below is then made
     console.print(f"modpilot demo: {cfg.aircraft}, {cfg.scenario}, seed {cfg.seed}, noise N={cfg.noise:g}, "
                   f"altitude offset {cfg.alt_offset_ft:g} ft, "
-                  f"{'lockstep' if cfg.speed is None else f'{cfg.speed:g}x real time'}; modules "
-                  f"{graph}; output {demo.out}", highlight=False)
+                  f"{'lockstep' if cfg.speed is None else f'{cfg.speed:g}x real time'}; "
+                  f"{f'plan {cfg.plan}, ' if cfg.plan else ''}modules {graph}; output {demo.out}", highlight=False)
     try:
         summary = demo.run()
     except KeyboardInterrupt:
@@ -234,7 +242,12 @@ def _print_summary(s: dict, console: Console) -> None:
         "bold green" if s["result"] == "success" else "bold red"), show_header=False)
     t.add_column(style="bold")
     t.add_column()
-    t.add_row("modules", " -> ".join(s["modules"] or []))
+    plan = s.get("plan")
+    t.add_row("modules", " -> ".join(plan["modules_flown"] if plan else s["modules"] or []))
+    if plan:
+        t.add_row("plan", f"{plan['file']}: {len(plan['items'] or [])} items ({', '.join(plan['items'] or [])})")
+        for r in plan["reached"]:
+            t.add_row("reached", f"item {r['seq']} ({r['kind']}) at {r['t_s']:.1f} s")
     t.add_row("time", f"{s['sim_s']:.1f} s of sim time in {s['wall_s']:.1f} s of wall time ({s['mode']}), "
               f"{s['decisions']} decisions")
     for h in s["handovers"]:
@@ -242,7 +255,7 @@ def _print_summary(s: dict, console: Console) -> None:
     if not s["handovers"]:
         t.add_row("handover", "none")
     f = s["final"]
-    if f["D_m"] is not None:
+    if f["D_m"] is not None and not plan:  # a plan's last item flies to a point, not to the target
         t.add_row("final geometry", f"D {f['D_m'] / 1000:.2f} km · AA {f['AA_deg']:.0f}° · HCA {f['HCA_deg']:.0f}° · "
                   f"altitude {f['alt_m'] / 0.3048:,.0f} ft")
     for name, path in s["files"].items():

@@ -138,6 +138,15 @@ def _add_companion(sub) -> None:
     src.add_argument("--module", nargs="+", metavar="DIR", help="module folders, flown in this order")
     src.add_argument("--graph", metavar="FILE", help="a module graph TOML ([[modules]] name, path, mission) "
                      "(default: the shipped graph of the vehicle's aircraft)")
+    src.add_argument("--plan", metavar="FILE",
+                   help="a mission plan (QGC WPL 110, as QGroundControl and MAVProxy's `wp save` write it): "
+                   "uploaded to the vehicle, started (MAV_CMD_MISSION_START: AUTO) and flown item by item with the "
+                   "plan graph's modules. Without it and without --graph / --module, a plan the vehicle already "
+                   "flies in AUTO is flown the same way")
+    m.add_argument("--plan-graph", metavar="FILE",
+                   help="the plan graph: the module of each item kind ([items.waypoint], [items.loiter], "
+                   "[items.return]) and the follow's module graph (default: the shipped one of the vehicle's "
+                   "aircraft, modules/type1-plan.toml for uav_type1)")
     m.add_argument("--instance", type=int, default=d.instance,
                    help=f"the SITL instance to fly, {INSTANCE_RANGE}: its ports + {PORT_SHIFT} "
                    "(default: %(default)s)")
@@ -169,13 +178,14 @@ def _add_companion(sub) -> None:
 def run_companion(args: argparse.Namespace, console: Console) -> int:
     from modpilot.companion.modules import graph_from_folders, load_graph
     from modpilot.companion.runner import Companion, CompanionError
-    from modpilot.demo import shipped_graph
+    from modpilot.demo import shipped_graph, shipped_plan_graph
 
     specs = load_graph(args.graph) if args.graph else graph_from_folders(args.module) if args.module else None
     cfg = config_from(CompanionConfig, args, vehicle=args.vehicle or f"uav{args.instance}")
     # each line as it happens (rich flushes every print: a piped log shows it at once)
     companion = Companion(cfg, specs, graph_for=lambda aircraft: load_graph(shipped_graph(aircraft)),
-                          report=lambda text: console.print(text, highlight=False, markup=False))
+                          report=lambda text: console.print(text, highlight=False, markup=False),
+                          plan_graph_for=shipped_plan_graph)
 
     def describe(specs) -> str:
         return " -> ".join(f"{s.name} ({s.mission.name})" for s in specs)
@@ -195,7 +205,7 @@ def run_companion(args: argparse.Namespace, console: Console) -> int:
     except (CompanionError, TimeoutError):  # the reason is printed by main(), exit 2
         summary()
         raise
-    if specs is None and companion.pilot is not None:
+    if specs is None and companion.pilot is not None and not hasattr(companion.pilot, "entries"):
         console.print(f"flew {companion.aircraft}'s shipped modules: {describe(companion.pilot.specs)}",
                       highlight=False)
     snap = summary()

@@ -1,5 +1,6 @@
-"""companion.plan_flight flies a plan's position items to the vehicle's own acceptance (sitl.plan), with real
-JSBSim in the stabilised mode: waypoints, timed and counted loiters both ways, and the return home."""
+"""The shipped point module (companion.plan_flight) flies a plan's position items to the vehicle's own acceptance
+(sitl.plan), with real JSBSim in the stabilised mode: waypoints, timed and counted loiters both ways, the return
+home, and the climbs and turns between them without losing height."""
 import math
 
 import pytest
@@ -7,7 +8,8 @@ import pytest
 from modpilot.companion.action import action_to_stick
 from modpilot.companion.geometry import relative_geometry
 from modpilot.companion.observation import ObservationStack, state_vector
-from modpilot.companion.plan_flight import PointPilot, item_target
+from modpilot.companion.plan_flight import item_target
+from modpilot.companion.policy import load_pilot
 from modpilot.mavlink_defs import modpilot as mav
 from modpilot.sitl import Controls, World
 from modpilot.sitl.plan import LOITER_RADIUS_M, PlanItem, PlanProgress
@@ -28,7 +30,7 @@ def _fly(aircraft, items_of, seconds, seed=0):
     home = (own.lat_deg, own.lon_deg, own.alt_m)
     progress = PlanProgress(tuple(items_of(own, home)), home)
     progress.set_active(True)
-    pilot, stack = PointPilot(), ObservationStack()
+    pilot, stack = load_pilot("baseline/point-stabilised"), ObservationStack()  # the shipped module
     pilot.reset(trim_throttle=world.trim.throttle_norm)
     reached, lowest, first = [], own.alt_m, True
     for _ in range(int(seconds / world.control_period_s)):
