@@ -22,7 +22,7 @@ TOP = {  # package -> folder of the checkout
     "modpilot.training": "training",
     "modpilot.modules": "modules",
 }
-DATA_SUFFIXES = {".xml", ".toml", ".json", ".md", ".pt", ".csv", ".png"}
+DATA_SUFFIXES = {".xml", ".toml", ".json", ".md", ".pt", ".csv", ".png", ".waypoints"}
 SKIP = {"__pycache__"}
 
 

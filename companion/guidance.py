@@ -50,23 +50,16 @@ from .contract import Contract, ModuleError, check_contract, module_name, read_c
 from .estimation import Picture, ReportTrack, TargetTrack, course
 from .geometry import wrap_pi
 from .guidance_gains import DEFAULT_GAINS, GuidanceGains
+from .law_basics import G_MPS2, start_throttle
 from .observation import OBSERVATION_SIZE
+from .plan_flight import PointGains, PointPilot
 
 __all__ = ["DEFAULT_GAINS", "GuidanceGains", "GuidancePilot", "HandsOff", "load_guidance"]
 
 GUIDANCE_FILE = "guidance.toml"
 MODES = ("approach", "track", "hands-off")
-G_MPS2 = 9.80665
-FALLBACK_THROTTLE = 0.7  # the trim throttle of both shipped types at 25,000 ft, 500 ft/s, rounded
 ISA_LAPSE = 2.2558e-5  # 1/m: troposphere density ratio (1 - ISA_LAPSE h) ** ISA_EXPONENT
 ISA_EXPONENT = 4.2559
-
-
-def start_throttle(trim_throttle: float | None, held_throttle: float | None) -> float:
-    """Where a law's throttle starts when it becomes active: the throttle held at a handover (bumpless),
-    else the flight's trim, else the fallback."""
-    start = held_throttle if held_throttle is not None else trim_throttle
-    return FALLBACK_THROTTLE if start is None else float(start)
 
 
 class Command(NamedTuple):
@@ -329,7 +322,6 @@ POINT_MODE = "point"  # flies to a plan item's point (companion.plan_flight.Poin
 
 
 def _point_pilot(folder: Path, path: Path, contract: Contract, data: dict, limits):
-    from .plan_flight import PointGains, PointPilot
 
     if limits is None:
         raise ModuleError(f"{path}: mode 'point' flies in the stabilised flight mode: expected flight_mode "

@@ -17,13 +17,17 @@ import time
 from pathlib import Path
 from typing import NamedTuple
 
+from modpilot.mavlink_defs import modpilot as _mav
 from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID
 from modpilot.mavlink_defs.modes import enum_label
 
 WPL_HEADER = "QGC WPL 110"
 TRANSFER_RETRY_S = 1.0  # a request or the count sent again after this long without an answer
 # item commands -> the kind a plan graph maps to a module (sitl.plan.KINDS agrees: tests/companion/test_plan_pilot.py)
-KINDS = {16: "waypoint", 17: "loiter", 18: "loiter", 19: "loiter", 20: "return", 178: "change_speed", 32: "follow"}
+KINDS = {_mav.MAV_CMD_NAV_WAYPOINT: "waypoint", _mav.MAV_CMD_NAV_LOITER_UNLIM: "loiter",
+         _mav.MAV_CMD_NAV_LOITER_TURNS: "loiter", _mav.MAV_CMD_NAV_LOITER_TIME: "loiter",
+         _mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: "return", _mav.MAV_CMD_DO_CHANGE_SPEED: "change_speed",
+         _mav.MAV_CMD_DO_FOLLOW: "follow"}
 
 
 class PlanFileError(ValueError):
@@ -62,13 +66,33 @@ class PlanEntry(NamedTuple):
         return self.y * 1e-7
 
 
+def resolve_plan(given: str | Path) -> Path:
+    """A plan file as given, else a shipped one (``modules/plans/``) by its checkout path or its name, with or
+    without ``.waypoints`` (``modules/plans/demo.waypoints``, ``plans/demo.waypoints``, ``demo``)."""
+    from modpilot.modules import MODULES_DIR
+
+    path = Path(given).expanduser()
+    if path.exists() or path.is_absolute():
+        return path
+    parts = path.parts[1:] if path.parts and path.parts[0] == MODULES_DIR.name else path.parts
+    for candidate in (MODULES_DIR.joinpath(*parts), MODULES_DIR / "plans" / path.name):
+        for found in (candidate, candidate.with_name(candidate.name + ".waypoints")):
+            if found.is_file():
+                return found
+    return path
+
+
 def read_waypoints(path: str | Path) -> list[PlanEntry]:
-    """The items of a QGC WPL 110 file, renumbered from 0 in file order."""
-    path = Path(path).expanduser()
+    """The items of a QGC WPL 110 file (a path, or a shipped plan: ``resolve_plan``), renumbered from 0 in file
+    order."""
+    path = resolve_plan(path)
     try:
         lines = path.read_text().splitlines()
     except OSError as exc:
-        raise PlanFileError(f"cannot read plan {path}: {exc}") from exc
+        from modpilot.modules import MODULES_DIR
+
+        shipped = ", ".join(sorted(p.stem for p in (MODULES_DIR / "plans").glob("*.waypoints")))
+        raise PlanFileError(f"cannot read plan {path}: {exc.strerror or exc} (the shipped plans: {shipped})") from exc
     if not lines or lines[0].strip() != WPL_HEADER:
         raise PlanFileError(f"{path}: line 1 is {lines[0].strip()[:40] if lines else 'missing'!r}: expected "
                             f"{WPL_HEADER!r} (a QGroundControl / MAVProxy waypoint file)")
@@ -192,4 +216,4 @@ def move_on(link, seq: int) -> None:
 
 
 __all__ = ["KINDS", "PlanEntry", "PlanFileError", "PlanTransferError", "WPL_HEADER", "download", "move_on",
-           "read_waypoints", "start", "upload"]
+           "read_waypoints", "resolve_plan", "start", "upload"]

@@ -29,7 +29,7 @@ import numpy as np
 from modpilot.mavlink_defs.manual_control import clip
 
 from .geometry import wrap_pi
-from .guidance import G_MPS2, start_throttle
+from .law_basics import G_MPS2, start_throttle
 from .observation import INDEX, OBSERVATION_SIZE, SCALES, STATE_SIZE
 
 LEAD_DEG = 35.0  # the loiter carrot's angle ahead of the vehicle about the centre

@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from modpilot.mavlink_defs import modpilot as _mav
 from modpilot.mavlink_defs.flight_modes import AUTO
 
 from .action import action_to_stick
@@ -47,8 +48,9 @@ from .policy import load_pilot
 
 POSITION_KINDS = ("waypoint", "loiter", "return")
 LOITER_RADIUS_M = 3000.0  # sitl.plan.LOITER_RADIUS_M: a loiter's p3 of 0, a return's circle
-RELATIVE_FRAMES = (3, 6)  # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT): z above home
-MISSION_STATE_COMPLETE = 5
+RELATIVE_FRAMES = (_mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, _mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # z above home
+MISSION_STATE_COMPLETE = _mav.MISSION_STATE_COMPLETE
+IN_MISSION_MODE = 1  # MISSION_CURRENT.mission_mode: the vehicle is in a mode that flies its plan (AUTO)
 
 
 class ItemMission(NamedTuple):

@@ -57,7 +57,7 @@ from .link import NoVehicle, VehicleLink
 from .missions import SUCCESS
 from .modules import ModularPilot, ModuleSpec
 from .plan_client import PlanTransferError, download, move_on, read_waypoints, start, upload
-from .plan_pilot import MISSION_STATE_COMPLETE, PlanPilot, load_plan_graph
+from .plan_pilot import IN_MISSION_MODE, MISSION_STATE_COMPLETE, PlanPilot, load_plan_graph
 from .policy import load_pilot
 from .status import StatusPublisher
 
@@ -328,7 +328,7 @@ class Companion:
         while self.link.mission_current is None and time.monotonic() < deadline:
             self.link.poll(0.05)
         current = self.link.mission_current
-        return current is not None and current[3] == 1 and current[2] != MISSION_STATE_COMPLETE
+        return current is not None and current[3] == IN_MISSION_MODE and current[2] != MISSION_STATE_COMPLETE
 
     def _load_plan(self) -> None:
         """The plan to fly: ``--plan``'s file uploaded and started, then the vehicle's own copy downloaded (what

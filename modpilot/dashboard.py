@@ -89,6 +89,14 @@ def _mission(v: dict) -> Table:
                   f"{module['handovers']} handover(s) (from MAVLink)")
     else:
         t.add_row("mission", Text("no companion report yet", style="yellow"))
+    plan = (v.get("mavlink") or {}).get("plan")
+    if status and status.get("item") is not None:  # the companion flies a plan: the item and its module
+        t.add_row("plan", f"item {status['item']} of {status.get('items')} ({status.get('item_kind')}) · "
+                  f"{status.get('active_module')} flies it")
+    elif plan:
+        shown = "done" if plan["state"] == "complete" else f"item {plan['seq']}"
+        t.add_row("plan", f"{shown} of {plan['total']} · {plan['state']}{' in AUTO' if plan['auto'] else ''} "
+                  "(from MAVLink)")
     return t
 
 

@@ -197,6 +197,8 @@ class Demo:
         return graph
 
     def run(self) -> dict:
+        from modpilot.companion.plan_client import resolve_plan
+
         cfg = self.cfg
         graph = self.check()  # before a process starts or the folder is made: a bad input leaves nothing
         self.check_ports_free()
@@ -206,7 +208,7 @@ class Demo:
         try:
             self.watcher = ZenohWatcher([default_endpoint(cfg.instance)], on_event=self._event)
             inst = str(cfg.instance)
-            flies = ["--plan", str(Path(cfg.plan).expanduser()), "--plan-graph", str(graph)] if cfg.plan \
+            flies = ["--plan", str(resolve_plan(cfg.plan)), "--plan-graph", str(graph)] if cfg.plan \
                 else ["--graph", str(graph)]
             companion = self._spawn(
                 "companion", "companion", *flies, "--instance", inst, "--zenoh-wait", "15",

@@ -125,6 +125,7 @@ class MavlinkVehicle:
         self.failsafe = False
         self.system_status: int | None = None
         self.module: dict | None = None  # the latest MODPILOT_MODULE_STATUS relayed by the vehicle
+        self.plan: dict | None = None  # the vehicle's MISSION_CURRENT: its plan's item in flight (None: no plan)
         self._seq: dict[tuple[int, int], int] = {}
         self._arrivals: deque[tuple[float, str]] = deque()
         self._started_wall = time.monotonic()
@@ -192,6 +193,12 @@ class MavlinkVehicle:
                            "steps": msg.mission_steps, "wall": now}
             if previous is not None and previous["handovers"] != msg.handover_count:
                 self.on_event(self.instance, "mavlink", f"handover: {name} flying")
+        elif kind == "MISSION_CURRENT" and craft is self.own:
+            self.plan = None if msg.total in (0, 65535) else {
+                "seq": msg.seq, "total": msg.total, "state": enum_label(self.d, "MISSION_STATE", msg.mission_state),
+                "auto": msg.mission_mode == 1}
+        elif kind == "MISSION_ITEM_REACHED" and craft is self.own:
+            self.on_event(self.instance, "mavlink", f"plan item {msg.seq} reached")
         elif kind == "STATUSTEXT":
             text = msg.text.rstrip("\x00") if isinstance(msg.text, str) else str(msg.text)
             self.on_event(self.instance, "mavlink", f"{'companion' if src[1] == COMPANION_COMPID else 'vehicle'}: {text}")
@@ -402,7 +409,7 @@ class GroundStation:
                 v["mavlink"] = {"listen": f"{self.cfg.listen_host}:{m.port}", "state": m.link_state(now),
                                 "last_packet_age_s": _age(m.last_rx_wall, now), "received": m.received,
                                 "bad": m.bad, "dropped": m.dropped, "rates_hz": m.rates_hz(now),
-                                "failsafe": m.failsafe, "module": _strip_wall(m.module)}
+                                "failsafe": m.failsafe, "module": _strip_wall(m.module), "plan": m.plan}
                 v["own"] = m.own.to_dict(now) if m.own.known else None
                 v["target"] = m.target.to_dict(now) if m.target.known else None
                 if m.own.known and m.target.known:

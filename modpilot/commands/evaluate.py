@@ -98,6 +98,25 @@ def add_parser(sub) -> None:
     c.add_argument("--title", default="", help="the picture's title")
     c.set_defaults(run=run_suite_compare)
 
+    ps = sub.add_parser("plan-suite", help="random mission plans flown by the plan graphs: each item kind reached?",
+                        description="Fly a plan suite (training/suites/waypoints.toml: random plans of 3-8 items in "
+                        "calm and rough air, over the link families) in-process with real JSBSim: each plan drawn "
+                        "from its seed, flown by the aircraft's plan graph (modules/typeN-plan.toml) as the "
+                        "companion flies it and judged item by item as the vehicle judges it (sitl/plan.py). "
+                        "Prints per condition the plans whose every item was reached, the crashes and the follows "
+                        "held, and per item kind the share reached (training.plan_suite).")
+    ps.add_argument("--suite", default="waypoints", help="a plan suite: a name of training/suites/ or a file "
+                    "(default: %(default)s)")
+    ps.add_argument("--aircraft", nargs="+", default=["uav_type1", "uav_type2"],
+                    help="the aircraft, each with its shipped plan graph (default: both types)")
+    ps.add_argument("--plan-graph", metavar="FILE", help="fly this plan graph instead (one aircraft)")
+    ps.add_argument("--flights", type=int, help="plans per condition and aircraft (default: the suite's)")
+    ps.add_argument("--seed", type=int, default=60_000, help="the first plan's seed (default: %(default)s)")
+    ps.add_argument("--workers", type=int, default=1, help="processes (default: %(default)s)")
+    ps.add_argument("--json", metavar="FILE", help="also write every flight as JSON here")
+    ps.add_argument("--markdown", metavar="FILE", help="also write the tables as Markdown here")
+    ps.set_defaults(run=run_plan_suite)
+
     m = sub.add_parser("modules", help="the shipped modules and graphs: kind, mission, aircraft, mode, cost, suite",
                        description="List every shipped module (its folder under modules/: `modpilot eval NAME` flies "
                        "it) with its kind, missions, aircraft, flight mode, the learner that made it and its CPU "
@@ -107,6 +126,44 @@ def add_parser(sub) -> None:
     m.add_argument("--json", action="store_true", help="print the catalogue as JSON")
     m.add_argument("--kind", help="only modules of this kind (guidance, learned, residual, sac)")
     m.set_defaults(run=run_modules)
+
+
+@ctrl_c_says("plan-suite")
+def run_plan_suite(args: argparse.Namespace, console: Console) -> int:
+    from modpilot.demo import shipped_plan_graph
+    from modpilot.training.plan_suite import condition_table, item_table, load_plan_suite, markdown
+    from modpilot.training.plan_suite import run_plan_suite as fly
+
+    suite = load_plan_suite(args.suite)
+    if args.flights is not None and args.flights <= 0:
+        raise ValueError(f"--flights {args.flights}: expected a positive count")
+    if args.plan_graph and len(args.aircraft) != 1:
+        raise ValueError("--plan-graph flies one aircraft: give --aircraft NAME")
+    graphs = {a: str(args.plan_graph) if args.plan_graph else str(shipped_plan_graph(a)) for a in args.aircraft}
+    total = len(args.aircraft) * len(suite.conditions) * (args.flights or suite.flights)
+    console.print(f"plan suite {suite.name}: {total} plans ({', '.join(args.aircraft)}; seeds {args.seed}..)",
+                  highlight=False)
+    rows = fly(suite, args.aircraft, graphs, args.flights, args.seed, args.workers,
+               progress=lambda done, n: console.print(f"  {done}/{n} plans flown", highlight=False)
+               if done % 10 == 0 or done == n else None)
+    t = Table(title=f"plan suite {suite.name}")
+    for col in ("aircraft", "condition", "plans", "every item reached", "crash", "follows held"):
+        t.add_column(col)
+    for c in condition_table(rows):
+        t.add_row(c["aircraft"], c["condition"], str(c["plans"]), f"{c['complete']} ({c['complete'] / c['plans']:.0%})",
+                  str(c["crash"]), f"{c['follows_held']} of {c['follows']}")
+    console.print(t)
+    k = Table(title="per item kind")
+    for col in ("aircraft", "item kind", "items", "reached"):
+        k.add_column(col)
+    for i in item_table(rows):
+        k.add_row(i["aircraft"], i["kind"], str(i["items"]), f"{i['reached']} ({i['share']:.1%})")
+    console.print(k)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    if args.markdown:
+        Path(args.markdown).write_text(markdown(rows, suite, args.seed))
+    return 0
 
 
 def _check_episodes(args) -> None:

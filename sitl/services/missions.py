@@ -87,6 +87,7 @@ class MissionService:
         p = self.progress
         total = len(p.items) if p.items else UINT16_MAX
         seq = len(p.items) if p.complete else (p.current if p.items else 0)
+        # mission_mode: 1 in a mode that flies the plan (AUTO), 2 suspended (any other)
         return self.d.MAVLink_mission_current_message(seq, total, self.mission_state(), 1 if self.in_auto() else 2)
 
     def _store(self, items: list[PlanItem]) -> None:

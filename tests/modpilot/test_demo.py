@@ -76,6 +76,39 @@ def test_demo_flies_the_shipped_modules_and_writes_the_flight(tmp_path):
     assert _ports_free(inst)
 
 
+def test_the_plan_demo_flies_goto_goto_approach_track_return_and_marks_each_item(tmp_path):
+    inst = fresh_instance()
+    proc = demo(inst, tmp_path / "out", "--plan", "modules/plans/demo.waypoints", "--quiet")
+    out, err = proc.communicate(timeout=600)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["result"] == "success" and proc.returncode == 0, out + err + json.dumps(summary)
+    plan = summary["plan"]
+    assert plan["items"] == ["waypoint", "waypoint", "follow", "return"]
+    assert plan["modules_flown"] == ["goto", "goto", "pursuit-approach", "pursuit-track", "return"]
+    assert [r["seq"] for r in plan["reached"]] == [0, 1, 2, 3] and len(summary["handovers"]) == 1
+    assert "goto -> goto -> pursuit-approach -> pursuit-track -> return" in out and "item 3 (return)" in out
+    flight = read_flight(summary["files"]["tlog"])
+    assert [r["seq"] for r in flight.reached] == [0, 1, 2, 3]  # the vehicle's MISSION_ITEM_REACHED, recorded
+    assert {flight.names[p] for p in {s["phase"] for s in flight.samples}} == {
+        "goto", "pursuit-approach", "pursuit-track", "return"}  # each leg coloured by its module
+    assert matplotlib.image.imread(summary["files"]["plot"]).shape[:2] == (880, 1650)
+    assert not _processes_of(inst) and _ports_free(inst)
+
+
+def test_a_bad_plan_or_plan_with_a_graph_is_refused_before_anything_starts(tmp_path):
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0 0 3 16 0 0 0 0 4.6 3.5 0\n")
+    for args, says in [(("--plan", str(bad)), "line 2 has 11 fields: expected 12"),
+                       (("--plan", "modules/plans/demo.waypoints", "--graph", "modules/type1.toml"),
+                        "--plan flies the plan graph's modules: give --plan-graph, not --graph"),
+                       (("--plan", "modules/plans/demo.waypoints", "--aircraft", "uav_type2", "--plan-graph",
+                         "modules/type1-plan.toml"), "uav_type1")]:
+        proc = demo(fresh_instance(), tmp_path / "out", *args)
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 2 and says in err and "Traceback" not in err, out + err
+        assert not (tmp_path / "out").exists()
+
+
 def test_interrupting_the_demo_stops_every_process_and_frees_the_ports(tmp_path):
     inst = fresh_instance()
     proc = demo(inst, tmp_path / "out", "--quiet")  # the full approach: minutes of flying left

@@ -158,3 +158,29 @@ def test_the_failsafe_is_seen_by_the_monitor_from_another_process(tmp_path):
     assert once.returncode == 0, err
     vehicle = json.loads(out)["vehicles"][0]
     assert vehicle["mavlink"]["failsafe"] is True, json.dumps(vehicle)[:800]
+
+
+def test_the_monitor_shows_a_plans_item_and_module_from_zenoh_and_from_mavlink(tmp_path):
+    from rich.console import Console
+
+    from modpilot.dashboard import render
+
+    plan = tmp_path / "plan.waypoints"  # the track scenario starts at 4.5 N 3.5 E heading north
+    plan.write_text("QGC WPL 110\n0\t0\t3\t16\t0\t0\t0\t0\t4.58\t3.5\t0\t1\n1\t0\t2\t20\t0\t0\t0\t0\t0\t0\t0\t1\n")
+    with SitlProcess(tmp_path, "--scenario", "track", "--speed", "4") as sitl:
+        inst = sitl.instance
+        comp = modpilot("companion", "--instance", str(inst), "--plan", str(plan), "--zenoh-wait", "20")
+        try:
+            with GroundStation(MonitorConfig(instances=[inst])) as gs:
+                v = _wait(gs, lambda v: (v["companion"]["status"] or {}).get("item") == 0
+                          and (v["mavlink"]["plan"] or {}).get("state") == "active", 60)
+                console = Console(record=True, width=160)
+                console.print(render(gs.snapshot()))
+                shown = console.export_text()
+                v = _wait(gs, lambda v: (v["mavlink"]["plan"] or {}).get("seq") == 1, 60)
+        finally:
+            comp.terminate()
+            comp.communicate(timeout=30)
+    assert "item 0 of 2 (waypoint) · goto flies it" in shown, shown
+    assert v["mavlink"]["plan"]["total"] == 2 and v["mavlink"]["plan"]["auto"] is True
+    assert any("plan item 0 reached" in str(e) for e in v["events"]), v["events"]

@@ -134,3 +134,46 @@ def test_mavproxy_itself_shows_the_failsafe_without_a_fence_breach_or_an_ftp_tim
     assert "fence breach" not in shown and "FTP: request timed out" not in shown, shown
     received = [int(m.group(1)) for m in map(RECEIVED.search, lines) if m]
     assert received and received[0] >= 7, shown  # every parameter, fetched the plain way
+
+
+def test_mavproxy_loads_lists_and_starts_a_plan(tmp_path):
+    """MAVProxy's own `wp load` (a QGC WPL 110 file), `wp list`, `mode AUTO` and `wp set`, typed at its prompt."""
+    command = _mavproxy_command()
+    if command is None:
+        pytest.skip("MAVProxy is not installed (pip install --no-deps MAVProxy defusedxml pynmeagps pyserial)")
+    from modpilot.modules import MODULES_DIR
+
+    with SitlProcess(tmp_path, "--scenario", "approach+track") as sitl:
+        proxy = subprocess.Popen([*command, "--master", f"udp:127.0.0.1:{sitl.gcs_port}", "--state-basedir",
+                                  str(tmp_path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
+                                 env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(line.rstrip() for line in proxy.stdout), daemon=True)
+        reader.start()
+
+        def typed(text: str, until: str, seconds: float = 20.0) -> None:
+            proxy.stdin.write(text + "\n")
+            proxy.stdin.flush()
+            deadline = time.monotonic() + seconds
+            while not any(until in line for line in lines) and time.monotonic() < deadline:
+                time.sleep(0.1)
+
+        try:
+            deadline = time.monotonic() + 40
+            while not any(RECEIVED.search(line) for line in lines) and time.monotonic() < deadline:
+                time.sleep(0.2)
+            typed(f"wp load {MODULES_DIR / 'plans' / 'demo.waypoints'}", "MISSION_ACK")
+            typed("wp list", "Saved 4 waypoints")
+            typed("mode AUTO", "DO_SET_MODE")
+            typed("wp set 1", "DO_SET_MISSION_CURRENT")
+        finally:
+            proxy.kill()
+            proxy.wait(10)
+            reader.join(5)
+    shown = "\n".join(lines)
+    assert "Sent all 4 waypoints" in shown and "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in shown, shown
+    listed = [line for line in lines if line.startswith(("16 ", "32 ", "20 "))]
+    assert [line.split()[0] for line in listed] == ["16", "16", "32", "20"], shown  # the plan, downloaded back
+    assert "AP: Mode auto" in shown and "DO_SET_MODE: ACCEPTED" in shown, shown
+    assert "DO_SET_MISSION_CURRENT: ACCEPTED" in shown, shown

@@ -85,6 +85,18 @@ def test_upload_download_replace_and_clear_round_trip(vehicle):
             _item(5, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=mav.MAV_FRAME_MISSION)]
     assert _upload(gcs, plan) == mav.MAV_MISSION_ACCEPTED
     assert [_fields(i) for i in _download(gcs)] == [_fields(i) for i in plan]  # exactly what was uploaded
+    # a ground station that reconnects (a new socket, a new source port) finds the plan on the vehicle
+    gcs.close()
+    gcs = MavPeer(sitl.gcs_port, *GCS)
+    gcs.wait_for_vehicle()
+    assert [_fields(i) for i in _download(gcs)] == [_fields(i) for i in plan]
+    # AUTOPILOT_VERSION tells the truth: the mission protocol's int form, no geofence, no rally points
+    got = _ask(gcs, mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                     mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0),
+               _kind("AUTOPILOT_VERSION"))
+    caps = got[-1].capabilities
+    assert caps & mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    assert not caps & (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
     current = gcs.recv(3.0, until=_kind("MISSION_CURRENT"))[-1]
     assert (current.seq, current.total, current.mission_state) == (0, 6, mav.MISSION_STATE_NOT_STARTED)
     # the float forms (MISSION_REQUEST -> MISSION_ITEM) serve the same plan
@@ -107,6 +119,7 @@ def test_upload_download_replace_and_clear_round_trip(vehicle):
     current = gcs.recv(3.0, until=_kind("MISSION_CURRENT"))[-1]
     assert (current.total, current.mission_state) == (65535, mav.MISSION_STATE_NO_MISSION)
     assert sitl.status()["flight_modes"] == ["manual", "stabilised", "auto"]
+    gcs.close()
 
 
 def test_bad_items_partial_lists_and_an_interrupted_upload_leave_the_stored_plan(vehicle):
@@ -204,3 +217,20 @@ def test_a_plan_flown_in_auto_reaches_its_waypoint_and_reports_it(vehicle):
             beats += [m for m in companion.recv(0.03) if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
         assert beats and beats[-1].custom_mode == CustomMode.AUTO
         assert beats[-1].base_mode & mav.MAV_MODE_FLAG_AUTO_ENABLED
+
+
+def test_pymavlinks_own_waypoint_loader_uploads_the_shipped_plan_as_float_items(vehicle):
+    """pymavlink's mavwp.MAVWPLoader (what MAVProxy's wp module is built on) reads the QGC WPL 110 file and
+    its MISSION_ITEMs (the float form) go up as a ground station sends them; the download gives them back."""
+    from pymavlink import mavwp
+
+    from modpilot.modules import MODULES_DIR
+
+    sitl, gcs = vehicle
+    loader = mavwp.MAVWPLoader(target_system=1, target_component=1)
+    assert loader.load(str(MODULES_DIR / "plans" / "demo.waypoints")) == 4
+    items = [loader.wp(i) for i in range(loader.count())]
+    assert _upload(gcs, items) == mav.MAV_MISSION_ACCEPTED
+    down = _download(gcs)
+    assert [(i.command, i.frame) for i in down] == [(w.command, w.frame) for w in items]
+    assert [i.x for i in down] == [round(w.x * 1e7) for w in items]
