@@ -233,4 +233,5 @@ def test_pymavlinks_own_waypoint_loader_uploads_the_shipped_plan_as_float_items(
     assert _upload(gcs, items) == mav.MAV_MISSION_ACCEPTED
     down = _download(gcs)
     assert [(i.command, i.frame) for i in down] == [(w.command, w.frame) for w in items]
-    assert [i.x for i in down] == [round(w.x * 1e7) for w in items]
+    # the float form carries float32 degrees: within 1e-6 deg (0.1 m) of the file's
+    assert all(abs(i.x - w.x * 1e7) <= 10 and abs(i.y - w.y * 1e7) <= 10 for i, w in zip(down, items))
