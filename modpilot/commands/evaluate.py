@@ -272,17 +272,30 @@ def run_suite(args: argparse.Namespace, console: Console) -> int:
                                f"seed {result['seed']} · overall success {format_cell(o['success'], '%')} "
                                f"of {o['episodes']} flights"))
     cols = table_columns()
-    for _, header, fmt in cols:
+    # a narrow terminal gets the outcome columns alone (condition .. held); a wide one, a file or a pipe all
+    shown = [i for i, (key, _, _) in enumerate(cols) if console.width >= WIDE_TABLE_COLUMNS or key in NARROW_KEYS]
+    for i in shown:
+        _, header, fmt = cols[i]
         table.add_column(header, justify="left" if fmt == "s" else "right")
     for row in result["rows"]:
-        table.add_row(*(escape(cell) for cell in row_cells(row)))
+        cells = row_cells(row)
+        table.add_row(*(escape(cells[i]) for i in shown))
     console.print(table)
+    if len(shown) < len(cols):
+        console.print(f"(a terminal of {console.width} columns shows the outcomes; {WIDE_TABLE_COLUMNS} or more show "
+                      "closest approach, final geometry, stick rate and fuel too, as does --out DIR's suite.md)",
+                      highlight=False)
     if result["skipped"]:
         console.print(escape(f"skipped (no given module flies their missions): {', '.join(result['skipped'])}"),
                       highlight=False)
     if args.out:
         console.print(f"written: {args.out}/suite.json, suite.md, suite.png", highlight=False)
     return 0
+
+
+WIDE_TABLE_COLUMNS = 180  # a suite table's every column fits from this terminal width on
+NARROW_KEYS = {"condition", "episodes", "success", "success_interval", "crash", "overtake", "near_miss", "timeout",
+               "time_to_success_s", "hold_share"}
 
 
 def _markdown(result: dict, markdown_table) -> str:
