@@ -382,6 +382,9 @@ class TrainConfig:
                              "difficulty ranges (0: no curriculum, the whole family from the start)")
         if isinstance(self.action_repeat, bool) or not isinstance(self.action_repeat, int) or self.action_repeat < 1:
             raise ValueError(f"action_repeat={self.action_repeat!r}: expected a whole number of agent steps >= 1")
+        if self.envs != 1:
+            raise ValueError(f"envs={self.envs!r}: DAgger flies whole flights, each iteration's spread over --workers "
+                             "processes (--workers N flies N at once); --envs is PPO's and SAC's")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or not 1 <= self.workers <= MAX_WORKERS:
             raise ValueError(f"workers={self.workers!r}: expected a whole number of processes, 1 to {MAX_WORKERS}")
         if self.workers > 1 and self.sac_weight:

@@ -189,3 +189,9 @@ def test_sac_over_n_envs_refuses_what_cannot_work(tmp_path, change, says):
     with pytest.raises(ValueError, match=re.escape(says)):
         cfg.validate()
     assert not (tmp_path / "run").exists()
+
+
+def test_dagger_refuses_envs_and_names_its_workers():
+    cfg = TrainConfig(algo="dagger", missions=["track-hold"], envs=4, run_dir="/nonexistent")
+    with pytest.raises(ValueError, match=re.escape("envs=4: DAgger flies whole flights") + ".*--workers N flies N"):
+        cfg.validate()
