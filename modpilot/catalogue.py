@@ -37,6 +37,7 @@ class GraphEntry:
     name: str  # its path under modules/ (`modpilot demo --graph NAME` flies it)
     aircraft: str | None
     modules: list[str] = field(default_factory=list)
+    kind: str = "chain"  # "chain": modules flown in order (modpilot demo --graph); "plan": a module per plan item kind
 
 
 def _suite(folder: Path) -> dict | None:
@@ -87,7 +88,7 @@ def graph_entries(root: Path = MODULES_DIR) -> list[GraphEntry]:
         if isinstance(data.get("items"), dict):  # a plan graph (companion.plan_pilot): a module per item kind
             entries.append(GraphEntry(name=str(path.relative_to(root)), aircraft=data.get("aircraft"),
                                       modules=[f"{kind}: {item.get('path', '')}" for kind, item in data["items"].items()]
-                                      + [f"follow: {data.get('follow', '')}"]))
+                                      + [f"follow: {data.get('follow', '')}"], kind="plan"))
             continue
         if not isinstance(data.get("modules"), list):
             continue  # a module's own TOML (guidance gains, a residual's base)

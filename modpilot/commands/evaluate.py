@@ -360,6 +360,7 @@ def run_modules(args: argparse.Namespace, console: Console) -> int:
     for column in ("graph", "aircraft", "modules"):
         graphs.add_column(column)
     for g in data["graphs"]:
-        graphs.add_row(g["name"], g["aircraft"] or "any", " -> ".join(g["modules"]))
+        graphs.add_row(g["name"], g["aircraft"] or "any", (" -> " if g.get("kind") != "plan" else " · ").join(
+            g["modules"]) + (" (a plan graph: modpilot demo --plan-graph NAME)" if g.get("kind") == "plan" else ""))
     console.print(graphs)
     return 0
