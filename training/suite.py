@@ -131,7 +131,11 @@ def available_suites() -> list[str]:
 def load_suite(name_or_path: str | Path, episodes: int | None = None) -> Suite:
     """A shipped suite by name or a suite file; ``episodes`` replaces every condition's count."""
     path = named_toml(name_or_path, SUITE_DIR, "suite", SuiteError)
-    return _parse(read_toml(path, "suite", SuiteError), str(path), episodes)
+    data = read_toml(path, "suite", SuiteError)
+    if data.get("kind") == "plans":  # training.plan_suite's: random mission plans, not missions
+        raise SuiteError(f"{path} is a plan suite (kind = \"plans\"): fly it with `modpilot plan-suite --suite "
+                         f"{Path(path).stem}`")
+    return _parse(data, str(path), episodes)
 
 
 def _parse(data: dict, source: str, episodes: int | None) -> Suite:
