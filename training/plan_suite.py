@@ -10,7 +10,8 @@ loiters either way round, speed changes, at most one follow of the target, the r
 judging it as the vehicle does. A follow that ends (success or failure) moves the plan on, as the companion
 does over MAVLink; its handovers start the target's next manoeuvre, as the SITL does. The flight ends when
 the plan is complete, at a crash (below 100 m, the missions' crash altitude), or at its time limit
-(600 s + 400 s per item).
+(600 s + 400 s per item, 2,700 s per follow: its approach and track missions end it by their own timeouts,
+2,000 s and 600 s, first).
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ from modpilot.sitl.target import offset_lat_lon_deg
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
 CRASH_ALTITUDE_M = 100.0
+ITEM_S, FOLLOW_S = 400.0, 2700.0  # a flight's time limit: 600 s + this per item (a follow: its chain's missions' own)
 ALT_RANGE_M = (2000.0, 11000.0)  # the plan's altitudes (above sea level) stay within this
 REL = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 KIND_WEIGHTS = {"waypoint": 0.45, "loiter_time": 0.15, "loiter_turns": 0.1, "change_speed": 0.15, "follow": 0.15}
@@ -156,7 +158,7 @@ def fly_plan(aircraft: str, condition: PlanCondition, seed: int, graph_path: str
     flight = PlanFlight(condition.name, aircraft, seed, [e.kind for e in entries], [False] * len(entries))
     reached: list[int] = []
     handovers = 0
-    limit_s = 600.0 + 400.0 * len(entries)
+    limit_s = 600.0 + sum(FOLLOW_S if e.kind == "follow" else ITEM_S for e in entries)
     while world.time_s < limit_s:
         state_now = mav.MISSION_STATE_COMPLETE if progress.complete else mav.MISSION_STATE_ACTIVE
         pilot.update((progress.current, len(entries), state_now, IN_MISSION_MODE), reached)
@@ -209,8 +211,11 @@ def run_plan_suite(suite: PlanSuite, aircraft: list[str], graphs: dict[str, str]
                 progress(len(out), len(jobs))
         return out
     import multiprocessing as mp
+    import signal
 
-    with mp.get_context("spawn").Pool(workers) as pool:
+    # the workers leave Ctrl-C to this process (it stops them, one line, no worker's traceback)
+    with mp.get_context("spawn").Pool(workers, initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN)) \
+            as pool:
         for row in pool.imap(_one, jobs):
             out.append(row)
             if progress:
