@@ -139,8 +139,8 @@ class MissionService:
 
     def on_count(self, msg, via) -> list:
         d = self.d
-        if not self.stores:
-            return self._ack(msg, d.MAV_MISSION_DENIED)
+        if not self.stores:  # an empty plan is what it holds; anything more it takes from nobody
+            return self._ack(msg, d.MAV_MISSION_ACCEPTED if msg.count == 0 else d.MAV_MISSION_DENIED)
         if not self._is_plan(msg):
             return self._ack(msg, d.MAV_MISSION_UNSUPPORTED)
         if self.upload is not None and self.upload.partner != _partner(msg):

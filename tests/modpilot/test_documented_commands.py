@@ -124,9 +124,10 @@ def _check_names(args: argparse.Namespace, tokens: list[str]) -> None:
     if shipped(getattr(args, "scenario", None)):
         load_scenario(args.scenario)
     if tokens and shipped(getattr(args, "suite", None)):
+        from modpilot.training.plan_suite import load_plan_suite
         from modpilot.training.suite import load_suite
 
-        load_suite(args.suite)
+        (load_plan_suite if getattr(args.run, "__name__", "") == "run_plan_suite" else load_suite)(args.suite)
     if isinstance(getattr(args, "aircraft", None), str):
         assert args.aircraft in available_aircraft(), args.aircraft
     for token in tokens:

@@ -84,7 +84,7 @@ def test_request_data_stream_groups_and_lockstep_ticks():
     assert sends(s, "companion", "ATTITUDE", 50) == 50  # 20 Hz -> one per period
     assert s.request_data_stream("companion", mav.MAV_DATA_STREAM_EXTRA1, 1.0, True, now=0) == 1
     assert sends(s, "companion", "ATTITUDE", 50) == 10
-    assert s.request_data_stream("companion", mav.MAV_DATA_STREAM_ALL, 0, False, now=0) == 9
+    assert s.request_data_stream("companion", mav.MAV_DATA_STREAM_ALL, 0, False, now=0) == 10  # incl. MISSION_CURRENT
     assert sends(s, "companion", "GLOBAL_POSITION_INT", 50) == 0 and sends(s, "companion", "HEARTBEAT", 50) == 10
     assert s.request_data_stream("companion", mav.MAV_DATA_STREAM_RC_CHANNELS, 1.0, True, now=0) == 0  # none of ours
 
@@ -135,10 +135,13 @@ def test_parameter_set_of_an_unknown_name_gets_nothing():
 
 
 # ---------------------------------------------------------------- missions
+HOME = (47.0, 8.0, 600.0)  # (lat, lon, alt AMSL) of a store's HOME_POSITION
+
+
 @pytest.mark.parametrize("mission_type", [mav.MAV_MISSION_TYPE_MISSION, mav.MAV_MISSION_TYPE_FENCE,
                                           mav.MAV_MISSION_TYPE_RALLY])
 def test_an_empty_store_of_each_mission_type(mission_type):
-    m = MissionService(mav)
+    m = MissionService(mav, HOME, stores=False)  # the target's: it takes no plan from anyone
     (count,) = m.handle(wire(mav.MAVLink_mission_request_list_message(1, 1, mission_type)))
     assert (count.get_type(), count.count, count.mission_type) == ("MISSION_COUNT", 0, mission_type)
     assert (count.target_system, count.target_component) == GCS
@@ -151,11 +154,12 @@ def test_an_empty_store_of_each_mission_type(mission_type):
 
 
 def test_mission_clear_set_current_items_and_acks():
-    m = MissionService(mav)
+    m = MissionService(mav, HOME, stores=False)
     (ack,) = m.handle(wire(mav.MAVLink_mission_clear_all_message(1, 1, mav.MAV_MISSION_TYPE_ALL)))
     assert (ack.type, ack.mission_type) == (mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_ALL)
-    (current,) = m.handle(wire(mav.MAVLink_mission_set_current_message(1, 1, 3)))
+    current, text = m.handle(wire(mav.MAVLink_mission_set_current_message(1, 1, 3)))
     assert (current.seq, current.total, current.mission_state) == (0, 65535, mav.MISSION_STATE_NO_MISSION)
+    assert b"Mission item 3 does not exist" in (text.text if isinstance(text.text, bytes) else text.text.encode())
     item = mav.MAVLink_mission_item_int_message(1, 1, 0, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                                                 mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 450000000, 70000000, 100)
     assert m.handle(wire(item))[0].type == mav.MAV_MISSION_DENIED
@@ -269,8 +273,10 @@ def test_lockstep_counts_control_periods_and_never_engages_the_failsafe():
 
 # ---------------------------------------------------------------- flight modes
 def test_the_vehicle_flies_the_modes_its_aircraft_has_and_manual_always():
-    assert vehicle_modes("uav_type1", None) == ("manual", "stabilised")
+    assert vehicle_modes("uav_type1", None) == ("manual", "stabilised", "auto")  # auto: a plan, via the loops
     assert vehicle_modes("f16", None) == ("manual",)  # no stabilised.toml
+    with pytest.raises(StabilisedModeUnavailable, match="fly it with --modes manual"):
+        vehicle_modes("f16", ("manual", "auto"))
     assert vehicle_modes("uav_type2", ("manual",)) == ("manual",)
     with pytest.raises(ValueError, match="expected 'manual' among them"):
         vehicle_modes("uav_type1", ("stabilised",))

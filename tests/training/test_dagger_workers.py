@@ -81,7 +81,9 @@ def test_a_stop_while_the_workers_fly_ends_them_and_is_raised():
 @pytest.mark.parametrize("changes, says", [
     (dict(workers=0), "workers=0: expected a whole number of processes, 1 to 64"),
     (dict(workers=2, sac_weight=0.5), "fly --sac-weight runs with --workers 1"),
-    (dict(algo="sac", workers=2, missions=["track-hold"], sensor_mix=False, dagger_beta=0.5), "--algo dagger only"),
+    # SAC's workers step its --envs envs (training.vector): more workers than envs cannot be
+    (dict(algo="sac", workers=2, missions=["track-hold"], sensor_mix=False, dagger_beta=0.5),
+     "workers=2: expected 1 to envs"),
 ])
 def test_bad_workers_are_refused_before_anything_is_written(tmp_path, changes, says):
     with pytest.raises(ValueError, match=says.replace("(", r"\(").replace("-", "-")):
