@@ -67,6 +67,7 @@ def _fly_with_the_envs_observation(env: MissionEnv, pilots, seed: int) -> dict:
             return info
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_a_chain_is_evaluated_by_the_companions_pilot_and_flies_as_the_env_trains():
     approach = load_pilot(BASELINE / "pursuit-approach", mission="approach")
     track = load_pilot(BASELINE / "pursuit-track", mission="track")

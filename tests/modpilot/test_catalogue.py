@@ -1,4 +1,5 @@
 """`modpilot modules`: every shipped module and graph, read from their own files."""
+import pytest
 import json
 import subprocess
 import sys
@@ -25,6 +26,7 @@ def test_every_shipped_module_and_graph_is_listed_with_its_contract_and_suite():
                                                "baseline/pursuit-track-stabilised"]
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_the_command_prints_tables_json_and_refuses_an_unknown_kind():
     run = [sys.executable, "-m", "modpilot", "modules"]
     table = subprocess.run(run, capture_output=True, text=True, timeout=120)
@@ -36,6 +38,7 @@ def test_the_command_prints_tables_json_and_refuses_an_unknown_kind():
     assert bad.returncode == 2 and "the shipped modules' kinds are" in bad.stderr
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_a_graph_made_for_one_aircraft_is_flown_on_it_and_refused_on_another(tmp_path):
     from modpilot.companion.modules import check_graph_aircraft, graph_aircraft
 

@@ -1,4 +1,5 @@
 """The modpilot command as a user runs it (a real subprocess)."""
+import pytest
 import json
 import subprocess
 import sys
@@ -37,6 +38,7 @@ def test_aircraft_json_lists_ours():
     assert list(json.loads(r.stdout))[:2] == ["uav_type1", "uav_type2"]
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_a_bad_link_is_refused_with_the_field_and_its_range_before_anything_starts(tmp_path):
     r = run("sitl", "--instance", "97", "--link", '{"target_delay_s": 3.0}')
     assert r.returncode == 2 and "link.target_delay_s = 3.0: expected 0..2 s" in r.stderr, r.stderr

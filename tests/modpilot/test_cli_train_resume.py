@@ -49,6 +49,7 @@ def test_a_run_ends_with_a_summary_and_a_resume_with_its_budget_spent_says_so_an
     assert json.loads(module.read_text())["env_steps"] == 600
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_cpu_minutes_count_the_whole_run_across_resumes(tmp_path):
     run = tmp_path / "run"
     r, out = train(run, "--env-steps", "200000", "--cpu-minutes", "0.05")

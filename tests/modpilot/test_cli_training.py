@@ -1,4 +1,5 @@
 """train -> eval through the command line, as a user runs them (real subprocesses)."""
+import pytest
 import json
 import subprocess
 import sys
@@ -9,6 +10,7 @@ def run(*args, timeout=300):
                           timeout=timeout)
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_train_then_eval_json(tmp_path):
     run_dir = tmp_path / "m2"
     r = run("train", "--mission", "track", "--run-dir", str(run_dir), "--env-steps", "300",
@@ -22,6 +24,7 @@ def test_train_then_eval_json(tmp_path):
     assert sum(report["reasons"].values()) == 2
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_bad_inputs_exit_2_with_a_message(tmp_path):
     r = run("eval", str(tmp_path))
     assert r.returncode == 2 and "not a module" in r.stderr

@@ -152,6 +152,7 @@ BOTH_WAYS = pytest.mark.parametrize("whole_group", [True, False], ids=["group", 
 
 
 @BOTH_WAYS
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_ctrl_c_stops_eval_with_one_line(whole_group):
     command = Command("eval", "baseline/pursuit-track", "--episodes", "60")
     command.wait_until(lambda: command.said("flights"))  # piped: a line per 5 % of the flights

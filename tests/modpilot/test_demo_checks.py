@@ -56,6 +56,7 @@ def test_a_bad_input_fails_the_demo_at_once_and_leaves_no_run_folder(case, tmp_p
     assert elapsed_s < 30  # no process to wait for (the interpreter and its imports only)
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_the_demo_says_what_modpilot_sitl_says_of_a_misspelt_scenario(tmp_path):
     sitl, _ = run("sitl", "--scenario", "aproach+track", "--instance", str(fresh_instance()))
     demo, _ = run("demo", "--scenario", "aproach+track", "--instance", str(fresh_instance()), "--out",

@@ -20,6 +20,7 @@ def train(run_dir, *args):
 
 
 @pytest.mark.parametrize("mission, base", [("track-hold", "pursuit-track"), ("approach-hold", "pursuit-approach")])
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_a_sustained_mission_trains_a_residual_over_the_guidance_law_by_default(tmp_path, mission, base):
     r, contract = train(tmp_path / "run", "--mission", mission)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -37,6 +38,7 @@ def test_a_sustained_mission_trains_a_residual_over_the_guidance_law_by_default(
     assert r.returncode == 0 and r.stdout.split() == ["ResidualPilot", "[]"], r.stdout + r.stderr
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_from_scratch_trains_plain_sac_with_the_task_reward(tmp_path):
     r, contract = train(tmp_path / "run", "--mission", "track-hold", "--from-scratch")
     assert r.returncode == 0, r.stdout + r.stderr

@@ -50,6 +50,7 @@ def _flight_json(folder: Path) -> Path:
 
 # -- 8: a tlog with our dialect ------------------------------------------------------------------------------------
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_the_readme_command_decodes_our_status_message_that_plain_mavlogdump_cannot(tmp_path):
     tlog = _tlog(tmp_path / "flight.tlog")
     mavlogdump = Path(sys.executable).parent / "mavlogdump.py"
@@ -126,6 +127,7 @@ def test_square_brackets_in_an_error_are_printed(tmp_path, capsys):
     assert "[[modules]].tlog" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_redirected_output_is_not_wrapped_at_80_columns(tmp_path):
     assert make_console().width > 200  # pytest captures stdout: not a terminal
     # 1-1 at profile modules tabulates the shipped module1's training record: seconds, from a fresh clone

@@ -148,6 +148,7 @@ def test_a_residual_ppo_starts_flying_exactly_its_base(tmp_path):
         TrainConfig(**{**cfg.__dict__, "init_from": STUDENT}).validate()
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_training_curve_compares_runs_by_their_evaluations(tmp_path):
     import subprocess
     import sys

@@ -1,5 +1,6 @@
 """The one table of learners (training.learners): every --algo has a row, a runner of the one interface,
 and its own group of options in `modpilot train --help`."""
+import pytest
 import inspect
 import subprocess
 import sys
@@ -23,6 +24,7 @@ def _help(*args: str) -> str:
     return " ".join(r.stdout.split())  # as one line: the help is wrapped to the terminal
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_help_after_algo_shows_the_common_options_and_that_learners_alone():
     everything, ppo, dagger = _help(), _help("--algo", "ppo"), _help("--algo", "dagger")
     for option in ("--ppo-n-steps", "--dagger-beta", "--train-freq", "--run-dir"):

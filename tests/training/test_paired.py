@@ -66,6 +66,7 @@ def test_results_of_other_seeds_or_suites_are_not_paired():
         compare_results(a, {k: v for k, v in a.items() if k != "episodes"})
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_suite_compare_paired_prints_the_table_and_json(tmp_path):
     for name, result in (("law", _result("law", {"x": [True] * 9 + [False]})),
                          ("learned", _result("learned", {"x": [True] * 10}))):

@@ -31,6 +31,7 @@ def test_random_plans_are_3_to_8_items_with_at_most_one_follow_and_the_same_for_
     assert random_plan(np.random.default_rng(7), HOME) == random_plan(np.random.default_rng(7), HOME)
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_a_plan_of_each_condition_flies_every_item_and_the_tables_count_it():
     suite = load_plan_suite("waypoints")
     assert [c.link for c in suite.conditions] == [None, "gentle", "gentle", "degraded"]

@@ -1,4 +1,5 @@
 """Shipping a module: the actor alone, its card, its evaluation."""
+import pytest
 import json
 
 from modpilot.companion.policy import Policy
@@ -6,6 +7,7 @@ from modpilot.cli import main
 from tests.tiny import tiny_module
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_ship_module_writes_a_small_module_with_its_card(tmp_path):
     run = tmp_path / "run"
     tiny_module(run, "track", env_steps=3200)  # track episodes end by 3000 steps: at least one

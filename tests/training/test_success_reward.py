@@ -129,6 +129,7 @@ def scores():
     return out
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_the_law_scores_at_the_top_and_hands_off_and_failures_below_every_success(scores):
     law, hands, rush = scores["law"], scores["hands-off"], scores["full throttle"]
     assert all(r["reason"] == "success" for r in law)

@@ -82,6 +82,7 @@ def test_a_module_flies_only_the_conditions_of_its_kind(tiny, tmp_path):
         assert sum(row[k] for k in ("crash", "overtake", "near_miss", "timeout")) == round(2 * (1 - row["success"]))
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_only_flies_a_condition_on_the_seeds_it_has_in_the_whole_suite(tiny):
     suite = load_suite(tiny)
     pilots = PilotSet(baseline="hands-off", aircraft="uav_type1")

@@ -54,6 +54,7 @@ def test_resume_continues_where_it_stopped(trained, tmp_path):
     assert int(after[-1]["env_steps"]) <= 2_000
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_a_cpu_minute_budget_stops_the_run_before_its_env_steps(tmp_path):
     cfg = TrainConfig(run_dir=str(tmp_path / "run"), env_steps=100_000, cpu_minutes=0.1, **TINY)
     module = train(cfg, command="test", progress_bar=False)
@@ -136,6 +137,7 @@ def test_resume_refuses_a_changed_mission_file(tmp_path):
         train(TrainConfig(run_dir=str(tmp_path / "run"), env_steps=400, **cfg), progress_bar=False)
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_sigterm_stops_cleanly_with_a_checkpoint_and_a_module(tmp_path):
     import signal
     import subprocess
@@ -159,6 +161,7 @@ def test_sigterm_stops_cleanly_with_a_checkpoint_and_a_module(tmp_path):
     assert read_contract(run / "module").env_steps == progress["env_steps"]
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_sac_over_n_envs_in_worker_processes_stores_every_envs_transitions_and_resumes(tmp_path):
     """--envs 3 --workers 2: SB3's SAC over training.vector; the replay buffer holds one column per env,
     each env's flights are logged, a worker's CPU counts, a resume continues the run."""

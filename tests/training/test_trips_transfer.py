@@ -18,6 +18,7 @@ def _state(path: Path) -> dict:
     return torch.load(path, map_location="cpu", weights_only=True)["state_dict"]
 
 
+@pytest.mark.slow  # over 4.5 s: not in the fast subset (-m 'not slow')
 def test_train_from_a_shipped_module_starts_from_its_actor(tmp_path):
     assert not (SHIPPED / "model.zip").exists()  # what made "corrupt module model .../model.zip.zip"
     run = tmp_path / "run"
