@@ -199,7 +199,7 @@ class PlanPilot:
             return None, []
         events: list[dict] = []
         seq, kind = self.item
-        if kind in ("change_speed",):  # reached the moment it is current: fly on to the last point meanwhile
+        if kind == "change_speed":  # reached the moment it is current: fly on to the last point meanwhile
             kind = "loiter"
         if (seq, kind) != self._flying:
             events += self._begin(seq, kind)

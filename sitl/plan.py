@@ -20,8 +20,8 @@ NAV_LOITER_TURNS (18)    p1 turns; p3 radius as above; x y z                   p
 NAV_LOITER_TIME (19)     p1 seconds; p3 radius as above; x y z                 p1 s after arriving on the circle
 NAV_RETURN_TO_LAUNCH     none                                                  on the loiter circle about home; the
 (20)                                                                           vehicle circles home from then on
-DO_CHANGE_SPEED (178)    p1 speed type (0 airspeed, 1 ground speed); p2 m/s     at once: the speed for the items after it
-                         (-1: no change)
+DO_CHANGE_SPEED (178)    p1 speed type (0 airspeed, 1 ground speed); p2 m/s     at once: the speed of the items
+                         (-1: no change)                                       after it
 DO_FOLLOW (32)           p1 the system id to follow (2, the target)            when its pilot says the follow held: the
                                                                                companion moves the plan on
 =======================  ====================================================  =========================================

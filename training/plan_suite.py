@@ -92,7 +92,10 @@ def random_plan(rng: np.random.Generator, home: tuple[float, float, float]) -> l
     followed = False
     for seq in range(n):
         last = seq == n - 1
-        kind = ("return" if rng.random() < 0.5 else "waypoint") if last else str(rng.choice(kinds, p=weights / weights.sum()))
+        if last:
+            kind = "return" if rng.random() < 0.5 else "waypoint"
+        else:
+            kind = str(rng.choice(kinds, p=weights / weights.sum()))
         if kind == "follow" and followed:
             kind = "waypoint"
         if kind == "return":
@@ -253,7 +256,8 @@ def condition_table(rows: list[dict]) -> list[dict]:
 def markdown(rows: list[dict], suite: PlanSuite, seed: int) -> str:
     lines = [f"**plan suite {suite.name}**: {len(rows)} plans, seeds {seed}.., "
              f"{sum(r['cpu_s'] for r in rows) / 60:.1f} CPU-minutes", "",
-             "| aircraft | condition | plans | every item reached | crash | follows held |", "|---|---|---|---|---|---|"]
+             "| aircraft | condition | plans | every item reached | crash | follows held |",
+             "|---|---|---|---|---|---|"]
     for c in condition_table(rows):
         lines.append(f"| {c['aircraft']} | {c['condition']} | {c['plans']} | {c['complete']} "
                      f"({c['complete'] / c['plans']:.0%}) | {c['crash']} | {c['follows_held']} of {c['follows']} |")
