@@ -17,17 +17,12 @@ import time
 from pathlib import Path
 from typing import NamedTuple
 
-from modpilot.mavlink_defs import modpilot as _mav
 from modpilot.mavlink_defs.identity import AUTOPILOT_COMPID, OWN_SYSID
+from modpilot.mavlink_defs.mission_items import KINDS, kind_of
 from modpilot.mavlink_defs.modes import enum_label
 
 WPL_HEADER = "QGC WPL 110"
 TRANSFER_RETRY_S = 1.0  # a request or the count sent again after this long without an answer
-# item commands -> the kind a plan graph maps to a module (sitl.plan.KINDS agrees: tests/companion/test_plan_pilot.py)
-KINDS = {_mav.MAV_CMD_NAV_WAYPOINT: "waypoint", _mav.MAV_CMD_NAV_LOITER_UNLIM: "loiter",
-         _mav.MAV_CMD_NAV_LOITER_TURNS: "loiter", _mav.MAV_CMD_NAV_LOITER_TIME: "loiter",
-         _mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: "return", _mav.MAV_CMD_DO_CHANGE_SPEED: "change_speed",
-         _mav.MAV_CMD_DO_FOLLOW: "follow"}
 
 
 class PlanFileError(ValueError):
@@ -55,7 +50,7 @@ class PlanEntry(NamedTuple):
 
     @property
     def kind(self) -> str:
-        return KINDS.get(self.command, f"command {self.command}")
+        return kind_of(self.command)
 
     @property
     def lat_deg(self) -> float:

@@ -35,6 +35,7 @@ import numpy as np
 
 from modpilot.mavlink_defs import modpilot as _mav
 from modpilot.mavlink_defs.flight_modes import AUTO
+from modpilot.mavlink_defs.mission_items import RELATIVE_FRAMES
 
 from .action import action_to_stick
 from .contract import ModuleError
@@ -48,7 +49,6 @@ from .policy import load_pilot
 
 POSITION_KINDS = ("waypoint", "loiter", "return")
 LOITER_RADIUS_M = 3000.0  # sitl.plan.LOITER_RADIUS_M: a loiter's p3 of 0, a return's circle
-RELATIVE_FRAMES = (_mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, _mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)  # z above home
 MISSION_STATE_COMPLETE = _mav.MISSION_STATE_COMPLETE
 IN_MISSION_MODE = 1  # MISSION_CURRENT.mission_mode: the vehicle is in a mode that flies its plan (AUTO)
 

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 from modpilot.mavlink_defs import modpilot as mav
 from modpilot.mavlink_defs.identity import TARGET_SYSID
+from modpilot.mavlink_defs.mission_items import KINDS, RELATIVE_FRAMES, kind_of
 
 from .target import radii_of_curvature_m
 
@@ -61,11 +62,6 @@ CHANGE_SPEED, FOLLOW = mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_CMD_DO_FOLLOW
 POSITION_COMMANDS = frozenset({WAYPOINT, LOITER_UNLIM, LOITER_TURNS, LOITER_TIME})
 LOITERS = frozenset({LOITER_UNLIM, LOITER_TURNS, LOITER_TIME})
 SUPPORTED_COMMANDS = POSITION_COMMANDS | {RETURN, CHANGE_SPEED, FOLLOW}
-# an item's kind, as the companion's plan graph and its status name it
-KINDS = {WAYPOINT: "waypoint", LOITER_UNLIM: "loiter", LOITER_TURNS: "loiter", LOITER_TIME: "loiter",
-         RETURN: "return", CHANGE_SPEED: "change_speed", FOLLOW: "follow"}
-
-RELATIVE_FRAMES = frozenset({mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
 GLOBAL_FRAMES = frozenset({mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT}) | RELATIVE_FRAMES
 ANY_FRAMES = GLOBAL_FRAMES | {mav.MAV_FRAME_MISSION}
 
@@ -87,7 +83,7 @@ class PlanItem:
 
     @property
     def kind(self) -> str:
-        return KINDS.get(self.command, f"command {self.command}")
+        return kind_of(self.command)
 
     @property
     def lat_deg(self) -> float:

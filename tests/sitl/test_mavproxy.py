@@ -108,18 +108,25 @@ def _mavproxy_command() -> list[str] | None:
     return [sys.executable, "-m", "MAVProxy.mavproxy"]
 
 
+def _start_mavproxy(command: list[str], port: int, folder, typed: bool):
+    """MAVProxy on the SITL's ground-station port, its output read line by line as it comes: (process, lines,
+    reader thread). ``typed``: its prompt reads commands from our pipe; else non-interactive, no input."""
+    proxy = subprocess.Popen([*command, "--master", f"udp:127.0.0.1:{port}", "--state-basedir", str(folder),
+                              *([] if typed else ["--non-interactive"])],
+                             stdin=subprocess.PIPE if typed else subprocess.DEVNULL, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True, cwd=folder, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(line.rstrip() for line in proxy.stdout), daemon=True)
+    reader.start()
+    return proxy, lines, reader
+
+
 def test_mavproxy_itself_shows_the_failsafe_without_a_fence_breach_or_an_ftp_timeout(tmp_path):
     command = _mavproxy_command()
     if command is None:
         pytest.skip("MAVProxy is not installed (pip install --no-deps MAVProxy defusedxml pynmeagps pyserial)")
     with SitlProcess(tmp_path, "--scenario", "track") as sitl:
-        proxy = subprocess.Popen([*command, "--master", f"udp:127.0.0.1:{sitl.gcs_port}", "--non-interactive",
-                                  "--state-basedir", str(tmp_path)], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                 stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-                                 env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.extend(line.rstrip() for line in proxy.stdout), daemon=True)
-        reader.start()
+        proxy, lines, reader = _start_mavproxy(command, sitl.gcs_port, tmp_path, typed=False)
         try:  # the parameters come once MAVFTP was refused; then a few more SYS_STATUS, where a breach would show
             deadline = time.monotonic() + 40
             while not any(RECEIVED.search(line) for line in lines) and time.monotonic() < deadline:
@@ -144,13 +151,7 @@ def test_mavproxy_loads_lists_and_starts_a_plan(tmp_path):
     from modpilot.modules import MODULES_DIR
 
     with SitlProcess(tmp_path, "--scenario", "approach+track") as sitl:
-        proxy = subprocess.Popen([*command, "--master", f"udp:127.0.0.1:{sitl.gcs_port}", "--state-basedir",
-                                  str(tmp_path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                 stderr=subprocess.STDOUT, text=True, cwd=tmp_path,
-                                 env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.extend(line.rstrip() for line in proxy.stdout), daemon=True)
-        reader.start()
+        proxy, lines, reader = _start_mavproxy(command, sitl.gcs_port, tmp_path, typed=True)
 
         def typed(text: str, until: str, seconds: float = 20.0) -> None:
             proxy.stdin.write(text + "\n")
